@@ -1,0 +1,58 @@
+# conn_maint reference scenario (see docs/PARAMETERS.md for where each value comes from).
+# Units: metres, seconds. Every key is optional; absent keys take these values.
+robots: 5              # N (the paper: 5, studied 3..10)
+seed: 0                # root seed; scenario and channel draws derive from it
+duration: 5.0          # T [s] (the paper: 5 s)
+dt: 0.001              # Euler step [s] (the paper: 1e-4; see docs/REPRODUCTION.md for the check)
+
+radio:
+  range: 16.0          # R [m] (the authors' related code)
+  delta: 0.2           # a_ij(R) = delta (the authors' related code)
+
+channel:
+  p_fail: 0.0          # probability a transmitted nu value is lost
+  noise_var: 0.0       # eta, the variance of the additive Gaussian noise on nu
+  scope: sender        # sender: one draw per sender per step (the paper); link: per receiver too
+  policy: default      # default: receiver assumes upsilon* (the paper); hold; drop
+  default_value: 1.0   # upsilon* (the paper)
+
+estimator:             # ours: no public source gives the paper's gains (docs/PARAMETERS.md)
+  k1: 60.0
+  k2: 4.0
+  k3: 60.0
+  gamma: 300.0
+  kp: 30.0
+  ki: 60.0
+  nu_init: 1.0
+
+control:
+  lowpass: true        # the paper's "typically-real" agents, H(s) = 10/(s+10)
+  lowpass_bandwidth: 10.0
+  kappa: 1.0
+  epsilon: 0.2         # the authors' related code uses 0.2..0.25
+  gain_cap: 100.0      # cap on csch^2(lambda2_i - epsilon)
+  uc_max: 50.0         # cap on |u^c| [m/s]
+  below_epsilon: even  # even: the paper's law; saturate: a mitigation
+  bias_k: 2.0
+  u_max: 20.0          # saturation of u^d [m/s]
+
+formation:
+  radius: 8.0          # pentagon circumradius [m]: diagonals 15.2 m, just inside R
+  gain: 1.0
+
+migration:
+  vx: 8.0              # crosses the obstacle region in about t = 1..4.4 s
+  vy: 0.0
+
+obstacles:
+  count: 150           # the paper
+  x_min: 8.0
+  x_max: 32.0
+  y_min: -12.0
+  y_max: 12.0
+  sensing_radius: 2.0
+  gain: 10.0
+
+init:
+  spread: 8.0          # initial lambda2 about 4.4, as in the paper's run
+  max_tries: 1000

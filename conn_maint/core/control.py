@@ -1,0 +1,96 @@
+"""Control laws: connectivity (Sabattini et al.), formation with bounded bias, obstacle avoidance,
+saturation and the exactly discretised low-pass filter.
+
+Rows/neighbours convention as in ``estimator``: ``diff (..., n, m, 2)`` holds p_i - p_j.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_X_LIMIT = 300.0  # |x| beyond which csch^2(x) underflows to 0 anyway; clipping avoids sinh overflow
+
+
+def csch2(x: np.ndarray) -> np.ndarray:
+    """csch^2(x) = 1/sinh^2(x), infinite at 0."""
+    s = np.sinh(np.clip(x, -_X_LIMIT, _X_LIMIT))
+    with np.errstate(divide="ignore"):
+        return 1.0 / (s * s)
+
+
+def connectivity_gain(lam_est: np.ndarray, epsilon: float, gain_cap: float, below: str) -> np.ndarray:
+    """The scalar gain csch^2(lambda2_i - epsilon) of the connectivity law, kept finite.
+
+    The potential coth(lambda2 - eps) is singular at lambda2_i = eps, so the gain is capped at
+    ``gain_cap`` (reached where |lambda2_i - eps| <= asinh(1/sqrt(gain_cap))).
+    Below eps: ``even`` evaluates csch^2 as is; csch^2 is even, so the gain *weakens* as the estimate
+    falls further below eps (the paper's law and its failure mechanism). ``saturate`` holds the cap
+    for every estimate below the point where the cap is reached, so a low estimate pulls hardest.
+    """
+    x = np.asarray(lam_est, dtype=float) - epsilon
+    g = np.minimum(csch2(x), gain_cap)
+    if below == "saturate":
+        x_cap = math.asinh(1.0 / math.sqrt(gain_cap))
+        g = np.where(x <= x_cap, gain_cap, g)
+    elif below != "even":
+        raise ValueError(f"control.below_epsilon = {below!r}: must be even or saturate")
+    return g
+
+
+def cap_norm(u: np.ndarray, limit: float) -> np.ndarray:
+    """Scale each 2-vector of ``u (..., 2)`` down to norm <= limit (direction kept)."""
+    norm = np.sqrt(np.einsum("...k,...k->...", u, u))
+    scale = np.where(norm > limit, limit / np.where(norm > 0.0, norm, 1.0), 1.0)
+    return u * scale[..., None]
+
+
+def connectivity_control(diff, a_nu, nu, nu_recv, gain, kappa: float, s2: float, uc_max: float):
+    """u^c_i = -(kappa/sigma^2) g_i sum_j a_ij (nu_i - nu'_j)^2 (p_i - p_j), norm capped at uc_max."""
+    wgt = a_nu * (nu[..., :, None] - nu_recv) ** 2
+    pull = np.einsum("...ij,...ijk->...ik", wgt, diff)
+    return cap_norm(-(kappa / s2) * gain[..., None] * pull, uc_max)
+
+
+def bias_weights(lam_est, a_nu, nu, nu_recv, kappa: float, epsilon: float, bias_k: float, s2: float):
+    """a_bar_ij = kappa csch^2(lambda_hat_i - eps) (nu_i - nu'_j)^2 a_ij / sigma^2 with
+    lambda_hat_i = max(lambda2_i, k*eps): bounded by csch^2((k-1) eps) whatever the estimate does."""
+    lam_hat = np.maximum(lam_est, bias_k * epsilon)
+    g = csch2(lam_hat - epsilon)
+    return kappa * g[..., None] * (nu[..., :, None] - nu_recv) ** 2 * a_nu / s2
+
+
+def formation_control(diff, off_diff, in_range, abar, gain: float):
+    """u^f_i = -gain sum_{j in N_i} (1 + a_bar_ij) ((p_i - pbar_i) - (p_j - pbar_j)).
+
+    ``off_diff (..., n, m, 2)`` holds pbar_i - pbar_j; ``in_range`` marks the neighbours N_i.
+    """
+    wgt = np.where(in_range, 1.0 + abar, 0.0)
+    return -gain * np.einsum("...ij,...ijk->...ik", wgt, diff - off_diff)
+
+
+def obstacle_avoidance(p, obstacles, radius: float, gain: float):
+    """Bounded repulsion from point obstacles closer than ``radius``.
+
+    u_i = gain sum_o (1 - d_io/radius)^2 (p_i - o)/d_io for d_io < radius: at most ``gain`` per obstacle,
+    zero at the sensing edge with zero slope (no jump when an obstacle comes into view).
+    ``obstacles`` is ``(..., K, 2)`` (shared by the rows) or ``(..., n, K, 2)`` (per row, e.g. a robot's
+    sensed list or a candidate list padded with far-away points).
+    """
+    if obstacles.ndim == p.ndim:
+        obstacles = obstacles[..., None, :, :]
+    d = p[..., :, None, :] - obstacles
+    dist = np.sqrt(np.einsum("...k,...k->...", d, d))
+    near = (dist < radius) & (dist > 0.0)
+    mag = np.where(near, gain * (1.0 - dist / radius) ** 2 / np.where(near, dist, 1.0), 0.0)
+    return np.einsum("...ij,...ijk->...ik", mag, d)
+
+
+def lowpass_coefficient(bandwidth: float, dt: float) -> float:
+    """Exact zero-order-hold discretisation of H(s) = b/(s+b): u_f <- u_f + (1 - e^(-b dt)) (u - u_f)."""
+    return 1.0 - math.exp(-bandwidth * dt)
+
+
+def lowpass_step(uf: np.ndarray, u: np.ndarray, alpha: float) -> np.ndarray:
+    return uf + alpha * (u - uf)

@@ -1,0 +1,67 @@
+"""Communication graph: Gaussian edge weights with a hard range, Laplacian, lambda2, Fiedler vector.
+
+Shapes: positions ``(..., N, 2)``; weight matrices ``(..., N, N)``. A leading run axis is optional.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def sigma2(radio_range: float, delta: float) -> float:
+    """sigma^2 = R^2 / (2 ln(1/Delta)), chosen so that a weight at distance R equals Delta."""
+    return radio_range ** 2 / (2.0 * math.log(1.0 / delta))
+
+
+def pair_offsets(p_self: np.ndarray, p_nb: np.ndarray) -> np.ndarray:
+    """p_i - p_j for rows ``p_self (..., n, 2)`` against neighbours ``p_nb (..., n, m, 2)`` or ``(..., m, 2)``."""
+    if p_nb.ndim == p_self.ndim:  # full team: every row sees every robot
+        p_nb = p_nb[..., None, :, :]
+    return p_self[..., :, None, :] - p_nb
+
+
+def weights_from_offsets(diff: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
+    """a_ij = exp(-|d|^2 / (2 sigma^2)) if |d| <= R else 0, from offsets ``(..., n, m, 2)``.
+
+    Zero offsets (a robot with itself) get weight 0, so the diagonal of a full matrix is 0.
+    """
+    d2 = np.einsum("...k,...k->...", diff, diff)
+    a = np.exp(-d2 / (2.0 * s2))
+    return np.where((d2 <= radio_range ** 2) & (d2 > 0.0), a, 0.0)
+
+
+def weights(p: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
+    """Full weighted adjacency ``(..., N, N)`` of positions ``(..., N, 2)``."""
+    return weights_from_offsets(pair_offsets(p, p), radio_range, s2)
+
+
+def laplacian(a: np.ndarray) -> np.ndarray:
+    """L = D - A for adjacency ``(..., N, N)``."""
+    deg = a.sum(axis=-1)
+    lap = -a.copy()
+    idx = np.arange(a.shape[-1])
+    lap[..., idx, idx] += deg
+    return lap
+
+
+def lambda2(a: np.ndarray) -> np.ndarray:
+    """Algebraic connectivity (second smallest Laplacian eigenvalue) of ``(..., N, N)``; > 0 iff connected."""
+    return np.linalg.eigvalsh(laplacian(a))[..., 1]
+
+
+def fiedler(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lambda2, unit Fiedler vector) of ``(..., N, N)``; the vector's sign is arbitrary."""
+    vals, vecs = np.linalg.eigh(laplacian(a))
+    return vals[..., 1], vecs[..., :, 1]
+
+
+def lambda2_gradient(p: np.ndarray, a: np.ndarray, v2: np.ndarray, s2: float) -> np.ndarray:
+    """d lambda2 / d p_i = -sum_j a_ij (v_i - v_j)^2 (p_i - p_j) / sigma^2 for a unit Fiedler vector v2.
+
+    Valid where lambda2 is simple and no pair sits exactly at the range edge.
+    """
+    dv2 = (v2[..., :, None] - v2[..., None, :]) ** 2
+    diff = pair_offsets(p, p)
+    return -np.einsum("...ij,...ijk->...ik", a * dv2, diff) / s2

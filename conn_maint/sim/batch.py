@@ -1,0 +1,147 @@
+"""Vectorised batch simulator: many runs x N robots advanced together, no per-robot Python loop.
+
+State arrays carry a leading run axis: positions ``(R, N, 2)``, nu ``(R, N)``, z and w ``(R, N, 2)``,
+filter state ``(R, N, 2)``, held values ``(R, N, N)`` (receiver, sender). Each step calls the one
+``core.controller.law`` on the whole team, then integrates with forward Euler.
+
+Step k at t_k = k dt: weights from p_k; channel draws of step k corrupt nu_k as sent; the law gives the
+estimator rates and commands from the state at t_k; the filter output after step k is the applied
+u^c; p_{k+1} = p_k + dt (u^c_filtered + u^d), and likewise for nu, z, w.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import channel, controller, estimator, graph, metrics, scenario
+
+DRAW_BLOCK = 64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
+
+
+@dataclass
+class Trace:
+    """Decimated time series of the recorded runs (index r in ``runs``)."""
+    runs: list[int]
+    t: list = field(default_factory=list)             # [s]
+    positions: list = field(default_factory=list)     # (r, N, 2)
+    lambda2: list = field(default_factory=list)       # (r,)
+    estimates: list = field(default_factory=list)     # (r, N)
+    u_c: list = field(default_factory=list)           # (r, N, 2) raw
+    u_c_filtered: list = field(default_factory=list)  # (r, N, 2) applied
+
+    def arrays(self) -> dict:
+        return {k: np.asarray(getattr(self, k)) for k in
+                ("t", "positions", "lambda2", "estimates", "u_c", "u_c_filtered")}
+
+
+@dataclass
+class BatchResult:
+    cfg: object
+    seeds: np.ndarray
+    scenarios: list
+    connected: np.ndarray
+    min_lambda2: np.ndarray
+    t_disconnect: np.ndarray  # NaN where never disconnected
+    lambda2_final: np.ndarray
+    estimate_final: np.ndarray
+    formation_error_final: np.ndarray
+    hf_power_ratio: np.ndarray
+    trace: Trace | None = None
+
+    def summary(self) -> dict:
+        """The JSON summary of ``conn-maint sim --json``."""
+        runs = []
+        for i, s in enumerate(self.seeds):
+            runs.append(dict(
+                seed=int(s), connected=bool(self.connected[i]), min_lambda2=_num(self.min_lambda2[i]),
+                t_disconnect=_num(self.t_disconnect[i]), lambda2_final=_num(self.lambda2_final[i]),
+                estimate_final=_num(self.estimate_final[i]),
+                formation_error_final=_num(self.formation_error_final[i]),
+                hf_power_ratio=_num(self.hf_power_ratio[i])))
+        n = len(runs)
+        k = int(np.sum(~self.connected))
+        lo, hi = metrics.wilson_interval(k, n)
+        return dict(runs=runs, p_disconnect=dict(estimate=k / n if n else None, ci95=[lo, hi],
+                                                 disconnected=k, runs=n))
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return None if not np.isfinite(x) else x
+
+
+def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) -> BatchResult:
+    """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``."""
+    seeds = np.asarray(list(seeds), dtype=np.int64)
+    n_runs, n, steps, dt = len(seeds), cfg.robots, cfg.steps, cfg.dt
+    scen = [scenario.generate(cfg, int(s)) for s in seeds]
+    prm = controller.LawParams.from_config(cfg)
+    ch = cfg.channel
+    disturbed = ch.p_fail > 0.0 or ch.noise_var > 0.0
+    # Draw arrays are (block step, run, receiver, sender); sender scope has a receiver axis of 1.
+    keys = np.stack([channel.run_key(int(s)) for s in seeds])[None, :, None, None, :]
+    senders = np.arange(n)[None, None, None, :]
+    receivers = np.arange(n)[None, None, :, None] if ch.scope == "link" else channel.SENDER_SCOPE
+
+    p = np.stack([s.positions for s in scen])
+    nu, z, w = estimator.initial_state(np.stack([s.nu0 for s in scen]))
+    offsets = np.stack([s.offsets for s in scen])
+    obstacles = np.stack([s.obstacles for s in scen]) if cfg.obstacles.count else np.zeros((n_runs, 0, 2))
+    uf = np.zeros((n_runs, n, 2))
+    held = np.full((n_runs, n, n), ch.default_value)
+    no_fail = np.ones((n_runs, n, n), dtype=bool)
+
+    min_l2 = np.full(n_runs, np.inf)
+    t_disc = np.full(n_runs, np.nan)
+    hf = metrics.StreamingHF(steps, dt, (n_runs, n, 2))
+    trace = Trace(list(record_runs)) if len(record_runs) else None
+    rec = np.asarray(list(record_runs), dtype=int)
+
+    def observe(k, a):
+        l2 = graph.lambda2(a)
+        np.minimum(min_l2, l2, out=min_l2)
+        newly = (l2 <= metrics.CONNECTED_TOL) & np.isnan(t_disc)
+        t_disc[newly] = k * dt
+        return l2
+
+    u_fail = normal = None
+    for k in range(steps):
+        if disturbed:
+            j = k % DRAW_BLOCK
+            if j == 0:
+                blk = np.arange(k, min(k + DRAW_BLOCK, steps), dtype=np.uint64)[:, None, None, None]
+                u_fail, normal = channel.draws(keys, blk, senders, receivers)
+            nu_recv, usable, held_next = channel.receive(
+                nu[:, None, :], u_fail[j], normal[j], held, ch.p_fail, ch.noise_var, ch.policy,
+                ch.default_value)
+        else:
+            nu_recv, usable, held_next = np.broadcast_to(nu[:, None, :], (n_runs, n, n)), no_fail, held
+        out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, obstacles, uf)
+        if ch.policy == "hold" and disturbed:
+            held = np.where(out.in_range, held_next, held)
+        l2 = observe(k, out.a)
+        hf.add(out.u_c)
+        if trace is not None and k % record_every == 0:
+            trace.t.append(k * dt)
+            trace.positions.append(p[rec].copy())
+            trace.lambda2.append(l2[rec])
+            trace.estimates.append(out.lam_est[rec])
+            trace.u_c.append(out.u_c[rec])
+            trace.u_c_filtered.append(out.uf[rec])
+        p = p + dt * out.velocity
+        nu = nu + dt * out.nu_dot
+        z = z + dt * out.z_dot
+        w = w + dt * out.w_dot
+        uf = out.uf
+        if progress is not None and (k + 1) % 500 == 0:
+            progress(k + 1, steps)
+
+    l2_final = observe(steps, graph.weights(p, cfg.radio.range, cfg.sigma2))
+    return BatchResult(
+        cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(t_disc), min_lambda2=min_l2,
+        t_disconnect=t_disc, lambda2_final=l2_final,
+        estimate_final=estimator.lambda2_estimate(z, prm.gains).mean(axis=-1),
+        formation_error_final=metrics.formation_error(p, offsets), hf_power_ratio=hf.ratio(2 * n),
+        trace=trace)

@@ -1,0 +1,185 @@
+"""Slow, obviously-correct reference: one run, plain Python loops over robots and neighbours.
+
+Written from the equations (DESIGN.md section 2) with ``math`` on floats, independently of ``core``'s
+vectorised functions; it shares only the scenario generator and the configuration. Its Philox is a
+scalar implementation on Python ints. Tests hold the batch simulator to this to 1e-12.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core import metrics, scenario
+
+_MASK = 0xFFFFFFFF
+
+
+def philox4x32_scalar(ctr, key, rounds=10):
+    c0, c1, c2, c3 = ctr
+    k0, k1 = key
+    for r in range(rounds):
+        if r:
+            k0 = (k0 + 0x9E3779B9) & _MASK
+            k1 = (k1 + 0xBB67AE85) & _MASK
+        p0 = 0xD2511F53 * c0
+        p1 = 0xCD9E8D57 * c2
+        c0, c1, c2, c3 = ((p1 >> 32) ^ c1 ^ k0, p1 & _MASK, (p0 >> 32) ^ c3 ^ k1, p0 & _MASK)
+    return c0, c1, c2, c3
+
+
+def channel_key(seed):
+    w = np.random.SeedSequence([int(seed), 0x636F6E6E]).generate_state(2, dtype=np.uint32)
+    return int(w[0]), int(w[1])
+
+
+def draw(key, step, sender, receiver):
+    w0, w1, w2, _ = philox4x32_scalar((step & _MASK, step >> 32, sender, receiver), key)
+    u = w0 * 2.0 ** -32
+    ua = (w1 + 0.5) * 2.0 ** -32
+    ub = w2 * 2.0 ** -32
+    return u, math.sqrt(-2.0 * math.log(ua)) * math.cos(2.0 * math.pi * ub)
+
+
+def _csch2(x):
+    x = max(-300.0, min(300.0, x))
+    s = math.sinh(x)
+    return math.inf if s == 0.0 else 1.0 / (s * s)
+
+
+def _cap(v, limit):
+    n = math.hypot(v[0], v[1])
+    return [v[0] * limit / n, v[1] * limit / n] if n > limit else list(v)
+
+
+def _lambda2(pos, R, s2):
+    n = len(pos)
+    lap = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                d2 = (pos[i][0] - pos[j][0]) ** 2 + (pos[i][1] - pos[j][1]) ** 2
+                if 0.0 < d2 <= R * R:
+                    lap[i, j] = -math.exp(-d2 / (2 * s2))
+        lap[i, i] = -lap[i].sum()
+    return float(np.linalg.eigvalsh(lap)[1])
+
+
+def simulate(cfg, seed):
+    """One run; returns (metrics dict, per-step trace dict of numpy arrays)."""
+    sc = scenario.generate(cfg, seed)
+    n, dt, steps = cfg.robots, cfg.dt, cfg.steps
+    R, s2 = cfg.radio.range, cfg.sigma2
+    e, c, ch, ob = cfg.estimator, cfg.control, cfg.channel, cfg.obstacles
+    alpha = 1.0 - math.exp(-c.lowpass_bandwidth * dt) if c.lowpass else 1.0
+    key = channel_key(seed)
+    pos = [list(map(float, p)) for p in sc.positions]
+    off = [list(map(float, o)) for o in sc.offsets]
+    obst = [list(map(float, o)) for o in sc.obstacles]
+    nu = [float(v) for v in sc.nu0]
+    z = [[v, v * v] for v in nu]
+    w = [[0.0, 0.0] for _ in range(n)]
+    uf = [[0.0, 0.0] for _ in range(n)]
+    held = [[ch.default_value] * n for _ in range(n)]
+    disturbed = ch.p_fail > 0 or ch.noise_var > 0
+    x_cap = math.asinh(1.0 / math.sqrt(c.gain_cap))
+    tr = dict(positions=[], lambda2=[], estimates=[], u_c=[], u_c_filtered=[])
+
+    for k in range(steps):
+        # what each receiver i gets from each sender j this step
+        recv = [[0.0] * n for _ in range(n)]
+        usable = [[True] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(n):
+                if i == j:
+                    continue
+                if not disturbed:
+                    recv[i][j] = nu[j]
+                    continue
+                u, g = draw(key, k, j, i if ch.scope == "link" else 0xFFFFFFFF)
+                noise = math.sqrt(ch.noise_var) * g
+                failed = u < ch.p_fail
+                if ch.policy == "default":
+                    recv[i][j] = (ch.default_value if failed else nu[j]) + noise
+                elif ch.policy == "hold":
+                    recv[i][j] = held[i][j] if failed else nu[j] + noise
+                else:
+                    recv[i][j] = nu[j] + noise
+                    usable[i][j] = not failed
+        new = []
+        for i in range(n):
+            lam = (e.k3 / e.k2) * (1.0 - z[i][1])
+            lap_nu = 0.0
+            lap_z = [0.0, 0.0]
+            lap_w = [0.0, 0.0]
+            pull = [0.0, 0.0]
+            uform = [0.0, 0.0]
+            lam_hat = max(lam, c.bias_k * c.epsilon)
+            gbias = _csch2(lam_hat - c.epsilon)
+            for j in range(n):
+                if j == i:
+                    continue
+                dx, dy = pos[i][0] - pos[j][0], pos[i][1] - pos[j][1]
+                d2 = dx * dx + dy * dy
+                if not (0.0 < d2 <= R * R):
+                    continue
+                a = math.exp(-d2 / (2 * s2))
+                if ch.policy == "hold" and disturbed:
+                    held[i][j] = recv[i][j]
+                a_nu = a if usable[i][j] else 0.0
+                dnu = nu[i] - recv[i][j]
+                lap_nu += a_nu * dnu
+                for q in range(2):
+                    lap_z[q] += a * (z[i][q] - z[j][q])
+                    lap_w[q] += a * (w[i][q] - w[j][q])
+                pull[0] += a_nu * dnu * dnu * dx
+                pull[1] += a_nu * dnu * dnu * dy
+                abar = c.kappa * gbias * dnu * dnu * a_nu / s2
+                ex = dx - (off[i][0] - off[j][0])
+                ey = dy - (off[i][1] - off[j][1])
+                uform[0] -= cfg.formation.gain * (1.0 + abar) * ex
+                uform[1] -= cfg.formation.gain * (1.0 + abar) * ey
+            xg = lam - c.epsilon
+            gain = min(_csch2(xg), c.gain_cap)
+            if c.below_epsilon == "saturate" and xg <= x_cap:
+                gain = c.gain_cap
+            uc = _cap([-(c.kappa / s2) * gain * pull[0], -(c.kappa / s2) * gain * pull[1]], c.uc_max)
+            uobs = [0.0, 0.0]
+            for o in obst:
+                dx, dy = pos[i][0] - o[0], pos[i][1] - o[1]
+                dist = math.hypot(dx, dy)
+                if 0.0 < dist < ob.sensing_radius:
+                    m = ob.gain * (1.0 - dist / ob.sensing_radius) ** 2 / dist
+                    uobs[0] += m * dx
+                    uobs[1] += m * dy
+            ud = _cap([uform[0] + cfg.migration.vx + uobs[0], uform[1] + cfg.migration.vy + uobs[1]], c.u_max)
+            ufn = [uf[i][q] + alpha * (uc[q] - uf[i][q]) for q in range(2)] if alpha < 1.0 else uc
+            nu_dot = -e.k1 * z[i][0] - e.k2 * lap_nu - e.k3 * (z[i][1] - 1.0) * nu[i]
+            s = [nu[i], nu[i] * nu[i]]
+            z_dot = [e.gamma * (s[q] - z[i][q]) - e.kp * lap_z[q] + e.ki * lap_w[q] for q in range(2)]
+            w_dot = [-e.ki * lap_z[q] for q in range(2)]
+            new.append((lam, uc, ufn, ud, nu_dot, z_dot, w_dot))
+        tr["positions"].append([p[:] for p in pos])
+        tr["lambda2"].append(_lambda2(pos, R, s2))
+        tr["estimates"].append([x[0] for x in new])
+        tr["u_c"].append([x[1] for x in new])
+        tr["u_c_filtered"].append([x[2] for x in new])
+        for i, (lam, uc, ufn, ud, nu_dot, z_dot, w_dot) in enumerate(new):
+            pos[i] = [pos[i][q] + dt * (ufn[q] + ud[q]) for q in range(2)]
+            nu[i] = nu[i] + dt * nu_dot
+            z[i] = [z[i][q] + dt * z_dot[q] for q in range(2)]
+            w[i] = [w[i][q] + dt * w_dot[q] for q in range(2)]
+            uf[i] = ufn
+
+    trace = {k: np.asarray(v) for k, v in tr.items()}
+    l2 = np.append(trace["lambda2"], _lambda2(pos, R, s2))
+    bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
+    final_est = [(e.k3 / e.k2) * (1.0 - z[i][1]) for i in range(n)]
+    out = dict(
+        seed=int(seed), connected=len(bad) == 0, min_lambda2=float(l2.min()),
+        t_disconnect=float(bad[0] * dt) if len(bad) else None, lambda2_final=float(l2[-1]),
+        estimate_final=float(np.mean(final_est)),
+        formation_error_final=float(metrics.formation_error(np.asarray(pos), sc.offsets)),
+        hf_power_ratio=metrics.hf_ratio_from_fft(trace["u_c"], dt))
+    return out, trace
