@@ -87,6 +87,27 @@ def obstacle_avoidance(p, obstacles, radius: float, gain: float):
     return np.einsum("...ij,...ijk->...ik", mag, d)
 
 
+FAR_AWAY = 1e12  # padding for candidate lists: never within any sensing radius
+
+
+def obstacle_candidates(p, obstacles, radius: float):
+    """Per row, the obstacles closer than ``radius``: ``(..., n, C, 2)``, padded with far-away points.
+
+    ``p (..., n, 2)``, ``obstacles (..., K, 2)``. Obstacles keep their index order, so a sum over the
+    candidates adds the same terms in the same order as a sum over all obstacles (plus exact zeros).
+    Used by the world (what robot i senses) and by the batch simulator (a list valid for several steps
+    when ``radius`` = sensing radius + the distance a robot can travel meanwhile).
+    """
+    d = p[..., :, None, :] - obstacles[..., None, :, :]
+    near = np.einsum("...k,...k->...", d, d) < radius * radius
+    c = max(int(near.sum(axis=-1).max(initial=0)), 1)
+    idx = np.argsort(~near, axis=-1, kind="stable")[..., :c]
+    full = np.broadcast_to(obstacles[..., None, :, :], near.shape + (2,))
+    cand = np.take_along_axis(full, idx[..., None], axis=-2)
+    valid = np.take_along_axis(near, idx, axis=-1)
+    return np.where(valid[..., None], cand, FAR_AWAY)
+
+
 def lowpass_coefficient(bandwidth: float, dt: float) -> float:
     """Exact zero-order-hold discretisation of H(s) = b/(s+b): u_f <- u_f + (1 - e^(-b dt)) (u - u_f)."""
     return 1.0 - math.exp(-bandwidth * dt)

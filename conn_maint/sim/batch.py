@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import channel, controller, estimator, graph, metrics, scenario
+from ..core import channel, control, controller, estimator, graph, metrics, scenario
 
 DRAW_BLOCK = 64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
 
@@ -106,8 +106,15 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) 
         t_disc[newly] = k * dt
         return l2
 
+    # Candidate obstacles per robot, exact for `refresh` steps: nobody moves faster than speed_bound.
+    reach = 1.0  # [m] travel allowed between refreshes
+    refresh = max(1, int(reach / (prm.speed_bound * dt)))
+    sense = cfg.obstacles.sensing_radius + prm.speed_bound * dt * refresh
+
     u_fail = normal = None
     for k in range(steps):
+        if k % refresh == 0:
+            near = control.obstacle_candidates(p, obstacles, sense)
         if disturbed:
             j = k % DRAW_BLOCK
             if j == 0:
@@ -118,7 +125,7 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) 
                 ch.default_value)
         else:
             nu_recv, usable, held_next = np.broadcast_to(nu[:, None, :], (n_runs, n, n)), no_fail, held
-        out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, obstacles, uf)
+        out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, near, uf)
         if ch.policy == "hold" and disturbed:
             held = np.where(out.in_range, held_next, held)
         l2 = observe(k, out.a)

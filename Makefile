@@ -1,0 +1,37 @@
+# The README's two commands are `make run` and `make test`; both set up .venv/ first when needed.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+.PHONY: setup run test colcon-check bench clean
+
+setup: $(STAMP)
+
+# Re-run pip only when the pins or the package metadata change (fast when nothing changed).
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(VENV)/bin/python -m pip install --quiet -r requirements.txt
+	$(VENV)/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+run: $(STAMP)
+	mkdir -p $(OUT)
+	$(VENV)/bin/conn-maint sim --scenario config/default.yaml --out $(OUT)/default.mcap --summary-out $(OUT)/summary.json
+	@echo "record:  $(OUT)/default.mcap"
+	@echo "summary: $(OUT)/summary.json"
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest -q test
+
+# Build the package with colcon in a throw-away workspace, as on a Jazzy machine, and check that the
+# console scripts land where `ros2 run conn_maint <exe>` looks for them.
+colcon-check: $(STAMP)
+	bash .ci/colcon_check.sh
+
+bench: $(STAMP)
+	$(VENV)/bin/conn-maint bench sim
+
+clean:
+	rm -rf $(VENV) $(OUT) build install log

@@ -1,0 +1,101 @@
+"""conn-maint bench sim: throughput of the batch simulator against the per-robot reference, the projected
+time of the paper's full grid on this machine, and peak memory of a large batch. Figures are measured
+side by side in one invocation (machines here are noisy); nothing is asserted."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import resource
+import time
+
+HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
+
+GRID_P_FAIL = 15   # 0, 0.05, ..., 0.70
+GRID_NOISE = 6     # 0, 0.1, 0.3, 0.5, 1.0, 5.0
+GRID_ROBOTS = range(3, 11)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("target", choices=["sim"], help="what to benchmark")
+    parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
+    parser.add_argument("--steps", type=int, default=200, help="steps per measurement")
+    parser.add_argument("--ref-steps", type=int, default=20, help="steps of the reference measurement")
+    parser.add_argument("--seeds-per-cell", type=int, default=100, help="seeds per grid cell (projection)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel processes assumed "
+                        "and measured for the grid projection")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cfg(robots=5, steps=200, **sets):
+    from ..core import config
+    base = config.Config()
+    return config.load(None, {"robots": robots, "duration": steps * base.dt, **sets})
+
+
+def _rate_batch(cfg, runs: int) -> float:
+    from ..sim import batch
+    t = time.perf_counter()
+    batch.simulate(cfg, range(runs))
+    return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
+
+
+def _rate_reference(cfg) -> float:
+    from ..sim import reference
+    t = time.perf_counter()
+    reference.simulate(cfg, 0)
+    return cfg.robots * cfg.steps / (time.perf_counter() - t)
+
+
+def _grid_probe(args):
+    robots, runs, steps = args
+    cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3, "channel.noise_var": 0.5})
+    return robots, _rate_batch(cfg, runs)
+
+
+def _memory_probe(args):
+    runs, robots, steps = args
+    _rate_batch(_cfg(robots, steps), runs)
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB -> MiB on Linux
+
+
+def main(args) -> int:
+    from ..core import config
+    full = config.Config()
+    cfg = _cfg(5, args.steps)
+    batch_rate = _rate_batch(cfg, args.runs)
+    ref_rate = _rate_reference(_cfg(5, args.ref_steps))
+
+    # Grid projection: every worker measures the same cells at once, so contention is included.
+    jobs = [(n, args.seeds_per_cell, args.steps) for n in GRID_ROBOTS]
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(args.workers) as pool:
+        per_worker = {}
+        for n in GRID_ROBOTS:
+            rates = pool.map(_grid_probe, [jobs[n - GRID_ROBOTS.start]] * args.workers)
+            per_worker[n] = sum(r for _, r in rates) / len(rates)
+    cells = GRID_P_FAIL * GRID_NOISE
+    grid_seconds = sum(cells * args.seeds_per_cell * n * full.steps / per_worker[n] for n in GRID_ROBOTS)
+    grid_seconds /= args.workers
+    with ctx.Pool(1) as pool:
+        peak_mib = pool.map(_memory_probe, [(1024, 10, 20)])[0]
+
+    out = dict(
+        batch_robot_steps_per_s=batch_rate, reference_robot_steps_per_s=ref_rate, ratio=batch_rate / ref_rate,
+        batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
+        grid_projection=dict(robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1], p_fail_values=GRID_P_FAIL,
+                             noise_values=GRID_NOISE, seeds_per_cell=args.seeds_per_cell,
+                             duration_s=full.duration, dt=full.dt, workers=args.workers,
+                             robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
+                             projected_minutes=grid_seconds / 60.0),
+        memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, {cfg.obstacles.count} obstacles)")
+        print(f"reference: {ref_rate:12.0f} robot-steps/s   ratio {batch_rate / ref_rate:.0f}x")
+        print(f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {args.seeds_per_cell} seeds, "
+              f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: {grid_seconds / 60:.1f} min")
+        print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
+    return 0

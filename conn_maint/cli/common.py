@@ -1,0 +1,89 @@
+"""Arguments and checks shared by the verbs that take a scenario."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ..core import config, scenario
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad input: reported on one line, exit code 2."""
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("scenario")
+    g.add_argument("--scenario", metavar="FILE", help="YAML scenario (default: built-in reference scenario, "
+                   "identical to config/default.yaml)")
+    g.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a dotted key, e.g. --set channel.p_fail=0.3 (repeatable)")
+    g.add_argument("--robots", type=int, help="= --set robots=N")
+    g.add_argument("--p-fail", type=float, help="= --set channel.p_fail=P")
+    g.add_argument("--noise-var", type=float, help="= --set channel.noise_var=ETA (a variance)")
+    g.add_argument("--obstacles", type=int, help="= --set obstacles.count=K")
+    g.add_argument("--duration", type=float, help="= --set duration=T [s]")
+    g.add_argument("--dt", type=float, help="= --set dt=DT [s]")
+    g.add_argument("--seed", type=int, help="= --set seed=S")
+    g.add_argument("--ideal", action="store_true", help="ideal agents: no low-pass filter on u^c")
+
+
+_FLAGS = {"robots": "robots", "p_fail": "channel.p_fail", "noise_var": "channel.noise_var",
+          "obstacles": "obstacles.count", "duration": "duration", "dt": "dt", "seed": "seed"}
+
+
+def resolve_config(args) -> tuple[config.Config, str | None]:
+    """The validated configuration and the scenario file's text (if any); raises UsageError."""
+    try:
+        overrides = dict(config.parse_set(s) for s in args.sets)
+        for attr, key in _FLAGS.items():
+            if getattr(args, attr) is not None:
+                overrides[key] = getattr(args, attr)
+        if args.ideal:
+            overrides["control.lowpass"] = False
+        text = config.read_scenario_text(args.scenario) if args.scenario else None
+        cfg = config.load(args.scenario, overrides)
+        scenario.generate(cfg)  # a placement that cannot be drawn is bad input, found before any work
+    except (config.ConfigError, scenario.ScenarioError) as exc:
+        raise UsageError(str(exc)) from None
+    return cfg, text
+
+
+def check_writable(path: str) -> Path:
+    """Fail before the work starts if an output cannot be written."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise UsageError(f"output {path!r}: is a directory")
+    if not parent.is_dir():
+        raise UsageError(f"output {path!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UsageError(f"output {path!r}: not writable")
+    return p
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v} must be >= 1")
+    return v
+
+
+def progress_printer(label: str):
+    """A progress callback writing one updating line to a terminal's stderr; silent otherwise."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(done, total):
+        sys.stderr.write(f"\r{label}: step {done}/{total} ({100 * done / total:.0f} %)")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show

@@ -1,0 +1,1 @@
+"""ROS 2 MCAP recording and reading, without ROS."""

@@ -1,0 +1,118 @@
+"""ROS 2 bags in MCAP, written and read without ROS.
+
+The container is written with ``mcap``; message definitions (``ros2msg``) and CDR serialisation
+come from the ``rosbags`` type store of ROS 2 Jazzy, so schemas are exactly Jazzy's and no message
+definition is written by hand. Each channel carries ``offered_qos_profiles`` as rosbag2 (Jazzy)
+writes it. The resolved configuration goes into a metadata record ``conn_maint`` (key
+``config_json``) and the scenario into an attachment, so a file alone reproduces its run.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterator
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from rosbags.typesys import Stores, get_typestore
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+METADATA_NAME = "conn_maint"
+SCENARIO_ATTACHMENT = "scenario.yaml"
+
+_INFINITE = "    sec: 9223372036\n    nsec: 854775807\n"
+
+
+def qos_yaml(reliable: bool, depth: int = 10, transient_local: bool = False) -> str:
+    """The ``offered_qos_profiles`` string rosbag2 (Jazzy) stores per channel."""
+    return (f"- history: keep_last\n  depth: {depth}\n"
+            f"  reliability: {'reliable' if reliable else 'best_effort'}\n"
+            f"  durability: {'transient_local' if transient_local else 'volatile'}\n"
+            f"  deadline:\n{_INFINITE}  lifespan:\n{_INFINITE}  liveliness: automatic\n"
+            f"  liveliness_lease_duration:\n{_INFINITE}  avoid_ros_namespace_conventions: false\n")
+
+
+def msg(typename: str, **fields: Any):
+    """A rosbags message object of ``typename`` (e.g. ``std_msgs/msg/Float64``)."""
+    return TYPESTORE.types[typename](**fields)
+
+
+def stamp(t_ns: int):
+    return msg("builtin_interfaces/msg/Time", sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def header(t_ns: int, frame_id: str = "map"):
+    return msg("std_msgs/msg/Header", stamp=stamp(t_ns), frame_id=frame_id)
+
+
+class BagWriter:
+    """Write a ROS 2 MCAP bag: ``add_topic`` once per topic, then ``write``; ``close`` finalises."""
+
+    def __init__(self, path: str | Path, chunk_size: int = 1 << 20):
+        self.path = Path(path)
+        self._fh = open(self.path, "wb")
+        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._w.start(profile="ros2", library="conn_maint")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._seq: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+
+    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10) -> None:
+        if typename not in self._schemas:
+            text, _ = TYPESTORE.generate_msgdef(typename, ros_version=2)
+            self._schemas[typename] = self._w.register_schema(
+                name=typename, encoding="ros2msg", data=text.encode())
+        cid = self._w.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename],
+                                       metadata={"offered_qos_profiles": qos_yaml(reliable, depth)})
+        self._channels[topic] = (cid, typename)
+        self._seq[topic] = 0
+        self.counts[topic] = 0
+
+    def write(self, topic: str, message, t_ns: int) -> None:
+        cid, typename = self._channels[topic]
+        data = TYPESTORE.serialize_cdr(message, typename)
+        self._w.add_message(channel_id=cid, log_time=int(t_ns), publish_time=int(t_ns), data=bytes(data),
+                            sequence=self._seq[topic])
+        self._seq[topic] += 1
+        self.counts[topic] += 1
+
+    def add_run_info(self, config_json: str, scenario_text: str, **extra: str) -> None:
+        self._w.add_metadata(METADATA_NAME, {"config_json": config_json, **extra})
+        self._w.add_attachment(create_time=0, log_time=0, name=SCENARIO_ATTACHMENT, media_type="application/yaml",
+                               data=scenario_text.encode())
+
+    def close(self) -> None:
+        self._w.finish()
+        self._fh.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def read_messages(path: str | Path, topics=None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log_time ns, decoded message) in log-time order, decoded with mcap-ros2-support."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+            yield channel.topic, message.log_time, decoded
+
+
+def read_run_info(path: str | Path) -> dict:
+    """The ``conn_maint`` metadata (config as a dict) and the scenario attachment of a bag."""
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        fh.seek(0)
+        attachments = {a.name: a.data.decode() for a in make_reader(fh).iter_attachments()}
+    info = meta.get(METADATA_NAME)
+    if info is None:
+        raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record: not a conn_maint recording")
+    return dict(config=json.loads(info["config_json"]), metadata=info,
+                scenario=attachments.get(SCENARIO_ATTACHMENT))

@@ -1,0 +1,127 @@
+"""Graph: Laplacian properties (hypothesis), lambda2 against analytic values and scipy, the gradient."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from conn_maint.core import graph
+
+
+def sym_weights(n, draw_vals, mask):
+    a = np.triu(draw_vals * mask, 1)
+    return a + a.T
+
+
+@st.composite
+def weighted_graphs(draw, min_n=2, max_n=8):
+    n = draw(st.integers(min_n, max_n))
+    vals = draw(arrays(float, (n, n), elements=st.floats(0.05, 1.0)))
+    mask = draw(arrays(bool, (n, n)))
+    return sym_weights(n, vals, mask)
+
+
+def connected(a):
+    n = len(a)
+    seen, todo = {0}, [0]
+    while todo:
+        i = todo.pop()
+        for j in np.nonzero(a[i] > 0)[0]:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    return len(seen) == n
+
+
+@settings(max_examples=60, deadline=None)
+@given(weighted_graphs())
+def test_laplacian_is_symmetric_with_zero_row_sums(a):
+    lap = graph.laplacian(a)
+    assert np.allclose(lap, lap.T)
+    assert np.allclose(lap.sum(axis=1), 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(weighted_graphs())
+def test_lambda2_nonnegative_and_positive_iff_connected(a):
+    l2 = graph.lambda2(a)
+    assert l2 >= -1e-12
+    assert (l2 > 1e-9) == connected(a)
+
+
+@settings(max_examples=60, deadline=None)
+@given(weighted_graphs(), st.data())
+def test_adding_an_edge_never_lowers_lambda2(a, data):
+    n = len(a)
+    i = data.draw(st.integers(0, n - 1))
+    j = data.draw(st.integers(0, n - 1).filter(lambda x: x != i))
+    w = data.draw(st.floats(0.01, 1.0))
+    b = a.copy()
+    b[i, j] += w
+    b[j, i] += w
+    assert graph.lambda2(b) >= graph.lambda2(a) - 1e-10
+
+
+@settings(max_examples=40, deadline=None)
+@given(weighted_graphs(), st.randoms())
+def test_permutation_changes_nothing(a, rnd):
+    perm = list(range(len(a)))
+    rnd.shuffle(perm)
+    assert graph.lambda2(a[np.ix_(perm, perm)]) == pytest.approx(graph.lambda2(a), abs=1e-10)
+
+
+def unit(n, edges):
+    a = np.zeros((n, n))
+    for i, j in edges:
+        a[i, j] = a[j, i] = 1.0
+    return a
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 8])
+def test_analytic_lambda2(n):
+    path = unit(n, [(i, i + 1) for i in range(n - 1)])
+    assert graph.lambda2(path) == pytest.approx(2 * (1 - math.cos(math.pi / n)))
+    complete = unit(n, [(i, j) for i in range(n) for j in range(i + 1, n)])
+    assert graph.lambda2(complete) == pytest.approx(n)
+    star = unit(n, [(0, j) for j in range(1, n)])
+    assert graph.lambda2(star) == pytest.approx(1.0 if n > 2 else 2.0)
+    if n >= 3:
+        ring = unit(n, [(i, (i + 1) % n) for i in range(n)])
+        assert graph.lambda2(ring) == pytest.approx(2 * (1 - math.cos(2 * math.pi / n)))
+
+
+def test_lambda2_matches_scipy_on_random_batches():
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-10, 10, (50, 6, 2))
+    a = graph.weights(p, 16.0, graph.sigma2(16.0, 0.2))
+    for k in range(50):
+        lap = np.diag(a[k].sum(1)) - a[k]
+        assert graph.lambda2(a)[k] == pytest.approx(scipy.linalg.eigh(lap, eigvals_only=True)[1], abs=1e-12)
+
+
+def test_weights_meet_delta_at_range_and_vanish_beyond():
+    s2 = graph.sigma2(16.0, 0.2)
+    p = np.array([[0.0, 0.0], [16.0, 0.0], [0.0, 16.0 + 1e-9], [3.0, 4.0]])
+    a = graph.weights(p, 16.0, s2)
+    assert a[0, 1] == pytest.approx(0.2)
+    assert a[0, 2] == 0.0
+    assert a[0, 3] == pytest.approx(math.exp(-25 / (2 * s2)))
+    assert np.all(np.diag(a) == 0.0)
+
+
+def test_lambda2_gradient_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    s2 = graph.sigma2(16.0, 0.2)
+    p = rng.uniform(-5, 5, (5, 2))
+    l2, v = graph.fiedler(graph.weights(p, 16.0, s2))
+    grad = graph.lambda2_gradient(p, graph.weights(p, 16.0, s2), v, s2)
+    h = 1e-6
+    for i in range(5):
+        for k in range(2):
+            dp = np.zeros_like(p)
+            dp[i, k] = h
+            fd = (graph.lambda2(graph.weights(p + dp, 16.0, s2)) - graph.lambda2(graph.weights(p - dp, 16.0, s2))) / (2 * h)
+            assert grad[i, k] == pytest.approx(fd, rel=1e-5, abs=1e-8)

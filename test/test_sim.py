@@ -1,0 +1,72 @@
+"""Batch simulator: equal to the per-robot reference, deterministic per seed, streaming spectrum exact."""
+
+import numpy as np
+import pytest
+
+from conn_maint.core import config, metrics
+from conn_maint.sim import batch, reference
+
+CASES = [
+    {},
+    {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
+    {"channel.p_fail": 0.4, "channel.scope": "link", "channel.policy": "hold", "channel.noise_var": 0.1},
+    {"channel.p_fail": 0.5, "channel.policy": "drop", "control.lowpass": False, "control.below_epsilon": "saturate"},
+    {"robots": 4, "channel.p_fail": 0.2, "channel.noise_var": 1.0, "obstacles.count": 400},
+]
+
+
+@pytest.mark.parametrize("overrides", CASES)
+def test_batch_equals_reference(overrides):
+    cfg = config.load(None, {"duration": 0.25, **overrides})
+    seeds = [11, 12]
+    res = batch.simulate(cfg, seeds, record_runs=[0, 1], record_every=1)
+    tr = res.trace.arrays()
+    summary = res.summary()["runs"]
+    for r, seed in enumerate(seeds):
+        ref_metrics, ref = reference.simulate(cfg, seed)
+        for key in ("positions", "lambda2", "estimates", "u_c", "u_c_filtered"):
+            np.testing.assert_allclose(tr[key][:, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
+        for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio"):
+            assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key
+        assert summary[r]["connected"] == ref_metrics["connected"]
+
+
+def test_same_seed_same_result_whatever_the_batch():
+    cfg = config.load(None, {"duration": 0.5, "channel.p_fail": 0.3, "channel.noise_var": 0.5})
+    a = batch.simulate(cfg, [5, 6, 7]).summary()["runs"]
+    b = batch.simulate(cfg, [5, 6, 7]).summary()["runs"]
+    assert a == b
+    c = batch.simulate(cfg, [7]).summary()["runs"][0]
+    for key in ("min_lambda2", "lambda2_final", "estimate_final"):
+        assert c[key] == pytest.approx(a[2][key], abs=1e-9)
+
+
+def test_streaming_spectrum_equals_fft():
+    rng = np.random.default_rng(0)
+    steps, dt = 1234, 1e-3
+    u = rng.normal(size=(steps, 3, 4, 2)) + np.sin(2 * np.pi * 3 * np.arange(steps) * dt)[:, None, None, None]
+    hf = metrics.StreamingHF(steps, dt, (3, 4, 2), block=100)
+    for k in range(steps):
+        hf.add(u[k])
+    got = hf.ratio(8)
+    for r in range(3):
+        assert got[r] == pytest.approx(metrics.hf_ratio_from_fft(u[:, r], dt), abs=1e-12)
+
+
+def test_hf_ratio_of_pure_tones():
+    dt, n = 1e-3, 5000
+    t = np.arange(n) * dt
+    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 2 * t)[:, None], dt) == pytest.approx(0.0, abs=1e-9)
+    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 50 * t)[:, None], dt) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_summary_fields_and_wilson_interval():
+    cfg = config.load(None, {"duration": 0.05})
+    s = batch.simulate(cfg, [0, 1, 2]).summary()
+    assert set(s["runs"][0]) == {"seed", "connected", "min_lambda2", "t_disconnect", "lambda2_final",
+                                 "estimate_final", "formation_error_final", "hf_power_ratio"}
+    assert s["p_disconnect"]["runs"] == 3
+    lo, hi = metrics.wilson_interval(0, 3)
+    assert lo == 0.0 and hi == pytest.approx(0.5614970317550454)
+    lo, hi = metrics.wilson_interval(50, 100)
+    assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)
