@@ -15,8 +15,7 @@ def test_connectivity_control_is_kappa_gain_times_lambda2_gradient():
     p = rng.uniform(-6, 6, (5, 2))
     a = graph.weights(p, 16.0, S2)
     l2, v = graph.fiedler(a)
-    diff = graph.pair_offsets(p, p)
-    u = control.connectivity_control(diff, a, v, np.broadcast_to(v[None, :], (5, 5)), np.full(5, 2.0), 0.5,
+    u = control.connectivity_control(p, p, a, v, np.broadcast_to(v[None, :], (5, 5)), np.full(5, 2.0), 0.5,
                                      S2, uc_max=1e9)
     h = 1e-6
     for i in range(5):
@@ -84,7 +83,6 @@ def test_candidate_lists_give_the_same_repulsion():
 def test_formation_term_vanishes_in_formation():
     off = np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
     p = off + np.array([3.0, -2.0])
-    diff = graph.pair_offsets(p, p)
-    u = control.formation_control(diff, graph.pair_offsets(off, off), np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
+    u = control.formation_control(p - off, p - off, np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
                                   np.zeros((3, 3)), 1.0)
     assert u == pytest.approx(np.zeros((3, 2)), abs=1e-12)

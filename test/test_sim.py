@@ -26,7 +26,8 @@ def test_batch_equals_reference(overrides):
         ref_metrics, ref = reference.simulate(cfg, seed)
         for key in ("positions", "lambda2", "estimates", "u_c", "u_c_filtered"):
             np.testing.assert_allclose(tr[key][:, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
-        for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio"):
+        for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio",
+                    "estimate_spread_mean"):
             assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key
         assert summary[r]["connected"] == ref_metrics["connected"]
 
@@ -64,9 +65,44 @@ def test_summary_fields_and_wilson_interval():
     cfg = config.load(None, {"duration": 0.05})
     s = batch.simulate(cfg, [0, 1, 2]).summary()
     assert set(s["runs"][0]) == {"seed", "connected", "min_lambda2", "t_disconnect", "lambda2_final",
-                                 "estimate_final", "formation_error_final", "hf_power_ratio"}
+                                 "estimate_final", "formation_error_final", "hf_power_ratio",
+                                 "estimate_spread_mean"}
     assert s["p_disconnect"]["runs"] == 3
     lo, hi = metrics.wilson_interval(0, 3)
     assert lo == 0.0 and hi == pytest.approx(0.5614970317550454)
     lo, hi = metrics.wilson_interval(50, 100)
     assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+
+
+def test_mixed_channel_batch_equals_separate_runs():
+    cfg = config.load(None, {"duration": 0.4})
+    cells = [(0.0, 0.0), (0.3, 0.5), (0.6, 0.0), (0.0, 5.0)]
+    pf = [c[0] for c in cells for _ in range(2)]
+    nv = [c[1] for c in cells for _ in range(2)]
+    seeds = [1, 2] * len(cells)
+    mixed = batch.simulate(cfg, seeds, p_fail=pf, noise_var=nv).summary()["runs"]
+    for i, (p, eta) in enumerate(cells):
+        alone = batch.simulate(cfg.replace(**{"channel.p_fail": p, "channel.noise_var": eta}), [1, 2]).summary()["runs"]
+        for j in range(2):
+            for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio"):
+                assert mixed[2 * i + j][key] == pytest.approx(alone[j][key], abs=1e-9), (p, eta, key)
+
+
+def test_lambda2_monitor_equals_solving_every_step():
+    rng = np.random.default_rng(8)
+    from conn_maint.core import graph
+    p = rng.uniform(-6, 6, (20, 5, 2))
+    mon = batch.Lambda2Monitor(20, 0.1)
+    brute_min = np.full(20, np.inf)
+    first = np.full(20, np.nan)
+    for k in range(300):
+        p = p + rng.normal(scale=0.3, size=p.shape) + np.where(np.arange(5) == 0, 0.05, 0.0)[None, :, None]
+        a = graph.weights(p, 16.0, graph.sigma2(16.0, 0.2))
+        mon.observe(k, a)
+        l2 = graph.lambda2(a)
+        brute_min = np.minimum(brute_min, l2)
+        first[np.isnan(first) & (l2 <= 1e-9)] = k * 0.1
+    np.testing.assert_allclose(mon.min, brute_min, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(np.isnan(mon.t_disconnect), np.isnan(first))
+    np.testing.assert_allclose(mon.t_disconnect[~np.isnan(first)], first[~np.isnan(first)])
+    assert np.any(~np.isnan(first)) and mon.solves < 20 * 300  # the test exercises disconnection and skipping

@@ -10,6 +10,8 @@ import os
 import resource
 import time
 
+import numpy as np
+
 HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
 
 GRID_P_FAIL = 15   # 0, 0.05, ..., 0.70
@@ -20,9 +22,11 @@ GRID_ROBOTS = range(3, 11)
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=["sim"], help="what to benchmark")
     parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
-    parser.add_argument("--steps", type=int, default=200, help="steps per measurement")
-    parser.add_argument("--ref-steps", type=int, default=20, help="steps of the reference measurement")
+    parser.add_argument("--steps", type=int, default=1000, help="steps of the batch measurement")
+    parser.add_argument("--ref-steps", type=int, default=100, help="steps of the reference measurement")
     parser.add_argument("--seeds-per-cell", type=int, default=100, help="seeds per grid cell (projection)")
+    parser.add_argument("--grid-steps", type=int, default=None, help="steps of each grid probe (default: the "
+                        "whole mission, so the projection sees the mission's mix of quiet and busy phases)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel processes assumed "
                         "and measured for the grid projection")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -48,10 +52,18 @@ def _rate_reference(cfg) -> float:
     return cfg.robots * cfg.steps / (time.perf_counter() - t)
 
 
+GRID_ETA = (0.0, 0.1, 0.3, 0.5, 1.0, 5.0)
+
+
 def _grid_probe(args):
-    robots, runs, steps = args
-    cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3, "channel.noise_var": 0.5})
-    return robots, _rate_batch(cfg, runs)
+    """One batch as a sweep runs it: the six eta cells of one p_fail value, seeds_per_cell each."""
+    from ..sim import batch
+    robots, seeds_per_cell, steps = args
+    cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3})
+    eta = np.repeat(GRID_ETA, seeds_per_cell)
+    t = time.perf_counter()
+    batch.simulate(cfg, np.tile(np.arange(seeds_per_cell), len(GRID_ETA)), noise_var=eta)
+    return robots, len(eta) * robots * cfg.steps / (time.perf_counter() - t)
 
 
 def _memory_probe(args):
@@ -68,7 +80,8 @@ def main(args) -> int:
     ref_rate = _rate_reference(_cfg(5, args.ref_steps))
 
     # Grid projection: every worker measures the same cells at once, so contention is included.
-    jobs = [(n, args.seeds_per_cell, args.steps) for n in GRID_ROBOTS]
+    grid_steps = args.grid_steps or full.steps
+    jobs = [(n, args.seeds_per_cell, grid_steps) for n in GRID_ROBOTS]
     ctx = mp.get_context("spawn")
     with ctx.Pool(args.workers) as pool:
         per_worker = {}
@@ -84,9 +97,12 @@ def main(args) -> int:
     out = dict(
         batch_robot_steps_per_s=batch_rate, reference_robot_steps_per_s=ref_rate, ratio=batch_rate / ref_rate,
         batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
+        reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
         grid_projection=dict(robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1], p_fail_values=GRID_P_FAIL,
                              noise_values=GRID_NOISE, seeds_per_cell=args.seeds_per_cell,
                              duration_s=full.duration, dt=full.dt, workers=args.workers,
+                             probe=f"per N: one batch of {len(GRID_ETA)} eta cells x {args.seeds_per_cell} seeds, "
+                                   f"p_fail 0.3, {grid_steps} steps, all workers at once",
                              robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
                              projected_minutes=grid_seconds / 60.0),
         memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib))

@@ -59,18 +59,18 @@ def draws(key: np.ndarray, step, sender, receiver):
     return u_fail, normal
 
 
-def receive(nu_sent, u_fail, normal, held, p_fail: float, noise_var: float, policy: str,
-            default_value: float):
+def receive(nu_sent, u_fail, normal, held, p_fail, noise_var, policy: str, default_value: float):
     """What the receivers make of the values sent to them.
 
     ``nu_sent`` is the senders' nu broadcast to ``(..., n, m)`` (receiver row, sender column);
     ``u_fail``/``normal`` the draws of those links; ``held`` the last value received per link (policy hold).
     Returns ``(received, usable, held_next)``: ``usable`` is False where the policy drops the link.
     Noise is added to the value as it enters the channel, after a failure's substitution (seed eq. 20);
-    a held value is reused as it was received, without fresh noise.
+    a held value is reused as it was received, without fresh noise. ``p_fail`` and ``noise_var`` are
+    scalars or arrays broadcastable to the links (e.g. ``(R, 1, 1)``: one value per run).
     """
     failed = u_fail < p_fail
-    noise = np.sqrt(noise_var) * normal if noise_var > 0.0 else 0.0
+    noise = np.sqrt(noise_var) * normal if np.any(np.asarray(noise_var) > 0.0) else 0.0
     clean = nu_sent + noise
     usable = np.ones(np.shape(failed), dtype=bool)
     if policy == "default":

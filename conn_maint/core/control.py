@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from . import graph
+
 _X_LIMIT = 300.0  # |x| beyond which csch^2(x) underflows to 0 anyway; clipping avoids sinh overflow
 
 
@@ -46,10 +48,10 @@ def cap_norm(u: np.ndarray, limit: float) -> np.ndarray:
     return u * scale[..., None]
 
 
-def connectivity_control(diff, a_nu, nu, nu_recv, gain, kappa: float, s2: float, uc_max: float):
+def connectivity_control(p_self, p_nb, a_nu, nu, nu_recv, gain, kappa: float, s2: float, uc_max: float):
     """u^c_i = -(kappa/sigma^2) g_i sum_j a_ij (nu_i - nu'_j)^2 (p_i - p_j), norm capped at uc_max."""
     wgt = a_nu * (nu[..., :, None] - nu_recv) ** 2
-    pull = np.einsum("...ij,...ijk->...ik", wgt, diff)
+    pull = graph.diff_sum(wgt, p_self, p_nb)
     return cap_norm(-(kappa / s2) * gain[..., None] * pull, uc_max)
 
 
@@ -61,13 +63,13 @@ def bias_weights(lam_est, a_nu, nu, nu_recv, kappa: float, epsilon: float, bias_
     return kappa * g[..., None] * (nu[..., :, None] - nu_recv) ** 2 * a_nu / s2
 
 
-def formation_control(diff, off_diff, in_range, abar, gain: float):
-    """u^f_i = -gain sum_{j in N_i} (1 + a_bar_ij) ((p_i - pbar_i) - (p_j - pbar_j)).
+def formation_control(e_self, e_nb, in_range, abar, gain: float):
+    """u^f_i = -gain sum_{j in N_i} (1 + a_bar_ij) (e_i - e_j) with e = p - pbar, the formation error.
 
-    ``off_diff (..., n, m, 2)`` holds pbar_i - pbar_j; ``in_range`` marks the neighbours N_i.
+    ``e_nb`` as for ``graph.diff_sum``; ``in_range`` marks the neighbours N_i.
     """
     wgt = np.where(in_range, 1.0 + abar, 0.0)
-    return -gain * np.einsum("...ij,...ijk->...ik", wgt, diff - off_diff)
+    return -gain * graph.diff_sum(wgt, e_self, e_nb)
 
 
 def obstacle_avoidance(p, obstacles, radius: float, gain: float):
@@ -80,11 +82,12 @@ def obstacle_avoidance(p, obstacles, radius: float, gain: float):
     """
     if obstacles.ndim == p.ndim:
         obstacles = obstacles[..., None, :, :]
-    d = p[..., :, None, :] - obstacles
-    dist = np.sqrt(np.einsum("...k,...k->...", d, d))
+    dx = p[..., :, None, 0] - obstacles[..., 0]
+    dy = p[..., :, None, 1] - obstacles[..., 1]
+    dist = np.sqrt(dx * dx + dy * dy)
     near = (dist < radius) & (dist > 0.0)
     mag = np.where(near, gain * (1.0 - dist / radius) ** 2 / np.where(near, dist, 1.0), 0.0)
-    return np.einsum("...ij,...ijk->...ik", mag, d)
+    return np.stack([np.sum(mag * dx, axis=-1), np.sum(mag * dy, axis=-1)], axis=-1)
 
 
 FAR_AWAY = 1e12  # padding for candidate lists: never within any sensing radius
@@ -98,14 +101,16 @@ def obstacle_candidates(p, obstacles, radius: float):
     Used by the world (what robot i senses) and by the batch simulator (a list valid for several steps
     when ``radius`` = sensing radius + the distance a robot can travel meanwhile).
     """
-    d = p[..., :, None, :] - obstacles[..., None, :, :]
-    near = np.einsum("...k,...k->...", d, d) < radius * radius
-    c = max(int(near.sum(axis=-1).max(initial=0)), 1)
-    idx = np.argsort(~near, axis=-1, kind="stable")[..., :c]
+    dx = p[..., :, None, 0] - obstacles[..., None, :, 0]
+    dy = p[..., :, None, 1] - obstacles[..., None, :, 1]
+    near = dx * dx + dy * dy < radius * radius
+    rank = np.cumsum(near, axis=-1) - 1  # slot of each near obstacle in its row's list
+    c = max(int(rank[..., -1].max(initial=-1)) + 1, 1) if near.shape[-1] else 1
+    cand = np.full(near.shape[:-1] + (c, 2), FAR_AWAY)
+    hit = np.nonzero(near)
     full = np.broadcast_to(obstacles[..., None, :, :], near.shape + (2,))
-    cand = np.take_along_axis(full, idx[..., None], axis=-2)
-    valid = np.take_along_axis(near, idx, axis=-1)
-    return np.where(valid[..., None], cand, FAR_AWAY)
+    cand[hit[:-1] + (rank[hit],)] = full[hit]
+    return cand
 
 
 def lowpass_coefficient(bandwidth: float, dt: float) -> float:

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import graph
+
 
 @dataclass(frozen=True)
 class EstimatorGains:
@@ -59,11 +61,9 @@ def rates(nu, z, w, a, a_nu, nu_recv, z_nb, w_nb, g: EstimatorGains):
     nu_recv ``(..., n, m)``: nu of the neighbours as received through the channel (nu'_j).
     z_nb/w_nb ``(..., n, m, 2)`` or ``(..., m, 2)`` (full team): the neighbours' z and w.
     """
-    if z_nb.ndim == z.ndim:
-        z_nb, w_nb = z_nb[..., None, :, :], w_nb[..., None, :, :]
     lap_nu = np.sum(a_nu * (nu[..., :, None] - nu_recv), axis=-1)
-    lap_z = np.einsum("...ij,...ijk->...ik", a, z[..., :, None, :] - z_nb)
-    lap_w = np.einsum("...ij,...ijk->...ik", a, w[..., :, None, :] - w_nb)
+    lap_z = graph.diff_sum(a, z, z_nb)
+    lap_w = graph.diff_sum(a, w, w_nb)
     nu_dot = -g.k1 * z[..., 0] - g.k2 * lap_nu - g.k3 * (z[..., 1] - 1.0) * nu
     z_dot = g.gamma * (consensus_inputs(nu) - z) - g.kp * lap_z + g.ki * lap_w
     w_dot = -g.ki * lap_z

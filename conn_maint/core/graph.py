@@ -22,6 +22,17 @@ def pair_offsets(p_self: np.ndarray, p_nb: np.ndarray) -> np.ndarray:
     return p_self[..., :, None, :] - p_nb
 
 
+def diff_sum(w: np.ndarray, x_self: np.ndarray, x_nb: np.ndarray) -> np.ndarray:
+    """sum_j w_ij (x_i - x_j): the Laplacian-type sum every law here uses.
+
+    ``w (..., n, m)``, ``x_self (..., n, k)``; ``x_nb (..., n, m, k)`` (each row its own neighbours) or
+    ``(..., m, k)`` (the full team, where it is computed as deg_i x_i - (W x)_i with one matmul).
+    """
+    if x_nb.ndim == x_self.ndim:
+        return w.sum(axis=-1)[..., None] * x_self - w @ x_nb
+    return np.einsum("...ij,...ijk->...ik", w, x_self[..., :, None, :] - x_nb)
+
+
 def weights_from_offsets(diff: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
     """a_ij = exp(-|d|^2 / (2 sigma^2)) if |d| <= R else 0, from offsets ``(..., n, m, 2)``.
 

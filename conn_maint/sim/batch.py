@@ -48,6 +48,7 @@ class BatchResult:
     estimate_final: np.ndarray
     formation_error_final: np.ndarray
     hf_power_ratio: np.ndarray
+    estimate_spread_mean: np.ndarray  # time mean of the std over robots of the lambda2 estimates
     trace: Trace | None = None
 
     def summary(self) -> dict:
@@ -59,7 +60,8 @@ class BatchResult:
                 t_disconnect=_num(self.t_disconnect[i]), lambda2_final=_num(self.lambda2_final[i]),
                 estimate_final=_num(self.estimate_final[i]),
                 formation_error_final=_num(self.formation_error_final[i]),
-                hf_power_ratio=_num(self.hf_power_ratio[i])))
+                hf_power_ratio=_num(self.hf_power_ratio[i]),
+                estimate_spread_mean=_num(self.estimate_spread_mean[i])))
         n = len(runs)
         k = int(np.sum(~self.connected))
         lo, hi = metrics.wilson_interval(k, n)
@@ -72,14 +74,74 @@ def _num(x) -> float | None:
     return None if not np.isfinite(x) else x
 
 
-def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) -> BatchResult:
-    """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``."""
+class Lambda2Monitor:
+    """Minimum true lambda2 and first disconnection per run, exact, with few eigen-solves.
+
+    Weyl's inequality bounds the change of every eigenvalue by the change of the matrix:
+    |lambda2(L) - lambda2(L0)| <= ||L - L0||_2 <= ||L - L0||_F. A step whose lower bound
+    lambda2(L0) - ||L - L0||_F stays above both the running minimum and the connectivity tolerance can
+    neither set a new minimum nor disconnect, so only the other runs are solved exactly (L0 = the run's
+    last solved matrix). The result equals solving every run at every step.
+    """
+
+    SAFETY = 1e-12  # covers the eigen-solver's rounding
+
+    def __init__(self, n_runs: int, dt: float):
+        self.dt = dt
+        self.min = np.full(n_runs, np.inf)
+        self.t_disconnect = np.full(n_runs, np.nan)
+        self.a_ref = None
+        self.l2_ref = np.zeros(n_runs)
+        self.solves = 0
+
+    def observe(self, k: int, a: np.ndarray, force=None) -> np.ndarray:
+        """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly this step
+        (always including ``force``) and their lambda2, as (indices, values)."""
+        if self.a_ref is None:
+            idx = np.arange(len(a))
+        else:
+            da = a - self.a_ref
+            ddeg = da.sum(axis=-1)
+            bound = np.sqrt(np.einsum("rij,rij->r", da, da) + np.einsum("ri,ri->r", ddeg, ddeg))
+            lower = self.l2_ref - bound - self.SAFETY
+            need = (lower < self.min) | (lower <= metrics.CONNECTED_TOL)
+            if force is not None:
+                need[force] = True
+            idx = np.nonzero(need)[0]
+        if len(idx) == 0:
+            return idx, np.zeros(0)
+        l2 = graph.lambda2(a[idx])
+        self.solves += len(idx)
+        if self.a_ref is None:
+            self.a_ref = a.copy()
+        else:
+            self.a_ref[idx] = a[idx]
+        self.l2_ref[idx] = l2
+        self.min[idx] = np.minimum(self.min[idx], l2)
+        newly = (l2 <= metrics.CONNECTED_TOL) & np.isnan(self.t_disconnect[idx])
+        self.t_disconnect[idx[newly]] = k * self.dt
+        return idx, l2
+
+
+def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None,
+             noise_var=None) -> BatchResult:
+    """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``.
+
+    ``p_fail``/``noise_var``, if given, are one value per run in place of the config's, so cells of a
+    sweep that differ only in the channel share one batch (larger arrays, fewer numpy calls). Run i is
+    then exactly the run of ``cfg`` with those two values and seed ``seeds[i]``.
+    """
     seeds = np.asarray(list(seeds), dtype=np.int64)
     n_runs, n, steps, dt = len(seeds), cfg.robots, cfg.steps, cfg.dt
     scen = [scenario.generate(cfg, int(s)) for s in seeds]
     prm = controller.LawParams.from_config(cfg)
     ch = cfg.channel
-    disturbed = ch.p_fail > 0.0 or ch.noise_var > 0.0
+    pf = np.broadcast_to(np.asarray(ch.p_fail if p_fail is None else p_fail, float), (n_runs,))
+    nv = np.broadcast_to(np.asarray(ch.noise_var if noise_var is None else noise_var, float), (n_runs,))
+    if not (np.all((pf >= 0) & (pf <= 1)) and np.all(nv >= 0) and np.all(np.isfinite(nv))):
+        raise ValueError("per-run p_fail must lie in [0, 1] and noise_var be finite and >= 0")
+    disturbed = bool(np.any(pf > 0.0) or np.any(nv > 0.0))
+    pf, nv = pf[:, None, None], nv[:, None, None]
     # Draw arrays are (block step, run, receiver, sender); sender scope has a receiver axis of 1.
     keys = np.stack([channel.run_key(int(s)) for s in seeds])[None, :, None, None, :]
     senders = np.arange(n)[None, None, None, :]
@@ -93,18 +155,11 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) 
     held = np.full((n_runs, n, n), ch.default_value)
     no_fail = np.ones((n_runs, n, n), dtype=bool)
 
-    min_l2 = np.full(n_runs, np.inf)
-    t_disc = np.full(n_runs, np.nan)
+    monitor = Lambda2Monitor(n_runs, dt)
     hf = metrics.StreamingHF(steps, dt, (n_runs, n, 2))
+    spread = np.zeros(n_runs)
     trace = Trace(list(record_runs)) if len(record_runs) else None
     rec = np.asarray(list(record_runs), dtype=int)
-
-    def observe(k, a):
-        l2 = graph.lambda2(a)
-        np.minimum(min_l2, l2, out=min_l2)
-        newly = (l2 <= metrics.CONNECTED_TOL) & np.isnan(t_disc)
-        t_disc[newly] = k * dt
-        return l2
 
     # Candidate obstacles per robot, exact for `refresh` steps: nobody moves faster than speed_bound.
     reach = 1.0  # [m] travel allowed between refreshes
@@ -121,19 +176,21 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) 
                 blk = np.arange(k, min(k + DRAW_BLOCK, steps), dtype=np.uint64)[:, None, None, None]
                 u_fail, normal = channel.draws(keys, blk, senders, receivers)
             nu_recv, usable, held_next = channel.receive(
-                nu[:, None, :], u_fail[j], normal[j], held, ch.p_fail, ch.noise_var, ch.policy,
+                nu[:, None, :], u_fail[j], normal[j], held, pf, nv, ch.policy,
                 ch.default_value)
         else:
             nu_recv, usable, held_next = np.broadcast_to(nu[:, None, :], (n_runs, n, n)), no_fail, held
         out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, near, uf)
         if ch.policy == "hold" and disturbed:
             held = np.where(out.in_range, held_next, held)
-        l2 = observe(k, out.a)
+        recording = trace is not None and k % record_every == 0
+        solved, l2 = monitor.observe(k, out.a, force=rec if recording else None)
         hf.add(out.u_c)
-        if trace is not None and k % record_every == 0:
+        spread += out.lam_est.std(axis=-1)
+        if recording:
             trace.t.append(k * dt)
             trace.positions.append(p[rec].copy())
-            trace.lambda2.append(l2[rec])
+            trace.lambda2.append(l2[np.searchsorted(solved, rec)])
             trace.estimates.append(out.lam_est[rec])
             trace.u_c.append(out.u_c[rec])
             trace.u_c_filtered.append(out.uf[rec])
@@ -145,10 +202,11 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None) 
         if progress is not None and (k + 1) % 500 == 0:
             progress(k + 1, steps)
 
-    l2_final = observe(steps, graph.weights(p, cfg.radio.range, cfg.sigma2))
+    _, l2_final = monitor.observe(steps, graph.weights(p, cfg.radio.range, cfg.sigma2), force=np.arange(n_runs))
     return BatchResult(
-        cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(t_disc), min_lambda2=min_l2,
-        t_disconnect=t_disc, lambda2_final=l2_final,
+        cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(monitor.t_disconnect), min_lambda2=monitor.min,
+        t_disconnect=monitor.t_disconnect, lambda2_final=l2_final,
         estimate_final=estimator.lambda2_estimate(z, prm.gains).mean(axis=-1),
         formation_error_final=metrics.formation_error(p, offsets), hf_power_ratio=hf.ratio(2 * n),
+        estimate_spread_mean=spread / steps,
         trace=trace)

@@ -181,5 +181,6 @@ def simulate(cfg, seed):
         t_disconnect=float(bad[0] * dt) if len(bad) else None, lambda2_final=float(l2[-1]),
         estimate_final=float(np.mean(final_est)),
         formation_error_final=float(metrics.formation_error(np.asarray(pos), sc.offsets)),
-        hf_power_ratio=metrics.hf_ratio_from_fft(trace["u_c"], dt))
+        hf_power_ratio=metrics.hf_ratio_from_fft(trace["u_c"], dt),
+        estimate_spread_mean=float(np.mean(np.std(trace["estimates"], axis=1))))
     return out, trace

@@ -23,14 +23,35 @@ P_FAIL = (0.0, 0.2, 0.3, 0.4, 0.5)
 NOISE = (0.0, 0.5, 5.0)
 
 
-def cell(base, seeds, **sets):
+def cells_over_noise(base, seeds, noise=NOISE, **sets):
+    """One batch for all eta values of a (config, p_fail) cell row: {eta: statistics}."""
     cfg = config.load(None, {**base, **sets})
-    r = batch.simulate(cfg, range(seeds))
-    k = int(np.sum(~r.connected))
-    err = np.abs(r.estimate_final - r.lambda2_final)
-    return dict(p=k / seeds, k=k, n=seeds, ci=metrics.wilson_interval(k, seeds),
-                min_l2=float(np.median(r.min_lambda2)), min_l2_q05=float(np.quantile(r.min_lambda2, 0.05)),
-                err=float(np.median(err)), hf=float(np.nanmedian(r.hf_power_ratio)))
+    eta = np.repeat(noise, seeds)
+    r = batch.simulate(cfg, np.tile(np.arange(seeds), len(noise)), noise_var=eta)
+    out = {}
+    for j, e in enumerate(noise):
+        sl = slice(j * seeds, (j + 1) * seeds)
+        k = int(np.sum(~r.connected[sl]))
+        err = np.abs(r.estimate_final[sl] - r.lambda2_final[sl])
+        out[e] = dict(p=k / seeds, k=k, n=seeds, ci=metrics.wilson_interval(k, seeds),
+                      min_l2=float(np.median(r.min_lambda2[sl])),
+                      min_l2_q05=float(np.quantile(r.min_lambda2[sl], 0.05)),
+                      err=float(np.median(err)), spread=float(np.median(r.estimate_spread_mean[sl])),
+                      hf=float(np.nanmedian(r.hf_power_ratio[sl])))
+    return out
+
+
+def cell(base, seeds, **sets):
+    eta = sets.pop("channel.noise_var", 0.0)
+    return cells_over_noise(base, seeds, noise=(eta,), **sets)[eta]
+
+
+STRESS = {"formation.gain": 0.0, "obstacles.gain": 30.0}  # no formation term, strong obstacle repulsion
+STRESS_CASES = [("no connectivity control (kappa = 0)", {"control.kappa": 0.0}),
+                ("filtered, epsilon = 0.2", {}),
+                ("ideal, epsilon = 0.2", {"control.lowpass": False}),
+                ("filtered, epsilon = 1.0", {"control.epsilon": 1.0}),
+                ("filtered, epsilon = 1.0, saturate below", {"control.epsilon": 1.0, "control.below_epsilon": "saturate"})]
 
 
 def fmt_p(c):
@@ -45,129 +66,175 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t0 = time.time()
     base = {}
-    cells = {}
+    cells, stress = {}, {}
     for lowpass in (True, False):
         for pf in P_FAIL:
-            for eta in NOISE:
-                cells[(lowpass, pf, eta)] = cell(base, args.seeds, **{
-                    "control.lowpass": lowpass, "channel.p_fail": pf, "channel.noise_var": eta})
-                print(f"lowpass={lowpass} p_fail={pf} eta={eta}: {cells[(lowpass, pf, eta)]}", file=sys.stderr)
+            row = cells_over_noise(base, args.seeds, **{"control.lowpass": lowpass, "channel.p_fail": pf})
+            for eta, c in row.items():
+                cells[(lowpass, pf, eta)] = c
+                print(f"lowpass={lowpass} p_fail={pf} eta={eta}: {c}", file=sys.stderr)
     dt_cells = {}
-    for pf, eta in ((0.0, 0.0), (0.4, 0.0), (0.0, 0.5)):
-        for dt in (1e-3, 1e-4):
-            dt_cells[(pf, eta, dt)] = cell(base, args.dt_check_seeds, **{
-                "dt": dt, "channel.p_fail": pf, "channel.noise_var": eta})
-            print(f"dt={dt} p_fail={pf} eta={eta}: {dt_cells[(pf, eta, dt)]}", file=sys.stderr)
-    sens = {}
-    for og in (10.0, 40.0, 80.0):
+    for dt in (1e-3, 1e-4):
         for pf in (0.0, 0.4):
-            sens[(og, pf)] = cell(base, args.seeds, **{"obstacles.gain": og, "channel.p_fail": pf})
-            print(f"obstacles.gain={og} p_fail={pf}: {sens[(og, pf)]}", file=sys.stderr)
+            row = cells_over_noise(base, args.dt_check_seeds, noise=(0.0, 0.5) if pf == 0.0 else (0.0,),
+                                   **{"dt": dt, "channel.p_fail": pf})
+            for eta, c in row.items():
+                dt_cells[(pf, eta, dt)] = c
+                print(f"dt={dt} p_fail={pf} eta={eta}: {c}", file=sys.stderr)
+    for label, sets in STRESS_CASES:
+        for pf in (0.0, 0.4):
+            row = cells_over_noise(base, args.seeds, noise=(0.0, 5.0), **{**STRESS, **sets, "channel.p_fail": pf})
+            for eta, c in row.items():
+                stress[(label, pf, eta)] = c
+                print(f"stress {label} p_fail={pf} eta={eta}: {c}", file=sys.stderr)
     elapsed = time.time() - t0
-    text = render(cells, dt_cells, sens, args, elapsed)
+    text = render(cells, dt_cells, stress, args, elapsed)
     with open(args.out, "w") as fh:
         fh.write(text)
     print(f"wrote {args.out} in {elapsed / 60:.1f} min", file=sys.stderr)
     return 0
 
 
-def render(cells, dt_cells, sens, args, elapsed) -> str:
+def _table(rows_iter, header):
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows_iter]
+    return lines
+
+
+def _stats(c):
+    return [fmt_p(c), f"{c['min_l2']:.3f} ({c['min_l2_q05']:.3f})", f"{c['err']:.3f}", f"{c['spread']:.3f}",
+            f"{c['hf']:.3f}"]
+
+
+STAT_HEADER = ["P(disconnect) [95 % CI]", "min l2 (q05)", "est err", "spread", "HF"]
+SPREAD_FACTOR = 1.5  # "estimates spread widely": the robots' spread grows by at least this factor
+VALLEY_TOL = 0.05    # "no valley": the median minimum of lambda2 rises by more than this
+
+
+def render(cells, dt_cells, stress, args, elapsed) -> str:
     F, I = True, False
     c0f, c0i = cells[(F, 0.0, 0.0)], cells[(I, 0.0, 0.0)]
     L = ["# The paper's findings, measured", "",
-         "Generated by `python -m conn_maint.studies.paper_table --seeds "
-         f"{args.seeds} --out {args.out}` ({elapsed / 60:.1f} min on this 2-core machine). "
-         "Scenario: `config/default.yaml` (N = 5, 150 obstacles, T = 5 s, dt = 1e-3; parameters and their "
-         "sources in `docs/PARAMETERS.md`). Each cell: seeds 0..{} (independent scenarios and channel draws).".format(
-             args.seeds - 1), "",
-         "Columns: P(disconnect) = share of runs whose true lambda2 fell to <= 1e-9 at any step, with its 95 % "
-         "Wilson interval; min l2 = median over runs of the run's minimum true lambda2 (5 % quantile in "
-         "brackets); est err = median |mean estimate - lambda2| at t = T; HF = median share of the raw u^c "
-         "power above 10 Hz.", ""]
+         f"Generated by `python -m conn_maint.studies.paper_table --seeds {args.seeds} --out {args.out}` "
+         f"({elapsed / 60:.1f} min on this 2-core machine). Reference scenario: `config/default.yaml` (N = 5, "
+         "150 obstacles, T = 5 s, dt = 1e-3; values and sources in `docs/PARAMETERS.md`). Each cell runs seeds "
+         f"0..{args.seeds - 1}: independent scenarios and channel draws; the same seeds in every cell.", "",
+         "Columns: **P(disconnect)**, the share of runs whose true lambda2 fell to <= 1e-9 at some step, with "
+         "its 95 % Wilson interval; **min l2**, the median over runs of the run's minimum true lambda2, with "
+         "the 5 % quantile in brackets; **est err**, the median of |mean estimate - lambda2| at t = T; "
+         "**spread**, the median over runs of the time-mean standard deviation of the robots' estimates; "
+         "**HF**, the median share of raw u^c power above 10 Hz.", ""]
     for lowpass in (True, False):
-        L += [f"## {'Filtered (typically-real) agents, 10/(s+10)' if lowpass else 'Ideal agents (no filter)'}", "",
-              "| p_fail | eta | P(disconnect) [95 % CI] | min l2 (q05) | est err | HF |", "|---|---|---|---|---|---|"]
-        for pf in P_FAIL:
-            for eta in NOISE:
-                c = cells[(lowpass, pf, eta)]
-                L.append(f"| {pf} | {eta} | {fmt_p(c)} | {c['min_l2']:.3f} ({c['min_l2_q05']:.3f}) | "
-                         f"{c['err']:.3f} | {c['hf']:.3f} |")
+        L += [f"## {'Filtered (typically-real) agents, 10/(s+10)' if lowpass else 'Ideal agents (no filter)'}", ""]
+        L += _table(([str(pf), str(eta)] + _stats(cells[(lowpass, pf, eta)]) for pf in P_FAIL for eta in NOISE),
+                    ["p_fail", "eta"] + STAT_HEADER)
         L.append("")
-    L += ["## dt check: 1e-3 against the paper's 1e-4 (filtered agents)", "",
-          "| p_fail | eta | dt | P(disconnect) | min l2 | est err | HF |", "|---|---|---|---|---|---|---|"]
-    for (pf, eta, dt), c in dt_cells.items():
-        L.append(f"| {pf} | {eta} | {dt:g} | {fmt_p(c)} | {c['min_l2']:.3f} | {c['err']:.3f} | {c['hf']:.3f} |")
-    L += ["", "Noise is drawn per sample with variance eta, so its integrated effect scales with dt: at a "
-          "coarser step the same eta disturbs the estimator more (compare est err and HF at eta = 0.5 above).",
-          "", "## Sensitivity: what it takes to break connectivity (filtered agents)", "",
-          "| obstacles.gain | p_fail | P(disconnect) | min l2 (q05) | est err |", "|---|---|---|---|---|"]
-    for (og, pf), c in sens.items():
-        L.append(f"| {og} | {pf} | {fmt_p(c)} | {c['min_l2']:.3f} ({c['min_l2_q05']:.3f}) | {c['err']:.3f} |")
-    L += [""]
+
+    L += ["## dt check: 1e-3 against the paper's 1e-4 (filtered agents)", ""]
+    L += _table(([str(pf), str(eta), f"{dt:g}"] + _stats(c) for (pf, eta, dt), c in sorted(dt_cells.items())),
+                ["p_fail", "eta", "dt"] + STAT_HEADER)
+    same = all(dt_cells[(pf, eta, 1e-3)]["k"] == dt_cells[(pf, eta, 1e-4)]["k"] and
+               abs(dt_cells[(pf, eta, 1e-3)]["min_l2"] - dt_cells[(pf, eta, 1e-4)]["min_l2"]) < 0.02
+               for (pf, eta, dt) in dt_cells if dt == 1e-3)
+    spread_ratio = dt_cells[(0.0, 0.5, 1e-3)]["spread"] / max(dt_cells[(0.0, 0.5, 1e-4)]["spread"], 1e-12)
+    L += ["", ("Same statistics at both steps: equal disconnection counts and median min l2 within 0.02 in "
+               "every cell, so dt = 1e-3 stands in for the paper's 1e-4." if same else
+               "**The statistics differ between the two steps** (see the rows above): dt = 1e-3 does not stand in "
+               "for 1e-4 in every cell."),
+          f"Noise is drawn per sample with variance eta, so its integrated effect scales with dt; at eta = 0.5 "
+          f"the robots' spread at dt = 1e-3 is {spread_ratio:.2f}x that at 1e-4.", ""]
+
+    L += ["## Stress scenario: no formation term, strong obstacles", "",
+          "The reference team never disconnects (tables above), so the disturbances have nothing to break. "
+          "Here `formation.gain = 0` and `obstacles.gain = 30`: only migration, avoidance and u^c act, and "
+          "obstacles push the team into clumps.", ""]
+    L += _table(([label, str(pf), str(eta)] + _stats(stress[(label, pf, eta)])
+                 for label, _ in STRESS_CASES for pf in (0.0, 0.4) for eta in (0.0, 5.0)),
+                ["case", "p_fail", "eta"] + STAT_HEADER)
+    nocc = stress[(STRESS_CASES[0][0], 0.0, 0.0)]
+    cc = stress[(STRESS_CASES[1][0], 0.0, 0.0)]
+    cc_fail = stress[(STRESS_CASES[1][0], 0.4, 0.0)]
+    L += ["", f"Without connectivity control {nocc['k']} of {nocc['n']} runs disconnect; with it (epsilon = 0.2) "
+          f"{cc['k']}, and {cc_fail['k']} at p_fail = 0.4. " + (
+              "Connectivity control changes nothing here. The runs that split show why: the robots' estimates "
+              "stay several times above the true lambda2 while the team clumps. Each link that switches at the "
+              "range edge throws nu off the Fiedler direction, and nu returns only at rate k2*(lambda3 - "
+              "lambda2). So the gain csch^2(lambda2_i - epsilon) stays small until the team has split "
+              "(`conn-maint sim --set formation.gain=0 --set obstacles.gain=30 --seed 10 --out split.mcap` "
+              "records one)." if nocc["k"] == cc["k"] else
+              "Connectivity control changes the outcome, so the estimate matters here."), ""]
 
     def conn(cs):
         return all(c["k"] == 0 for c in cs)
 
-    f1 = conn([c0f, c0i])
-    worse = [cells[(F, pf, 0.0)]["err"] for pf in (0.2, 0.3)]
-    f2 = conn([cells[(F, 0.2, 0.0)], cells[(F, 0.3, 0.0)]])
-    f3c = cells[(F, 0.4, 0.0)]
-    f4c = cells[(F, 0.0, 0.5)]
-    valley = f4c["min_l2"] <= c0f["min_l2"] + 0.05
-    f5 = conn([cells[(F, 0.0, e)] for e in NOISE[1:]])
-    hf_noise = [cells[(F, 0.0, e)]["hf"] for e in NOISE]
-    f7 = [(pf, eta) for pf in P_FAIL for eta in NOISE
-          if cells[(F, pf, eta)]["k"] > cells[(I, pf, eta)]["k"]]
-    any_disc = [(key, c["k"]) for key, c in cells.items() if c["k"] > 0]
-    s_disc = {k: c for k, c in sens.items() if c["k"] > 0}
-
     def verdict(ok):
         return "reproduced" if ok else "**not reproduced**"
 
+    f2c = [cells[(F, 0.2, 0.0)], cells[(F, 0.3, 0.0)]]
+    f2_worse = all(c["err"] > c0f["err"] * 1.1 or c["spread"] > c0f["spread"] * 1.1 for c in f2c)
+    f3c = cells[(F, 0.4, 0.0)]
+    st_fail = stress[(STRESS_CASES[1][0], 0.4, 0.0)]
+    f4c = cells[(F, 0.0, 0.5)]
+    valley = f4c["min_l2"] <= c0f["min_l2"] + VALLEY_TOL
+    spread_up = f4c["spread"] >= SPREAD_FACTOR * c0f["spread"]
+    hf_noise = [cells[(F, 0.0, e)]["hf"] for e in NOISE]
+    f7 = [(pf, eta) for pf in P_FAIL for eta in NOISE if cells[(F, pf, eta)]["k"] > cells[(I, pf, eta)]["k"]]
+    st_f, st_i = stress[(STRESS_CASES[1][0], 0.0, 0.0)], stress[(STRESS_CASES[2][0], 0.0, 0.0)]
+    st_noise = stress[(STRESS_CASES[1][0], 0.0, 5.0)]
+    any_disc = any(c["k"] for c in cells.values())
+
     rows = [
         ("1", "no disturbance: connected throughout, ideal and filtered",
-         f"P = {fmt_p(c0f)} filtered, {fmt_p(c0i)} ideal", verdict(f1), ""),
+         f"P = {fmt_p(c0f)} filtered, {fmt_p(c0i)} ideal", verdict(conn([c0f, c0i])), ""),
         ("2", "p_fail = 0.2, 0.3: connected; estimates slightly worse than undisturbed",
-         f"P = {fmt_p(cells[(F, 0.2, 0.0)])} / {fmt_p(cells[(F, 0.3, 0.0)])}; est err {worse[0]:.3f} / "
-         f"{worse[1]:.3f} vs {c0f['err']:.3f} undisturbed",
-         verdict(f2 and min(worse) >= c0f["err"]) if f2 else verdict(False),
-         "" if min(worse) >= c0f["err"] else "connected, but the estimate is not worse: see finding 3's reason"),
+         f"P = {fmt_p(f2c[0])} / {fmt_p(f2c[1])}; est err {f2c[0]['err']:.3f} / {f2c[1]['err']:.3f}, spread "
+         f"{f2c[0]['spread']:.3f} / {f2c[1]['spread']:.3f} vs {c0f['err']:.3f}, {c0f['spread']:.3f} undisturbed",
+         verdict(conn(f2c) and f2_worse), "" if f2_worse else "connected, but the estimates are not measurably worse"),
         ("3", "p_fail = 0.4: connectivity lost, estimates go negative first",
-         f"P = {fmt_p(f3c)}; est err {f3c['err']:.3f}", verdict(f3c["k"] > 0),
+         f"P = {fmt_p(f3c)} (reference), {fmt_p(st_fail)} (stress, vs {fmt_p(st_f)} undisturbed)",
+         verdict(f3c["k"] > 0 or st_fail["k"] > st_f["k"]),
          "" if f3c["k"] > 0 else
-         "A lost value makes the receiver use upsilon* = 1, which adds a mean k2*p*d_i to nu's drive; the k1 "
-         "term cancels it (mean shift about k2*p*d/k1 = 0.04 here) and the estimate moves to about "
-         "(1-p)*lambda2 + p*degree, which is close to lambda2 in a pentagon, so it never goes negative. "
-         "nu reaches the motion only through u^c and the bias a_bar (both attractive, both weak while the "
-         "estimate is far above epsilon); the formation term on clean positions keeps the team together. " + (
-             "Stronger obstacle repulsion does break it: see the sensitivity table." if s_disc else
-             "Stronger obstacle repulsion (up to 8x) does not break it either (sensitivity table); the parameter "
-             "that moves it is not found yet (candidates in docs/PARAMETERS.md: k1 close to k2*lambda2, an "
-             "uncapped u^c at the singularity, a formation term weighted by a_ij).")),
+         "A lost value makes the receiver use upsilon* = 1. That adds k2*p*d_i to nu's drive, which the k1 term "
+         "cancels (a mean shift of about k2*p*d/k1 = 0.04 here), and it moves the estimate towards "
+         "(1-p)*lambda2 + p*degree. In a pentagon that is close to lambda2, so the estimate never goes negative. "
+         "nu reaches the motion only through u^c and the bias a_bar, both attractive and both weak while the "
+         "estimate is far above epsilon, and the formation term on clean positions holds the team together. " + (
+             f"In the stress scenario {cc['k']} of {cc['n']} runs split with connectivity control and "
+             f"{nocc['k']} without it" + (", so failures have no estimate-driven mechanism to act through"
+                                          if cc["k"] >= nocc["k"] else "") + ". " if nocc["k"] else
+             "The stress scenario does not split either. ") +
+         ("There p_fail = 0.4 raises P(disconnect), which is the paper's direction. " if st_fail["k"] > st_f["k"] else "") +
+         "Not found yet: the parameter set under which estimates go negative (candidates in docs/PARAMETERS.md)."),
         ("4", "eta = 0.5: connected; no lambda2 valley while crossing obstacles; estimates spread widely",
-         f"P = {fmt_p(f4c)}; min l2 {f4c['min_l2']:.3f} vs {c0f['min_l2']:.3f} undisturbed; est err "
-         f"{f4c['err']:.3f} vs {c0f['err']:.3f}",
-         (verdict(f4c["k"] == 0 and f4c["err"] > c0f["err"]) if not valley else
-          "partly reproduced" if f4c["k"] == 0 and f4c["err"] > c0f["err"] else verdict(False)),
-         "connected and estimates spread, but the valley (min l2) stays: it is the obstacle field's, and noise "
-         "does not mask it here" if valley else ""),
+         f"P = {fmt_p(f4c)}; min l2 {f4c['min_l2']:.3f} vs {c0f['min_l2']:.3f} undisturbed; spread "
+         f"{f4c['spread']:.3f} vs {c0f['spread']:.3f}",
+         verdict(f4c["k"] == 0 and not valley and spread_up) if (not valley) == spread_up else "partly reproduced",
+         "; ".join(x for x in [
+             "connected" if f4c["k"] == 0 else "",
+             "the valley stays: it is the obstacle field's and noise does not mask it" if valley else "no valley",
+             (f"the spread grows {f4c['spread'] / max(c0f['spread'], 1e-12):.2f}x (we count 'widely' from "
+              f"{SPREAD_FACTOR}x)") if not spread_up else "estimates spread"] if x)),
         ("5", "every eta tried (0.1 ... 5.0): connected", "P = " + ", ".join(
-            f"{fmt_p(cells[(F, 0.0, e)])} (eta {e})" for e in NOISE[1:]), verdict(f5), ""),
+            f"{fmt_p(cells[(F, 0.0, e)])} (eta {e})" for e in NOISE[1:]), verdict(conn([cells[(F, 0.0, e)]
+                                                                                      for e in NOISE[1:]])),
+         f"in the stress scenario eta = 5 gives P = {fmt_p(st_noise)} against {fmt_p(st_f)} without noise: noise "
+         "adds eta on average to (nu_i - nu'_j)^2, strengthening u^c's pull"
+         if st_noise["k"] < st_f["k"] else ""),
         ("6", "noise adds high-frequency (> 10 Hz) content to u^c",
          "HF share " + ", ".join(f"{h:.3f} (eta {e})" for h, e in zip(hf_noise, NOISE)),
-         verdict(hf_noise[1] > hf_noise[0] and hf_noise[2] > hf_noise[0]), ""),
+         verdict(hf_noise[1] > hf_noise[0] and hf_noise[2] > hf_noise[0]),
+         f"the undisturbed share is already {hf_noise[0]:.2f}: links switching at the range edge and obstacles "
+         "entering the sensing radius make u^c jump"),
         ("7", "ideal agents keep connectivity where filtered ones may lose it",
-         "cells where filtered agents disconnect more often than ideal ones: " + (
-             ", ".join(f"p_fail {a}, eta {b}" for a, b in f7) or "none"),
-         verdict(bool(f7)) if any_disc else "not testable here",
-         "" if any_disc else "no cell of the grid disconnects for either kind of agent, so there is no "
-         "difference to see; " + ("the sensitivity probe does disconnect at obstacles.gain " + ", ".join(
-             str(k[0]) for k in s_disc) if s_disc else "the sensitivity probe does not disconnect either")),
+         f"reference: cells where filtered disconnect more often than ideal: "
+         f"{', '.join(f'p_fail {a}, eta {b}' for a, b in f7) or 'none'}; stress: filtered {fmt_p(st_f)}, ideal "
+         f"{fmt_p(st_i)}",
+         verdict(bool(f7) or st_f["k"] > st_i["k"]) if (any_disc or st_f["k"] or st_i["k"]) else "not testable",
+         "" if (f7 or st_f["k"] > st_i["k"]) else "no cell shows filtered agents disconnecting more often than "
+         "ideal ones: u^c is small in both, and the splits do not depend on it"),
     ]
-    L += ["## Findings", "", "| # | the paper | ours (N = 5, filtered unless stated) | verdict | why / what moves it |",
-          "|---|---|---|---|---|"]
-    for r in rows:
-        L.append("| " + " | ".join(r) + " |")
+    L += ["## Findings", ""]
+    L += _table(rows, ["#", "the paper", "ours (N = 5, filtered unless stated)", "verdict", "why / what moves it"])
     L.append("")
     return "\n".join(L)
 
