@@ -26,6 +26,11 @@ setup(
     entry_points={
         "console_scripts": [
             "conn-maint = conn_maint.cli.main:main",
+            "world_node = conn_maint.ros.world_node:main",
+            "relay_node = conn_maint.ros.relay_node:main",
+            "robot_node = conn_maint.ros.robot_node:main",
+            "monitor_node = conn_maint.ros.monitor_node:main",
+            "supervisor = conn_maint.ros.supervisor:main",
         ],
     },
 )

@@ -56,3 +56,9 @@ obstacles:
 init:
   spread: 8.0          # initial lambda2 about 4.4, as in the paper's run
   max_tries: 1000
+
+ros:                   # the distributed system only
+  step_timeout: 10.0   # [s] wall clock: a step waiting longer aborts the run (never hangs)
+  startup_timeout: 60.0
+  viz_every: 50        # /viz/markers every 50 steps (20 Hz of sim time at dt = 1e-3)
+  radio_timeout: 1.0   # [s] wall clock: a radio message missing this long counts as lost by DDS

@@ -8,7 +8,7 @@ import sys
 
 from . import common
 
-VERBS = ("sim", "bench")
+VERBS = ("sim", "run", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -110,6 +110,18 @@ class InitConfig:
 
 
 @dataclass(frozen=True)
+class RosConfig:
+    step_timeout: float = _f(10.0, "lockstep watchdog: abort when a step waits longer than this (wall clock)",
+                             lo=0.0, lo_open=True, unit="s")
+    startup_timeout: float = _f(60.0, "give up when the nodes are not all discovered and ready by then",
+                                lo=0.0, lo_open=True, unit="s")
+    viz_every: int = _f(50, "publish /viz/markers every this many steps", lo=1)
+    radio_timeout: float = _f(1.0, "a radio message missing this long (wall clock) is taken as lost by DDS: the "
+                              "relay delivers without it, a robot steps with an empty inbox (both counted)",
+                              lo=0.0, lo_open=True, unit="s")
+
+
+@dataclass(frozen=True)
 class Config:
     robots: int = _f(5, "number of robots N", lo=2, hi=1000)
     seed: int = _f(0, "root random seed of the run", lo=0, hi=2**63 - 1)
@@ -123,6 +135,7 @@ class Config:
     migration: MigrationConfig = field(default_factory=MigrationConfig)
     obstacles: ObstaclesConfig = field(default_factory=ObstaclesConfig)
     init: InitConfig = field(default_factory=InitConfig)
+    ros: RosConfig = field(default_factory=RosConfig)
 
     @property
     def steps(self) -> int:
@@ -336,3 +349,22 @@ def describe() -> list[tuple[str, Any, str, str]]:
 
     walk(Config(), "")
     return out
+
+
+def flatten(cfg: Config) -> dict[str, Any]:
+    """{dotted key: value} of every field (e.g. ROS parameters, sweep tables)."""
+    out = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, prefix + k + ".")
+            else:
+                out[prefix + k] = v
+    walk(cfg.to_dict(), "")
+    return out
+
+
+def from_flat(values: Mapping[str, Any]) -> Config:
+    """Inverse of ``flatten`` (validated); unknown keys are rejected as everywhere."""
+    return from_dict(_set_dotted(Config().to_dict(), values)).validate()

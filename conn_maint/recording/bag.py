@@ -78,6 +78,17 @@ class BagWriter:
         self._seq[topic] += 1
         self.counts[topic] += 1
 
+    def write_raw(self, topic: str, data: bytes, t_ns: int) -> None:
+        """Write an already CDR-serialised message (what an rclpy raw subscription delivers)."""
+        cid, _ = self._channels[topic]
+        self._w.add_message(channel_id=cid, log_time=int(t_ns), publish_time=int(t_ns), data=data,
+                            sequence=self._seq[topic])
+        self._seq[topic] += 1
+        self.counts[topic] += 1
+
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        self._w.add_metadata(name, values)
+
     def add_run_info(self, config_json: str, scenario_text: str, **extra: str) -> None:
         self._w.add_metadata(METADATA_NAME, {"config_json": config_json, **extra})
         self._w.add_attachment(create_time=0, log_time=0, name=SCENARIO_ATTACHMENT, media_type="application/yaml",

@@ -1,0 +1,53 @@
+"""conn-maint run: one mission through the distributed system (world, relay, monitor, N robots)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from . import common
+
+HELP = "run a mission as separate ROS 2 processes (lockstep) and record it to MCAP"
+
+
+def add_arguments(parser) -> None:
+    common.add_scenario_arguments(parser)
+    parser.add_argument("--out", default="run.mcap", metavar="FILE.mcap", help="the monitor's recording")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    parser.add_argument("--network", action="store_true", help="discover beyond localhost (default: localhost only)")
+    parser.add_argument("--json", action="store_true", help="print the summary (as sim --json) computed from the "
+                        "recording")
+    parser.add_argument("--summary-out", metavar="FILE.json", help="also write the summary to a file")
+
+
+def main(args) -> int:
+    from ..ros import supervisor
+
+    cfg, _ = common.resolve_config(args)
+    out = common.check_writable(args.out)
+    if args.summary_out:
+        common.check_writable(args.summary_out)
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise common.UsageError(f"--domain-id {args.domain_id}: must be in [0, 232]")
+    progress = supervisor.progress_line if sys.stderr.isatty() else None
+    code = supervisor.supervise(cfg, str(out), domain_id=args.domain_id, localhost=not args.network,
+                               show_progress=progress)
+    if code != 0:
+        return code
+    summary = supervisor.summary_json(str(out))
+    summary["config"] = cfg.to_dict()
+    summary["record"] = str(out)
+    if args.summary_out:
+        Path(args.summary_out).write_text(json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        r = summary["runs"][0]
+        print(f"connected: {r['connected']}  min lambda2: {r['min_lambda2']:.4f}  final lambda2: "
+              f"{r['lambda2_final']:.4f}  final estimate: {r['estimate_final']:.4f}  "
+              f"({summary['steps_recorded']}/{summary['steps_expected']} steps recorded)")
+        print(f"record:  {out}")
+        if args.summary_out:
+            print(f"summary: {args.summary_out}")
+    return 0

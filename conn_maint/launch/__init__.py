@@ -1,0 +1,1 @@
+"""Process management for the supervisor, free of ROS (testable with dummy children)."""

@@ -1,0 +1,41 @@
+"""/viz/markers: the scene as visualization_msgs/MarkerArray (robots, radio links shaded by weight,
+obstacles, formation targets), frame ``map``, for Foxglove and RViz, live and from the MCAP."""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..core import graph
+
+
+def _marker(header, ns: str, mid: int, kind: int, scale: float, rgba) -> Marker:
+    m = Marker()
+    m.header = header
+    m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = scale
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    return m
+
+
+def _pts(xy) -> list[Point]:
+    return [Point(x=float(x), y=float(y), z=0.0) for x, y in xy]
+
+
+def scene(header, p: np.ndarray, sc, cfg) -> MarkerArray:
+    robots = _marker(header, "robots", 0, Marker.SPHERE_LIST, 0.8, (0.1, 0.4, 0.9, 1.0))
+    robots.points = _pts(p)
+    a = graph.weights(p, cfg.radio.range, cfg.sigma2)
+    links = _marker(header, "links", 0, Marker.LINE_LIST, 0.12, (0.2, 0.7, 0.2, 1.0))
+    for i, j in zip(*np.nonzero(np.triu(a))):
+        links.points += _pts([p[i], p[j]])
+        shade = ColorRGBA(r=0.2, g=0.3 + 0.7 * float(a[i, j]), b=0.2, a=0.3 + 0.7 * float(a[i, j]))
+        links.colors += [shade, shade]
+    obstacles = _marker(header, "obstacles", 0, Marker.SPHERE_LIST, 0.4, (0.5, 0.5, 0.5, 0.9))
+    obstacles.points = _pts(sc.obstacles)
+    targets = _marker(header, "formation_targets", 0, Marker.SPHERE_LIST, 0.6, (0.9, 0.5, 0.1, 0.5))
+    targets.points = _pts(p.mean(axis=0) - sc.offsets.mean(axis=0) + sc.offsets)
+    return MarkerArray(markers=[robots, links, obstacles, targets])

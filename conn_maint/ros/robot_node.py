@@ -1,0 +1,156 @@
+"""robot_<i>: one robot. Holds its nu, z, w and low-pass filter state; sees only its own pose, the
+obstacles the world says it senses, and the inbox the relay delivers.
+
+Per step k, once pose(k), obstacles(k) and inbox(k) are in: ``core.controller.law`` on its own row
+(the function the batch simulator calls for the whole team) -> publish cmd_vel(k), lambda2_estimate(k),
+u_c(k), u_c_filtered(k) -> forward-Euler update of nu, z, w -> publish its radio packet for step k+1.
+Sending packet(k+1) in the same callback as cmd_vel(k) keeps the radio off the world's critical path.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..core import controller, estimator, scenario
+from . import messages, params, qos
+from .node_base import LockstepNode, run
+
+
+class RobotNode(LockstepNode):
+    def __init__(self):
+        super().__init__("robot")
+        cfg = self.cfg
+        self.i = params.declare_robot_id(self, cfg)
+        sc = scenario.generate(cfg)
+        self.offsets = sc.offsets  # the formation is common knowledge
+        self.prm = controller.LawParams.from_config(cfg)
+        nu, z, w = estimator.initial_state(sc.nu0[self.i:self.i + 1])
+        self.nu, self.z, self.w = nu, z, w
+        self.uf = np.zeros((1, 2))
+        self.k = 0
+        self.pose: dict[int, np.ndarray] = {}
+        self.sensed: dict[int, np.ndarray] = {}
+        self.inbox: dict[int, tuple] = {}
+        self.rejected = 0
+        self.lost_inboxes = 0
+        self.pose_since = None
+        self.create_timer(0.1, self._radio_deadline, clock=self.steady)
+        # relative names: the supervisor starts each robot in namespace /robot_<i>
+        self.packet_pub = self.expect(self.create_publisher(JointState, "packet", qos.RADIO), 2)
+        self.cmd_pub = self.expect(self.create_publisher(TwistStamped, "cmd_vel", qos.CONTROL), 2)
+        self.est_pub = self.expect(self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1)
+        self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
+        self.ucf_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL)
+        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL)
+        self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
+        if self.get_namespace() != f"/robot_{self.i}":
+            raise params.ParameterError(f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
+                                        f"expected /robot_{self.i}")
+
+    def on_start(self) -> None:
+        self._send_packet()
+
+    def _send_packet(self) -> None:
+        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0]))
+
+    def _step_of(self, stamp):
+        try:
+            return messages.step_of(stamp, self.dt_ns)
+        except messages.BadMessage:
+            self.rejected += 1
+            return None
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        k = self._step_of(msg.header.stamp)
+        xy = np.array([msg.pose.position.x, msg.pose.position.y])
+        if k is None or k < self.k or not np.all(np.isfinite(xy)):
+            self.rejected += k is not None
+            return
+        self.pose[k] = xy
+        if k == self.k:
+            self.pose_since = self.steady.now()
+        self._try_step()
+
+    def _on_obstacles(self, msg: PoseArray) -> None:
+        k = self._step_of(msg.header.stamp)
+        pts = messages.points_of(msg)
+        if k is None or k < self.k or not np.all(np.isfinite(pts)):
+            self.rejected += k is not None
+            return
+        self.sensed[k] = pts
+        self._try_step()
+
+    def _on_inbox(self, msg: JointState) -> None:
+        k = self._step_of(msg.header.stamp)
+        if k is None or k < self.k:
+            self.rejected += k is not None
+            return
+        try:
+            senders, rows = messages.parse_inbox(msg, self.cfg.robots)
+        except messages.BadMessage:
+            self.rejected += 1
+            return
+        if np.any(rows[:, 0] != k) or np.any(senders == self.i):
+            self.rejected += 1
+            return
+        self.inbox[k] = (senders, rows)
+        self._try_step()
+
+    def _radio_deadline(self) -> None:
+        """An inbox DDS lost (best effort): after ros.radio_timeout, step as a robot that heard nobody."""
+        k = self.k
+        if self.pose_since is None or k not in self.pose or k not in self.sensed or k in self.inbox:
+            return
+        if (self.steady.now() - self.pose_since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
+            self.lost_inboxes += 1
+            self.get_logger().warn(f"step {k}: inbox lost in transport; stepping without neighbours")
+            self.inbox[k] = (np.zeros(0, dtype=int), np.zeros((0, len(messages.INBOX_FIELDS))))
+            self._try_step()
+
+    def _try_step(self) -> None:
+        k = self.k
+        if k > self.cfg.steps or k not in self.pose or k not in self.sensed or k not in self.inbox:
+            return
+        self.pose_since = self.steady.now() if k + 1 in self.pose else None
+        p = self.pose.pop(k)[None]
+        sensed = self.sensed.pop(k)[None]
+        senders, rows = self.inbox.pop(k)
+        f = {name: j for j, name in enumerate(messages.INBOX_FIELDS)}
+        nu_recv = rows[:, f["nu"]][None]
+        usable = (rows[:, f["usable"]] > 0.5)[None]
+        z_nb = rows[:, [f["z1"], f["z2"]]][None]
+        w_nb = rows[:, [f["w1"], f["w2"]]][None]
+        p_nb = rows[:, [f["x"], f["y"]]][None]
+        out = controller.law(self.prm, p, p_nb, self.nu, self.z, self.w, nu_recv, usable, z_nb, w_nb,
+                             self.offsets[self.i:self.i + 1], self.offsets[senders][None], sensed, self.uf)
+        dt_ns = self.dt_ns
+        self.cmd_pub.publish(messages.twist(k, dt_ns, out.velocity[0]))
+        self.est_pub.publish(messages.scalar(out.lam_est[0]))
+        self.uc_pub.publish(messages.vector(k, dt_ns, out.u_c[0]))
+        self.ucf_pub.publish(messages.vector(k, dt_ns, out.uf[0]))
+        dt = self.cfg.dt
+        self.nu = self.nu + dt * out.nu_dot
+        self.z = self.z + dt * out.z_dot
+        self.w = self.w + dt * out.w_dot
+        self.uf = out.uf
+        self.k += 1
+        if self.k <= self.cfg.steps:
+            self._send_packet()
+
+    def finish(self) -> None:
+        print(f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected} messages, "
+              f"{self.lost_inboxes} inboxes lost in transport", flush=True)
+
+
+def main(args=None) -> int:
+    return run(RobotNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

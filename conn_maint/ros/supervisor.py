@@ -1,0 +1,213 @@
+"""The supervisor: starts world, relay, monitor and N robots as separate processes, waits until every
+node is discovered and ready, starts the lockstep, shows progress, and shuts everything down.
+
+Isolation: each run gets its own ROS_DOMAIN_ID (a free one, held by a lock file for the run's
+duration, unless ``--domain-id`` is given) and localhost-only discovery
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``--network`` is given. One DDS participant per
+process: the supervisor's own node only listens for ready/progress and sends start.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import random
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from ..launch.children import ProcessGroup
+
+NODES = ("world", "relay", "monitor")
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "conn_maint_domains"
+DOMAIN_RANGE = range(1, 101)  # 0 is everybody's default; Fast DDS ports stay valid up to 232
+
+
+class SupervisorError(RuntimeError):
+    pass
+
+
+class DomainLease:
+    """Hold a ROS_DOMAIN_ID for this process: an exclusive lock on a file per id."""
+
+    def __init__(self, domain_id: int | None = None):
+        DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        ids = [domain_id] if domain_id is not None else random.sample(list(DOMAIN_RANGE), len(DOMAIN_RANGE))
+        self.fh = None
+        for d in ids:
+            fh = open(DOMAIN_LOCK_DIR / f"{d}.lock", "w")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            self.fh, self.domain_id = fh, d
+            return
+        raise SupervisorError(f"no free ROS_DOMAIN_ID in {ids[0]}..{ids[-1]} (all held by other runs)"
+                              if domain_id is None else f"ROS_DOMAIN_ID {domain_id} is in use by another run")
+
+    def release(self) -> None:
+        if self.fh is not None:
+            fcntl.flock(self.fh, fcntl.LOCK_UN)
+            self.fh.close()
+            self.fh = None
+
+
+def node_commands(cfg, scenario_file: str, out: str) -> list[tuple[str, list[str]]]:
+    """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS arguments."""
+    py = [sys.executable, "-m"]
+    common = ["-p", f"scenario_file:={scenario_file}"]
+    cmds = [("world", py + ["conn_maint.ros.world_node", "--ros-args", "-r", "__node:=world"] + common),
+            ("relay", py + ["conn_maint.ros.relay_node", "--ros-args", "-r", "__node:=relay"] + common),
+            ("monitor", py + ["conn_maint.ros.monitor_node", "--ros-args", "-r", "__node:=monitor"] + common +
+             ["-p", f"out:={out}"])]
+    for i in range(cfg.robots):
+        cmds.append((f"robot_{i}", py + ["conn_maint.ros.robot_node", "--ros-args", "-r", "__node:=robot",
+                                         "-r", f"__ns:=/robot_{i}"] + common + ["-p", f"robot_id:={i}"]))
+    return cmds
+
+
+def expected_ready(cfg) -> set[str]:
+    return {"/world", "/relay", "/monitor"} | {f"/robot_{i}/robot" for i in range(cfg.robots)}
+
+
+class _Interrupted(Exception):
+    def __init__(self, signum):
+        self.signum = signum
+
+
+def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = True, show_progress=None,
+              log=None) -> int:
+    """Run one mission through the distributed system; returns the supervisor's exit code."""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from . import graph_topics as gt, qos
+
+    log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    lease = DomainLease(domain_id)
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    if localhost:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    group = ProcessGroup(out=sys.stderr)  # stdout is for results (e.g. --json)
+    rundir = tempfile.mkdtemp(prefix="conn_maint_run_")
+    scenario_file = os.path.join(rundir, "scenario.yaml")
+    Path(scenario_file).write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+
+    def on_signal(signum, _frame):
+        raise _Interrupted(signum)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    code = 1
+    rclpy_up = False
+    try:
+        log(f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
+            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} steps")
+        for name, argv in node_commands(cfg, scenario_file, out):
+            child = group.start(name, argv)
+            log(f"supervisor: started {name} pid {child.pid}")
+        rclpy.init(domain_id=lease.domain_id)
+        rclpy_up = True
+        node = Node("supervisor")
+        ready: set[str] = set()
+        progress = {"step": 0, "lambda2": float("nan")}
+        node.create_subscription(String, gt.READY, lambda m: ready.add(m.data), qos.LATCHED)
+
+        def on_progress(m):
+            if m.name[:3] == ["step", "steps", "lambda2"]:
+                progress["step"], progress["lambda2"] = int(m.position[0]), m.position[2]
+        node.create_subscription(JointState, gt.PROGRESS, on_progress, qos.CONTROL)
+        start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
+
+        want = expected_ready(cfg)
+        t0 = time.monotonic()
+        while ready < want:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if group.exited():
+                raise SupervisorError(_exit_report(group, "exited during start-up"))
+            if time.monotonic() - t0 > cfg.ros.startup_timeout:
+                raise SupervisorError(f"start-up: not ready after {cfg.ros.startup_timeout} s: "
+                                      f"{sorted(want - ready)}")
+        log(f"supervisor: all {len(want)} nodes ready after {time.monotonic() - t0:.1f} s; starting")
+        start_pub.publish(String(data="start"))
+        t_start = time.monotonic()
+        last_show = 0.0
+        monitor = next(c for c in group.children if c.name == "monitor")
+        while monitor.alive():
+            rclpy.spin_once(node, timeout_sec=0.05)
+            others_failed = [c for c in group.exited() if c.name != "monitor"]
+            if others_failed:
+                raise SupervisorError(_exit_report(group, "stopped before the mission ended"))
+            now = time.monotonic()
+            if show_progress and now - last_show > 0.2:
+                last_show = now
+                show_progress(progress["step"], cfg.steps, cfg.dt, progress["step"] / max(now - t_start, 1e-9),
+                              progress["lambda2"])
+        wall = time.monotonic() - t_start
+        if monitor.returncode != 0:
+            raise SupervisorError(_exit_report(group, "monitor failed"))
+        if show_progress:
+            show_progress(cfg.steps, cfg.steps, cfg.dt, cfg.steps / max(wall, 1e-9), progress["lambda2"], final=True)
+        log(f"supervisor: mission complete: {cfg.steps} steps in {wall:.1f} s "
+            f"({cfg.steps / max(wall, 1e-9):.0f} steps/s, real-time factor {cfg.duration / max(wall, 1e-9):.2f})")
+        code = 0
+    except _Interrupted as exc:
+        log(f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node")
+        code = 130 if exc.signum == signal.SIGINT else 143
+    except SupervisorError as exc:
+        log(f"supervisor: error: {exc}")
+        code = 1
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        group.shutdown()
+        if code == 0:
+            code = group.worst_exit()
+        if rclpy_up:
+            rclpy.try_shutdown()
+        lease.release()
+    return code
+
+
+def _exit_report(group, what: str) -> str:
+    dead = group.exited()
+    parts = [f"{c.name} (pid {c.pid}) exit {c.returncode}" + (f": {c.lines[-1]}" if c.lines else "") for c in dead]
+    return f"{what}: " + "; ".join(parts)
+
+
+def summary_json(path: str) -> dict:
+    from ..recording import summary
+    return summary.from_bag(path)
+
+
+def progress_line(step, steps, dt, rate, l2, final=False):
+    sys.stderr.write(f"\rt = {step * dt:6.3f} s  step {step}/{steps}  {rate:7.0f} steps/s  lambda2 = {l2:.4f}   ")
+    if final:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def main(argv=None) -> int:
+    """Entry point of launch_scripts/supervisor.py: the same arguments as ``conn-maint run``."""
+    import argparse
+
+    from ..cli import run as run_verb
+    parser = argparse.ArgumentParser(prog="supervisor", description=run_verb.HELP)
+    run_verb.add_arguments(parser)
+    args = parser.parse_args(argv)
+    from ..cli import common
+    try:
+        return run_verb.main(args)
+    except common.UsageError as exc:
+        print(f"supervisor: error: {exc}", file=sys.stderr)
+        return common.EXIT_USAGE
+
+
+

@@ -1,0 +1,96 @@
+"""The distributed system end to end: real processes started by the supervisor, the bag opened after.
+
+Each run picks its own free ROS_DOMAIN_ID with localhost-only discovery, so these tests can run twice
+at once on one machine.
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conn_maint.core import config, graph
+from conn_maint.recording import bag, summary
+from conn_maint.sim import batch
+
+pytestmark = pytest.mark.timeout(600)
+
+
+def run_mission(tmp_path, *args):
+    out = tmp_path / "run.mcap"
+    proc = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(out), "--json", *args],
+                          capture_output=True, text=True, timeout=500, cwd=tmp_path)
+    return proc, out
+
+
+def child_pids(stderr):
+    return [int(p) for p in re.findall(r"supervisor: started \S+ pid (\d+)", stderr)]
+
+
+def alive_conn_maint(pid):
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return b"conn_maint" in fh.read()
+    except OSError:
+        return False
+
+
+def test_three_robot_mission(tmp_path):
+    proc, out = run_mission(tmp_path, "--robots", "3", "--duration", "0.1")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    pids = child_pids(proc.stderr)
+    assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
+    s = json.loads(proc.stdout)
+    steps = 100
+    assert s["steps_recorded"] == s["steps_expected"] == steps + 1
+
+    counts = {}
+    by_topic = {}
+    for topic, t_ns, msg in bag.read_messages(out):
+        counts[topic] = counts.get(topic, 0) + 1
+        if topic in ("/world/poses", "/monitor/lambda2"):
+            by_topic.setdefault(topic, []).append((t_ns, msg))
+    info = bag.read_run_info(out)
+    assert config.from_dict(info["config"]).robots == 3
+    reliable = ["/clock", "/world/poses", "/monitor/lambda2"] + [
+        f"/robot_{i}/{k}" for i in range(3) for k in ("pose", "obstacles", "cmd_vel", "lambda2_estimate", "u_c",
+                                                     "u_c_filtered")]
+    for topic in reliable:
+        assert counts.get(topic) == steps + 1, topic
+    # radio topics are best effort: whatever did not reach the recorder is counted in the bag, never silent
+    from mcap.reader import make_reader
+    with open(out, "rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    lost = json.loads(meta["record_counts"]["lost_best_effort"])
+    assert meta["record_counts"]["complete"] == "true"
+    for i in range(3):
+        for k in ("packet", "inbox"):
+            topic = f"/robot_{i}/{k}"
+            assert counts.get(topic, 0) + lost.get(topic, 0) == steps + 1, topic
+    assert counts.get("/viz/markers", 0) >= 2
+    # the recorded true lambda2 is the lambda2 of the recorded poses, step by step
+    cfg = config.from_dict(info["config"])
+    for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
+        assert t1 == t2
+        p = np.array([[q.position.x, q.position.y] for q in poses.poses])
+        assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(l2.data, abs=1e-12)
+
+
+@pytest.mark.parametrize("disturbed", [False, True], ids=["undisturbed", "p_fail=0.3,eta=0.5"])
+def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
+    sets = ["--set", "channel.p_fail=0.3", "--set", "channel.noise_var=0.5"] if disturbed else []
+    proc, out = run_mission(tmp_path, "--robots", "5", "--duration", "1.0", "--dt", "0.001", *sets)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "dds_lost': 0" in proc.stderr, "a radio message was lost in transport: the run cannot equal the batch"
+    cfg = config.load(None, {"robots": 5, "duration": 1.0, "dt": 0.001,
+                             **({"channel.p_fail": 0.3, "channel.noise_var": 0.5} if disturbed else {})})
+    ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
+    ros = summary.series(out, 5)
+    n = len(ref["t"])
+    assert len(ros["lambda2"]) == n + 1
+    for key in ("positions", "estimates", "u_c", "lambda2"):
+        np.testing.assert_allclose(ros[key][:n], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
