@@ -4,7 +4,7 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup run test colcon-check bench clean
+.PHONY: setup run sim test colcon-check bench clean
 
 setup: $(STAMP)
 
@@ -16,11 +16,15 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
+# The default mission through the distributed system: supervisor, world, relay, monitor, 5 robot processes.
 run: $(STAMP)
 	mkdir -p $(OUT)
-	$(VENV)/bin/conn-maint sim --scenario config/default.yaml --out $(OUT)/default.mcap --summary-out $(OUT)/summary.json
-	@echo "record:  $(OUT)/default.mcap"
-	@echo "summary: $(OUT)/summary.json"
+	$(VENV)/bin/conn-maint run --scenario config/default.yaml --out $(OUT)/default.mcap --summary-out $(OUT)/summary.json
+
+# The same scenario in the batch simulator (seconds instead of a minute).
+sim: $(STAMP)
+	mkdir -p $(OUT)
+	$(VENV)/bin/conn-maint sim --scenario config/default.yaml --out $(OUT)/sim.mcap --summary-out $(OUT)/sim_summary.json
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q test
@@ -32,6 +36,7 @@ colcon-check: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/conn-maint bench sim
+	$(VENV)/bin/conn-maint bench ros
 
 clean:
 	rm -rf $(VENV) $(OUT) build install log

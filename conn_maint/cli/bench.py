@@ -20,7 +20,10 @@ GRID_ROBOTS = range(3, 11)
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("target", choices=["sim"], help="what to benchmark")
+    parser.add_argument("target", choices=["sim", "ros"], help="what to benchmark: the batch simulator or the "
+                        "distributed system")
+    parser.add_argument("--ros-duration", type=float, default=1.0, help="mission length of the ros lockstep "
+                        "measurements [s]")
     parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
     parser.add_argument("--steps", type=int, default=1000, help="steps of the batch measurement")
     parser.add_argument("--ref-steps", type=int, default=100, help="steps of the reference measurement")
@@ -73,6 +76,8 @@ def _memory_probe(args):
 
 
 def main(args) -> int:
+    if args.target == "ros":
+        return main_ros(args)
     from ..core import config
     full = config.Config()
     cfg = _cfg(5, args.steps)
@@ -114,4 +119,57 @@ def main(args) -> int:
         print(f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {args.seeds_per_cell} seeds, "
               f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: {grid_seconds / 60:.1f} min")
         print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
+    return 0
+
+
+def _pingpong_rate(hops: int, rounds: int) -> float:
+    import re
+    import sys as _sys
+
+    from ..launch.children import ProcessGroup
+    from ..ros.supervisor import DomainLease
+    lease = DomainLease()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    import io
+    group = ProcessGroup(out=io.StringIO())
+    try:
+        for i in range(hops):
+            group.start(f"pp{i}", [_sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i), "--hops",
+                                   str(hops), "--rounds", str(rounds)], env=env)
+        group.children[0].proc.wait(timeout=300)
+    finally:
+        group.shutdown()
+        lease.release()
+    for line in group.children[0].lines:
+        m = re.search(r"pingpong: ([\d.]+) round trips/s", line)
+        if m:
+            return float(m.group(1))
+    raise RuntimeError("pingpong did not report: " + " | ".join(group.children[0].lines[-5:]))
+
+
+def main_ros(args) -> int:
+    import tempfile
+
+    from ..core import config
+    from ..ros import supervisor
+    limit = _pingpong_rate(3, 2000)
+    out = {"loopback_limit_steps_per_s": limit, "hops_per_step": 3}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (5, 10):
+            cfg = config.load(None, {"robots": n, "duration": args.ros_duration})
+            res = supervisor.supervise(cfg, os.path.join(tmp, f"bench_{n}.mcap"), log=lambda s: None)
+            if res.code != 0:
+                raise RuntimeError(f"bench mission N={n} failed with exit code {res.code}")
+            out[f"N{n}"] = dict(lockstep_steps_per_s=res.lockstep_steps_per_s,
+                                share_of_limit=res.lockstep_steps_per_s / limit,
+                                real_time_factor=cfg.duration / res.wall_s, mission_wall_s=res.wall_s,
+                                startup_s=res.startup_s, dt=cfg.dt, steps=cfg.steps)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"loopback limit ({out['hops_per_step']} sequential rclpy hops): {limit:.0f} steps/s")
+        for n in (5, 10):
+            r = out[f"N{n}"]
+            print(f"N={n}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of the "
+                  f"limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}")
     return 0

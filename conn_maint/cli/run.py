@@ -32,7 +32,7 @@ def main(args) -> int:
         raise common.UsageError(f"--domain-id {args.domain_id}: must be in [0, 232]")
     progress = supervisor.progress_line if sys.stderr.isatty() else None
     code = supervisor.supervise(cfg, str(out), domain_id=args.domain_id, localhost=not args.network,
-                               show_progress=progress)
+                               show_progress=progress).code
     if code != 0:
         return code
     summary = supervisor.summary_json(str(out))

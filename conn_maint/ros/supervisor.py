@@ -13,6 +13,7 @@ import fcntl
 import json
 import os
 import random
+import re
 import signal
 import sys
 import tempfile
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 
 import yaml
+from dataclasses import dataclass
 
 from ..launch.children import ProcessGroup
 
@@ -76,14 +78,22 @@ def expected_ready(cfg) -> set[str]:
     return {"/world", "/relay", "/monitor"} | {f"/robot_{i}/robot" for i in range(cfg.robots)}
 
 
+@dataclass
+class MissionResult:
+    code: int
+    wall_s: float = float("nan")            # start signal to mission complete
+    lockstep_steps_per_s: float = float("nan")  # as the world measured its own stepping
+    startup_s: float = float("nan")
+
+
 class _Interrupted(Exception):
     def __init__(self, signum):
         self.signum = signum
 
 
 def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = True, show_progress=None,
-              log=None) -> int:
-    """Run one mission through the distributed system; returns the supervisor's exit code."""
+              log=None) -> MissionResult:
+    """Run one mission through the distributed system; ``result.code`` is the supervisor's exit code."""
     import rclpy
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
@@ -106,6 +116,7 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     code = 1
+    result = MissionResult(code)
     rclpy_up = False
     try:
         log(f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
@@ -135,7 +146,8 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
             if time.monotonic() - t0 > cfg.ros.startup_timeout:
                 raise SupervisorError(f"start-up: not ready after {cfg.ros.startup_timeout} s: "
                                       f"{sorted(want - ready)}")
-        log(f"supervisor: all {len(want)} nodes ready after {time.monotonic() - t0:.1f} s; starting")
+        result.startup_s = time.monotonic() - t0
+        log(f"supervisor: all {len(want)} nodes ready after {result.startup_s:.1f} s; starting")
         start_pub.publish(String(data="start"))
         t_start = time.monotonic()
         last_show = 0.0
@@ -150,7 +162,7 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
                 last_show = now
                 show_progress(progress["step"], cfg.steps, cfg.dt, progress["step"] / max(now - t_start, 1e-9),
                               progress["lambda2"])
-        wall = time.monotonic() - t_start
+        wall = result.wall_s = time.monotonic() - t_start
         if monitor.returncode != 0:
             raise SupervisorError(_exit_report(group, "monitor failed"))
         if show_progress:
@@ -173,7 +185,13 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
         if rclpy_up:
             rclpy.try_shutdown()
         lease.release()
-    return code
+        world = next((c for c in group.children if c.name == "world"), None)
+        for line in (world.lines if world else []):
+            m = re.search(r"lockstep (\d+) steps/s", line)
+            if m:
+                result.lockstep_steps_per_s = float(m.group(1))
+    result.code = code
+    return result
 
 
 def _exit_report(group, what: str) -> str:
