@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conn_maint.core import control, graph
+from oracles import lambda2_gradient_fd
 
 S2 = graph.sigma2(16.0, 0.2)
 
@@ -17,13 +18,7 @@ def test_connectivity_control_is_kappa_gain_times_lambda2_gradient():
     l2, v = graph.fiedler(a)
     u = control.connectivity_control(p, p, a, v, np.broadcast_to(v[None, :], (5, 5)), np.full(5, 2.0), 0.5,
                                      S2, uc_max=1e9)
-    h = 1e-6
-    for i in range(5):
-        for k in range(2):
-            dp = np.zeros_like(p)
-            dp[i, k] = h
-            fd = (graph.lambda2(graph.weights(p + dp, 16.0, S2)) - graph.lambda2(graph.weights(p - dp, 16.0, S2))) / (2 * h)
-            assert u[i, k] == pytest.approx(0.5 * 2.0 * fd, rel=1e-5, abs=1e-9)
+    assert u == pytest.approx(0.5 * 2.0 * lambda2_gradient_fd(p, 16.0, S2), rel=1e-5, abs=1e-9)
 
 
 def test_gain_is_finite_at_epsilon_and_follows_csch2_elsewhere():

@@ -9,6 +9,7 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from conn_maint.core import graph
+from oracles import lambda2_gradient_fd
 
 
 def sym_weights(n, draw_vals, mask):
@@ -118,10 +119,4 @@ def test_lambda2_gradient_matches_finite_differences():
     p = rng.uniform(-5, 5, (5, 2))
     l2, v = graph.fiedler(graph.weights(p, 16.0, s2))
     grad = graph.lambda2_gradient(p, graph.weights(p, 16.0, s2), v, s2)
-    h = 1e-6
-    for i in range(5):
-        for k in range(2):
-            dp = np.zeros_like(p)
-            dp[i, k] = h
-            fd = (graph.lambda2(graph.weights(p + dp, 16.0, s2)) - graph.lambda2(graph.weights(p - dp, 16.0, s2))) / (2 * h)
-            assert grad[i, k] == pytest.approx(fd, rel=1e-5, abs=1e-8)
+    assert grad == pytest.approx(lambda2_gradient_fd(p, 16.0, s2), rel=1e-5, abs=1e-8)

@@ -72,6 +72,20 @@ def test_three_robot_mission(tmp_path):
             topic = f"/robot_{i}/{k}"
             assert counts.get(topic, 0) + lost.get(topic, 0) == steps + 1, topic
     assert counts.get("/viz/markers", 0) >= 2
+    # rosbags opens the same file as a ROS 2 bag, with every channel and its QoS
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(out)]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/world/poses"]
+        assert conns and conns[0].msgtype == "geometry_msgs/msg/PoseArray"
+        q = conns[0].ext.offered_qos_profiles[0]  # rosbags parsed the QoS YAML as rosbag2 does
+        assert q.reliability.name == "RELIABLE" and q.history.name == "KEEP_LAST" and q.depth == 1000
+        radio = next(c for c in reader.connections if c.topic == "/robot_0/packet")
+        assert radio.ext.offered_qos_profiles[0].reliability.name == "BEST_EFFORT"
+        msgs = list(reader.messages(connections=conns))
+        assert len(msgs) == steps + 1
+        first = reader.deserialize(msgs[0][2], conns[0].msgtype)
+        assert len(first.poses) == 3
     # the recorded true lambda2 is the lambda2 of the recorded poses, step by step
     cfg = config.from_dict(info["config"])
     for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
@@ -94,3 +108,28 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
     assert len(ros["lambda2"]) == n + 1
     for key in ("positions", "estimates", "u_c", "lambda2"):
         np.testing.assert_allclose(ros[key][:n], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
+
+
+def test_sigint_stops_every_process(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "cut.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration", "60",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    lines = []
+    end = time.monotonic() + 120
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        lines.append(line)
+        if "starting" in line:
+            break
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    err = "".join(lines) + rest
+    assert proc.returncode == 130, err[-3000:]
+    pids = child_pids(err)
+    assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
+    assert "SIGINT received" in err
+    assert out.exists() and bag.read_run_info(out)["config"]["robots"] == 3  # the record is finalised
