@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conn_maint.core import config, control, controller, estimator, graph, scenario
+from conn_maint.core import config, control, controller, graph, scenario
 
 
 @pytest.mark.parametrize("lowpass", [True, False])

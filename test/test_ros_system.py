@@ -5,7 +5,6 @@ at once on one machine.
 """
 
 import json
-import os
 import re
 import subprocess
 import sys

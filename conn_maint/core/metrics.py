@@ -10,6 +10,12 @@ CONNECTED_TOL = 1e-9  # lambda2 above this counts as connected
 HF_CUTOFF_HZ = 10.0   # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's 10 Hz mark
 
 
+def finite_or_none(x) -> float | None:
+    """A metric for JSON: a float, or None where it is undefined (NaN, e.g. the spectrum of a zero u^c)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
     """95 % Wilson score interval for a binomial proportion (well-behaved at 0 and n)."""
     if n <= 0:

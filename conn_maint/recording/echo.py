@@ -31,7 +31,7 @@ def to_yaml(msg, indent: int = 0) -> str:
                 lines.append(f"{pad}{f.name}: []")
             else:
                 lines.append(f"{pad}{f.name}:")
-                lines += [f"{pad}- {x if not isinstance(x, str) else x}" for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+                lines += [f"{pad}- {x}" for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
         elif isinstance(v, str):
             lines.append(f"{pad}{f.name}: {v if v else chr(39) * 2}")
         else:

@@ -52,7 +52,7 @@ def from_bag(path) -> dict:
                t_disconnect=float(bad[0] * cfg.dt) if len(bad) else None, lambda2_final=float(l2[-1]),
                estimate_final=float(s["estimates"][-1].mean()),
                formation_error_final=float(metrics.formation_error(s["positions"][-1], offsets)),
-               hf_power_ratio=metrics.hf_ratio_from_fft(s["u_c"][:-1], cfg.dt),
+               hf_power_ratio=metrics.finite_or_none(metrics.hf_ratio_from_fft(s["u_c"][:-1], cfg.dt)),
                estimate_spread_mean=float(np.mean(np.std(s["estimates"][:-1], axis=1))))
     k = int(not run["connected"])
     lo, hi = metrics.wilson_interval(k, 1)

@@ -14,7 +14,6 @@ import json
 import struct
 import sys
 
-import numpy as np
 import yaml
 from geometry_msgs.msg import PoseArray
 from rclpy.serialization import deserialize_message, serialize_message

@@ -10,10 +10,10 @@ process: the supervisor's own node only listens for ready/progress and sends sta
 from __future__ import annotations
 
 import fcntl
-import json
 import os
 import random
 import re
+import shutil
 import signal
 import sys
 import tempfile
@@ -185,6 +185,7 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
         if rclpy_up:
             rclpy.try_shutdown()
         lease.release()
+        shutil.rmtree(rundir, ignore_errors=True)
         world = next((c for c in group.children if c.name == "world"), None)
         for line in (world.lines if world else []):
             m = re.search(r"lockstep (\d+) steps/s", line)

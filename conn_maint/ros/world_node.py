@@ -34,8 +34,10 @@ class WorldNode(LockstepNode):
         self.poses_pub = self.expect(self.create_publisher(PoseArray, "/world/poses", qos.CONTROL), 2)
         self.pose_pubs, self.obst_pubs = [], []
         for i in range(self.n):
+            # each robot and the monitor subscribe
             self.pose_pubs.append(self.expect(self.create_publisher(PoseStamped, gt.robot(i, "pose"), qos.CONTROL), 2))
-            self.obst_pubs.append(self.expect(self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2))
+            self.obst_pubs.append(self.expect(
+                self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2))
             self.create_subscription(TwistStamped, gt.robot(i, "cmd_vel"), self._cmd_callback(i), qos.CONTROL)
         self.create_subscription(JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL)
         self.monitor_k = 0

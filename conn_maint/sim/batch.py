@@ -53,25 +53,19 @@ class BatchResult:
 
     def summary(self) -> dict:
         """The JSON summary of ``conn-maint sim --json``."""
+        num = metrics.finite_or_none
         runs = []
         for i, s in enumerate(self.seeds):
             runs.append(dict(
-                seed=int(s), connected=bool(self.connected[i]), min_lambda2=_num(self.min_lambda2[i]),
-                t_disconnect=_num(self.t_disconnect[i]), lambda2_final=_num(self.lambda2_final[i]),
-                estimate_final=_num(self.estimate_final[i]),
-                formation_error_final=_num(self.formation_error_final[i]),
-                hf_power_ratio=_num(self.hf_power_ratio[i]),
-                estimate_spread_mean=_num(self.estimate_spread_mean[i])))
+                seed=int(s), connected=bool(self.connected[i]), min_lambda2=num(self.min_lambda2[i]),
+                t_disconnect=num(self.t_disconnect[i]), lambda2_final=num(self.lambda2_final[i]),
+                estimate_final=num(self.estimate_final[i]), formation_error_final=num(self.formation_error_final[i]),
+                hf_power_ratio=num(self.hf_power_ratio[i]), estimate_spread_mean=num(self.estimate_spread_mean[i])))
         n = len(runs)
         k = int(np.sum(~self.connected))
         lo, hi = metrics.wilson_interval(k, n)
         return dict(runs=runs, p_disconnect=dict(estimate=k / n if n else None, ci95=[lo, hi],
                                                  disconnected=k, runs=n))
-
-
-def _num(x) -> float | None:
-    x = float(x)
-    return None if not np.isfinite(x) else x
 
 
 class Lambda2Monitor:
