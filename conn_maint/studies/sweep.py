@@ -1,0 +1,166 @@
+"""Monte Carlo sweeps: a grid over any config keys, K seeds per cell, tidy results, resumable.
+
+Cells that differ only in ``channel.p_fail`` / ``channel.noise_var`` share one call of the batch
+simulator (one value per run), so a task is a group of cells x seeds. Tasks run on local processes
+(``concurrent.futures``) or on an existing Dask cluster. One result row per run is appended to a CSV
+file as each task finishes. A rerun reads the file and skips the cells already in it, so an
+interrupted sweep loses only the tasks that were in flight.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import config, metrics
+
+CHANNEL_KEYS = ("channel.p_fail", "channel.noise_var")
+METRICS = ("connected", "min_lambda2", "t_disconnect", "lambda2_final", "estimate_final",
+           "formation_error_final", "hf_power_ratio", "estimate_spread_mean")
+
+
+class GridError(ValueError):
+    pass
+
+
+def parse_grid(item: str) -> tuple[str, list]:
+    """``key=a:b:step`` (inclusive) or ``key=v1,v2,...``; values read as YAML scalars."""
+    if "=" not in item:
+        raise GridError(f"--grid {item!r}: expected key=start:stop:step or key=v1,v2,...")
+    key, spec = (s.strip() for s in item.split("=", 1))
+    parts = spec.split(":")
+    if len(parts) in (2, 3):
+        try:
+            nums = [float(p) for p in parts]
+        except ValueError:
+            raise GridError(f"--grid {item!r}: range bounds must be numbers") from None
+        start, stop = nums[0], nums[1]
+        step = nums[2] if len(nums) == 3 else 1.0
+        if step <= 0 or stop < start:
+            raise GridError(f"--grid {item!r}: need start <= stop and step > 0")
+        count = int(math.floor((stop - start) / step + 1e-9)) + 1
+        vals = [round(start + i * step, 12) for i in range(count)]
+        if all(float(p).is_integer() for p in parts):
+            vals = [int(v) for v in vals]
+        return key, vals
+    vals = [config.parse_set(f"{key}={v}")[1] for v in spec.split(",") if v.strip()]
+    if not vals:
+        raise GridError(f"--grid {item!r}: no values")
+    return key, vals
+
+
+@dataclass(frozen=True)
+class Cell:
+    values: tuple  # ((key, value), ...) in grid order
+    cfg: config.Config
+    seeds: int     # runs cfg.seed .. cfg.seed + seeds - 1
+
+    @property
+    def hash(self) -> str:
+        """Identifies the cell: its whole configuration and its seed range."""
+        d = dict(config=self.cfg.to_dict(), seeds=self.seeds)
+        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+    @property
+    def seed_list(self) -> list[int]:
+        return [self.cfg.seed + i for i in range(self.seeds)]
+
+
+def cells(base: config.Config, grid: list[tuple[str, list]], seeds: int) -> list[Cell]:
+    """Every combination, validated before any work starts (a bad one names its values)."""
+    out = []
+    keys = [k for k, _ in grid]
+    for combo in itertools.product(*[v for _, v in grid]):
+        values = tuple(zip(keys, combo))
+        try:
+            cfg = base.replace(**dict(values))
+        except config.ConfigError as exc:
+            raise GridError(f"grid cell {dict(values)}: {exc}") from None
+        out.append(Cell(values, cfg, seeds))
+    return out
+
+
+def tasks(todo: list[Cell]) -> list[list[Cell]]:
+    """Group cells whose configurations differ only in the channel's p_fail and noise_var."""
+    groups: dict[str, list[Cell]] = {}
+    for c in todo:
+        key = c.cfg.replace(**{k: 0.0 for k in CHANNEL_KEYS}).to_json()
+        groups.setdefault(key, []).append(c)
+    return list(groups.values())
+
+
+def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
+    """Run every (config, seed) of a task in one batch; returns rows per config. Picklable for workers."""
+    from ..sim import batch
+    base = cfgs[0]
+    pf = np.repeat([c.channel.p_fail for c in cfgs], len(seeds))
+    nv = np.repeat([c.channel.noise_var for c in cfgs], len(seeds))
+    res = batch.simulate(base, np.tile(seeds, len(cfgs)), p_fail=pf, noise_var=nv)
+    runs = res.summary()["runs"]
+    return [runs[i * len(seeds):(i + 1) * len(seeds)] for i in range(len(cfgs))]
+
+
+def done_hashes(path: str) -> set[str]:
+    if not os.path.exists(path):
+        return set()
+    with open(path, newline="") as fh:
+        return {row["config_hash"] for row in csv.DictReader(fh)}
+
+
+class ResultsFile:
+    """Append-only CSV of one row per run; the header is written once."""
+
+    def __init__(self, path: str, grid_keys: list[str]):
+        self.path = path
+        self.fields = ["config_hash", *grid_keys, "seed", *METRICS]
+        exists = os.path.exists(path) and os.path.getsize(path) > 0
+        if exists:
+            with open(path, newline="") as fh:
+                header = next(csv.reader(fh), [])
+            if header != self.fields:
+                raise GridError(f"{path}: its columns {header} are not this sweep's {self.fields}; "
+                                "use another --out or the same --grid keys")
+        self.fh = open(path, "a", newline="")
+        self.w = csv.writer(self.fh)
+        if not exists:
+            self.w.writerow(self.fields)
+            self.fh.flush()
+
+    def add(self, cell: Cell, rows: list[dict]) -> None:
+        for r in rows:
+            self.w.writerow([cell.hash, *[v for _, v in cell.values], r["seed"],
+                             *["" if r[m] is None else r[m] for m in METRICS]])
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def summarize(path: str, grid_keys: list[str]) -> list[dict]:
+    """Per cell: P(disconnect) with its 95 % Wilson interval, min lambda2 and estimation error statistics."""
+    cellsd: dict[str, dict] = {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            c = cellsd.setdefault(row["config_hash"], dict(values={k: row[k] for k in grid_keys}, rows=[]))
+            c["rows"].append(row)
+    out = []
+    for h, c in cellsd.items():
+        rows = c["rows"]
+        n = len(rows)
+        k = sum(r["connected"] != "True" for r in rows)
+        lo, hi = metrics.wilson_interval(k, n)
+        ml2 = np.array([float(r["min_lambda2"]) for r in rows])
+        err = np.array([abs(float(r["estimate_final"]) - float(r["lambda2_final"])) for r in rows])
+        out.append(dict(config_hash=h, **c["values"], runs=n, p_disconnect=k / n, ci95_lo=lo, ci95_hi=hi,
+                        min_lambda2_mean=float(ml2.mean()), min_lambda2_q05=float(np.quantile(ml2, 0.05)),
+                        min_lambda2_median=float(np.median(ml2)), est_err_mean=float(err.mean()),
+                        est_err_median=float(np.median(err)), est_err_q95=float(np.quantile(err, 0.95))))
+    return out
