@@ -57,7 +57,7 @@ def test_mcap_round_trip(tmp_path):
     by_topic = {}
     for topic, t_ns, msg in bag.read_messages(path):
         by_topic.setdefault(topic, []).append((t_ns, msg))
-    n_steps = 300 // 5
+    n_steps = 300 // 5 + 1  # steps 0, 5, ..., 300: the final state is recorded too
     for topic in ["/clock", "/world/poses", "/monitor/lambda2"] + [
             f"/robot_{i}/{k}" for i in range(5) for k in ("lambda2_estimate", "u_c", "u_c_filtered")]:
         assert len(by_topic[topic]) == n_steps, topic

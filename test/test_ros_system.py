@@ -103,10 +103,10 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
                              **({"channel.p_fail": 0.3, "channel.noise_var": 0.5} if disturbed else {})})
     ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
     ros = summary.series(out, 5)
-    n = len(ref["t"])
-    assert len(ros["lambda2"]) == n + 1
-    for key in ("positions", "estimates", "u_c", "lambda2"):
-        np.testing.assert_allclose(ros[key][:n], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
+    n = len(ref["t"])  # steps 0..steps, the final state included, in both
+    assert len(ros["lambda2"]) == n == cfg.steps + 1
+    for key in ("positions", "estimates", "u_c", "u_c_filtered", "lambda2"):
+        np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_sigint_stops_every_process(tmp_path):

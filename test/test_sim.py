@@ -24,8 +24,9 @@ def test_batch_equals_reference(overrides):
     summary = res.summary()["runs"]
     for r, seed in enumerate(seeds):
         ref_metrics, ref = reference.simulate(cfg, seed)
+        assert len(tr["t"]) == len(ref["lambda2"]) + 1  # the batch also records the final state
         for key in ("positions", "lambda2", "estimates", "u_c", "u_c_filtered"):
-            np.testing.assert_allclose(tr[key][:, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
+            np.testing.assert_allclose(tr[key][:-1, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
         for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio",
                     "estimate_spread_mean"):
             assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key

@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -105,6 +107,61 @@ class BagWriter:
         self.close()
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagStatus(dict):
+    """How a read went: ``complete`` (the file ends with its footer) or truncated, with ``error``,
+    ``messages`` read and ``last_log_time`` (ns) recovered."""
+
+
+def is_complete(path: str | Path) -> bool:
+    """True when the file ends with the MCAP magic, i.e. the writer finished it."""
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() < 2 * len(MCAP_MAGIC):
+            return False
+        fh.seek(-len(MCAP_MAGIC), 2)
+        return fh.read() == MCAP_MAGIC
+
+
+def scan(path: str | Path, topics=None, status: BagStatus | None = None):
+    """Every record of interest in file order, from complete and truncated files alike: yields
+    ``("message", schema_name, topic, log_time, data)``, ``("metadata", name, dict)`` and
+    ``("attachment", name, bytes)``. A truncated file is read up to the cut; ``status`` says so."""
+    status = BagStatus() if status is None else status
+    status.update(complete=is_complete(path), error=None, messages=0, last_log_time=None)
+    schemas, channels = {}, {}
+    want = None if topics is None else set(topics)
+    with open(path, "rb") as fh:
+        try:
+            for rec in StreamReader(fh).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, rec.schema_id)
+                elif isinstance(rec, Message):
+                    topic, sid = channels[rec.channel_id]
+                    if want is None or topic in want:
+                        status["messages"] += 1
+                        status["last_log_time"] = rec.log_time
+                        yield ("message", schemas.get(sid, ""), topic, rec.log_time, rec.data)
+                elif isinstance(rec, Metadata):
+                    yield ("metadata", rec.name, dict(rec.metadata))
+                elif isinstance(rec, Attachment):
+                    yield ("attachment", rec.name, rec.data)
+        except Exception as exc:  # the cut of a truncated file, or a corrupt record
+            status["complete"] = False
+            status["error"] = f"{type(exc).__name__}: {exc}"
+
+
+def scan_messages(path: str | Path, topics=None, status: BagStatus | None = None):
+    """``(schema_name, topic, log_time, data)`` of the messages ``scan`` finds."""
+    for rec in scan(path, topics, status):
+        if rec[0] == "message":
+            yield rec[1:]
+
+
 def read_messages(path: str | Path, topics=None) -> Iterator[tuple[str, int, Any]]:
     """(topic, log_time ns, decoded message) in log-time order, decoded with mcap-ros2-support."""
     from mcap_ros2.decoder import DecoderFactory
@@ -116,14 +173,19 @@ def read_messages(path: str | Path, topics=None) -> Iterator[tuple[str, int, Any
 
 
 def read_run_info(path: str | Path) -> dict:
-    """The ``conn_maint`` metadata (config as a dict) and the scenario attachment of a bag."""
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        fh.seek(0)
-        attachments = {a.name: a.data.decode() for a in make_reader(fh).iter_attachments()}
+    """The ``conn_maint`` metadata (config as a dict), the scenario attachment and the read status."""
+    meta, attachments, status = {}, {}, BagStatus()
+    try:
+        for rec in scan(path, topics=(), status=status):
+            if rec[0] == "metadata":
+                meta[rec[1]] = rec[2]
+            elif rec[0] == "attachment":
+                attachments[rec[1]] = rec[2].decode(errors="replace")
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
     info = meta.get(METADATA_NAME)
     if info is None:
-        raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record: not a conn_maint recording")
-    return dict(config=json.loads(info["config_json"]), metadata=info,
-                scenario=attachments.get(SCENARIO_ATTACHMENT))
+        raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record: not a conn_maint recording"
+                         + ("" if status["complete"] else f" (or cut before it: {status['error']})"))
+    return dict(config=json.loads(info["config_json"]), metadata=info, all_metadata=meta,
+                scenario=attachments.get(SCENARIO_ATTACHMENT), status=status)

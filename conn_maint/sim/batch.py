@@ -160,14 +160,18 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     refresh = max(1, int(reach / (prm.speed_bound * dt)))
     sense = cfg.obstacles.sensing_radius + prm.speed_bound * dt * refresh
 
+    # Steps 0..steps-1 are integrated; at k = steps the law is evaluated once more, without integrating, so
+    # that a recording ends with the final state as the distributed system's does (robots answer step n too).
     u_fail = normal = None
-    for k in range(steps):
+    l2_final = None
+    for k in range(steps + 1):
+        final = k == steps
         if k % refresh == 0:
             near = control.obstacle_candidates(p, obstacles, sense)
         if disturbed:
             j = k % DRAW_BLOCK
             if j == 0:
-                blk = np.arange(k, min(k + DRAW_BLOCK, steps), dtype=np.uint64)[:, None, None, None]
+                blk = np.arange(k, min(k + DRAW_BLOCK, steps + 1), dtype=np.uint64)[:, None, None, None]
                 u_fail, normal = channel.draws(keys, blk, senders, receivers)
             nu_recv, usable, held_next = channel.receive(
                 nu[:, None, :], u_fail[j], normal[j], held, pf, nv, ch.policy,
@@ -177,10 +181,8 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
         out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, near, uf)
         if ch.policy == "hold" and disturbed:
             held = np.where(out.in_range, held_next, held)
-        recording = trace is not None and k % record_every == 0
-        solved, l2 = monitor.observe(k, out.a, force=rec if recording else None)
-        hf.add(out.u_c)
-        spread += out.lam_est.std(axis=-1)
+        recording = trace is not None and (k % record_every == 0 or final)
+        solved, l2 = monitor.observe(k, out.a, force=np.arange(n_runs) if final else rec if recording else None)
         if recording:
             trace.t.append(k * dt)
             trace.positions.append(p[rec].copy())
@@ -188,6 +190,11 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
             trace.estimates.append(out.lam_est[rec])
             trace.u_c.append(out.u_c[rec])
             trace.u_c_filtered.append(out.uf[rec])
+        if final:
+            l2_final = l2
+            break
+        hf.add(out.u_c)
+        spread += out.lam_est.std(axis=-1)
         p = p + dt * out.velocity
         nu = nu + dt * out.nu_dot
         z = z + dt * out.z_dot
@@ -196,7 +203,6 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
         if progress is not None and (k + 1) % 500 == 0:
             progress(k + 1, steps)
 
-    _, l2_final = monitor.observe(steps, graph.weights(p, cfg.radio.range, cfg.sigma2), force=np.arange(n_runs))
     return BatchResult(
         cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(monitor.t_disconnect), min_lambda2=monitor.min,
         t_disconnect=monitor.t_disconnect, lambda2_final=l2_final,

@@ -87,13 +87,21 @@ def cells(base: config.Config, grid: list[tuple[str, list]], seeds: int) -> list
     return out
 
 
-def tasks(todo: list[Cell]) -> list[list[Cell]]:
-    """Group cells whose configurations differ only in the channel's p_fail and noise_var."""
+TASK_RUNS = 600  # runs per batch: large enough for numpy, small enough to resume and show progress
+
+
+def tasks(todo: list[Cell], max_runs: int = TASK_RUNS) -> list[list[Cell]]:
+    """Group cells whose configurations differ only in the channel's p_fail and noise_var, in batches of
+    about ``max_runs`` runs (at least one cell)."""
     groups: dict[str, list[Cell]] = {}
     for c in todo:
         key = c.cfg.replace(**{k: 0.0 for k in CHANNEL_KEYS}).to_json()
         groups.setdefault(key, []).append(c)
-    return list(groups.values())
+    out = []
+    for g in groups.values():
+        per = max(1, max_runs // g[0].seeds)
+        out += [g[i:i + per] for i in range(0, len(g), per)]
+    return out
 
 
 def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
