@@ -17,7 +17,7 @@ def write_run(path: str | Path, result, index: int, scenario_text: str | None = 
     n = cfg.robots
     with bag.BagWriter(path) as w:
         for topic, typename, reliable in topics.layout(n):
-            w.add_topic(topic, typename, reliable)
+            w.add_topic(topic, typename, reliable, topics.QUEUE_DEPTH)
         resolved = yaml.safe_dump(cfg.to_dict(), sort_keys=False)
         w.add_run_info(cfg.to_json(), resolved, source="conn-maint sim",
                        **({"scenario_source": scenario_text} if scenario_text else {}))

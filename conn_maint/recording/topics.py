@@ -6,6 +6,7 @@ import numpy as np
 
 from . import bag
 
+QUEUE_DEPTH = 1000  # history depth of every run topic, batch recordings and distributed system alike
 CLOCK = "/clock"
 POSES = "/world/poses"
 LAMBDA2 = "/monitor/lambda2"

@@ -2,7 +2,9 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-DEPTH = 1000  # lockstep keeps a step or two in flight; the rest is headroom for the monitor (see BACKLOG)
+from ..recording.topics import QUEUE_DEPTH
+
+DEPTH = QUEUE_DEPTH  # lockstep keeps a step or two in flight; the rest is headroom for the monitor (BACKLOG)
 BACKLOG = 500  # the world waits while the monitor is more than this many steps behind (no silent drops)
 
 # Lockstep control and telemetry: nothing may be lost.

@@ -1,0 +1,93 @@
+"""Replay a recording onto its original topics, with its original timing and QoS.
+
+The CDR bytes of the bag are published as they are (raw), each topic with the reliability, durability
+and depth its channel recorded in ``offered_qos_profiles``. Timing follows the log times (sim time),
+scaled by ``rate``; ``/clock`` is replayed like any topic, so nodes with ``use_sim_time`` follow it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+
+import yaml
+from mcap.reader import make_reader
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..recording import bag
+
+
+def message_class(typename: str):
+    """``geometry_msgs/msg/PoseArray`` -> the rclpy message class."""
+    pkg, _, name = typename.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def qos_from_yaml(text: str) -> QoSProfile:
+    """The first profile of a channel's ``offered_qos_profiles`` (rosbag2's Jazzy string form or the
+    older integer enums)."""
+    prof = (yaml.safe_load(text) or [{}])[0]
+
+    def pick(value, enum, names):
+        if isinstance(value, int):
+            return enum(value)
+        return names.get(str(value).lower(), list(names.values())[0])
+    rel = pick(prof.get("reliability", "reliable"), ReliabilityPolicy,
+               {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT})
+    dur = pick(prof.get("durability", "volatile"), DurabilityPolicy,
+               {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL})
+    depth = int(prof.get("depth", 10)) or 10
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel, durability=dur)
+
+
+def channels(path) -> dict[str, tuple[str, QoSProfile]]:
+    """topic -> (type name, QoS) of every channel in a (complete) bag."""
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    if summary is None:
+        raise ValueError(f"{path}: no summary section (a truncated file?); replay needs a finished recording")
+    return {ch.topic: (summary.schemas[ch.schema_id].name, qos_from_yaml(ch.metadata.get("offered_qos_profiles", "")))
+            for ch in summary.channels.values()}
+
+
+def replay(node, path, rate: float = 1.0, start: float | None = None, end: float | None = None, topics=None,
+           loop: bool = False, wait_for_subscribers: float = 0.0, delay: float = 0.5, spin=None) -> int:
+    """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no pacing."""
+    chans = channels(path)
+    wanted = [t for t in chans if topics is None or t in topics]
+    missing = sorted(set(topics or ()) - set(chans))
+    if missing:
+        raise ValueError(f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})")
+    pubs = {t: node.create_publisher(message_class(chans[t][0]), t, chans[t][1]) for t in wanted}
+    deadline = time.monotonic() + wait_for_subscribers
+    while wait_for_subscribers and time.monotonic() < deadline and any(
+            p.get_subscription_count() == 0 for p in pubs.values()):
+        time.sleep(0.05)
+        if spin:
+            spin()
+    # A writer sees its reader before the reader has matched the writer; volatile samples sent in between are
+    # lost to it. Settle as `ros2 bag play --delay` does.
+    settle = time.monotonic() + delay
+    while time.monotonic() < settle:
+        time.sleep(0.05)
+        if spin:
+            spin()
+    lo = None if start is None else int(start * 1e9)
+    hi = None if end is None else int(end * 1e9)
+    sent = 0
+    while True:
+        t0_wall, t0_log = time.monotonic(), None
+        for _schema, topic, t_ns, data in bag.scan_messages(path, topics=wanted):
+            if (lo is not None and t_ns < lo) or (hi is not None and t_ns > hi):
+                continue
+            if t0_log is None:
+                t0_log = t_ns
+            if rate > 0:
+                due = t0_wall + (t_ns - t0_log) * 1e-9 / rate
+                wait = due - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+            pubs[topic].publish(bytes(data))
+            sent += 1
+        if not loop:
+            return sent
