@@ -8,7 +8,7 @@ import sys
 
 from . import common
 
-VERBS = ("sim", "run", "sweep", "report", "replay", "echo", "bench")
+VERBS = ("sim", "run", "sweep", "reproduce", "report", "replay", "echo", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -51,30 +51,21 @@ def main(args) -> int:
         raise common.UsageError(str(exc)) from None
     common.check_writable(args.out)
     keys = [k for k, _ in grid]
+    finished = sweep.done_hashes(args.out) if os.path.exists(args.out) else set()
+    todo = sum(c.hash not in finished for c in allcells)
+    print(f"sweep: {len(allcells)} cells x {args.seeds} seeds; {len(allcells) - todo} already in {args.out}; "
+          f"{todo} to run on {args.executor}", file=sys.stderr)
+    t0 = time.monotonic()
     try:
-        results = sweep.ResultsFile(args.out, keys)
+        _, runs = sweep.run(cfg, grid, args.seeds, args.out, args.workers, args.executor, args.scheduler,
+                            on_progress=lambda done, total, runs: _progress(done, total, runs, t0))
     except sweep.GridError as exc:
         raise common.UsageError(str(exc)) from None
-    finished = sweep.done_hashes(args.out)
-    todo = [c for c in allcells if c.hash not in finished]
-    work = sweep.tasks(todo)
-    print(f"sweep: {len(allcells)} cells x {args.seeds} seeds; {len(allcells) - len(todo)} already in {args.out}; "
-          f"{len(todo)} to run in {len(work)} batches on {args.executor}", file=sys.stderr)
-    t0 = time.monotonic()
-    done_cells, runs = len(allcells) - len(todo), 0
-    try:
-        for group, rows in _execute(args, work):
-            for cell, cell_rows in zip(group, rows):
-                results.add(cell, cell_rows)
-            done_cells += len(group)
-            runs += sum(len(r) for r in rows)
-            _progress(done_cells, len(allcells), runs, t0)
     except KeyboardInterrupt:
-        print(f"\nsweep: interrupted; {done_cells} of {len(allcells)} cells are in {args.out} (rerun to resume)",
+        done = len(sweep.done_hashes(args.out))
+        print(f"\nsweep: interrupted; {done} of {len(allcells)} cells are in {args.out} (rerun to resume)",
               file=sys.stderr)
         return 130
-    finally:
-        results.close()
     if sys.stderr.isatty():
         sys.stderr.write("\n")
     print(f"sweep: {len(allcells)} cells done ({runs} runs this time, {time.monotonic() - t0:.1f} s): {args.out}",
@@ -82,30 +73,6 @@ def main(args) -> int:
     if args.summary:
         _write_summary(args.out, keys)
     return 0
-
-
-def _execute(args, work):
-    """Yield (cells, rows per cell) as tasks finish, from local processes or a Dask cluster."""
-    from ..studies import sweep
-
-    payload = [([c.cfg for c in group], group[0].seed_list) for group in work]
-    if args.executor == "dask":
-        from distributed import Client, as_completed
-        with Client(args.scheduler) as client:
-            futures = {client.submit(sweep.run_task, cfgs, seeds, pure=False): g for g, (cfgs, seeds) in
-                       zip(work, payload)}
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed as done
-    import multiprocessing as mp
-    pool = ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn"))
-    try:
-        futures = {pool.submit(sweep.run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)}
-        for fut in done(futures):
-            yield futures[fut], fut.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _write_summary(path, keys):

@@ -115,6 +115,48 @@ def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
     return [runs[i * len(seeds):(i + 1) * len(seeds)] for i in range(len(cfgs))]
 
 
+def execute(work: list[list[Cell]], executor: str = "local", workers: int = 1, scheduler: str | None = None):
+    """Yield (cells, rows per cell) as tasks finish: local processes or an existing Dask cluster."""
+    payload = [([c.cfg for c in group], group[0].seed_list) for group in work]
+    if executor == "dask":
+        from distributed import Client, as_completed
+        with Client(scheduler) as client:
+            futures = {client.submit(run_task, cfgs, seeds, pure=False): g for g, (cfgs, seeds) in zip(work, payload)}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed as finished
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
+        futures = {pool.submit(run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)}
+        for fut in finished(futures):
+            yield futures[fut], fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run(base: config.Config, grid: list[tuple[str, list]], seeds: int, out: str, workers: int = 1,
+        executor: str = "local", scheduler: str | None = None, on_progress=None) -> tuple[int, int]:
+    """A whole sweep into ``out`` (resuming); returns (cells, runs done this time)."""
+    allcells = cells(base, grid, seeds)
+    results = ResultsFile(out, [k for k, _ in grid])
+    finished_cells = done_hashes(out)
+    todo = [c for c in allcells if c.hash not in finished_cells]
+    done, runs = len(allcells) - len(todo), 0
+    try:
+        for group, rows in execute(tasks(todo), executor, workers, scheduler):
+            for cell, cell_rows in zip(group, rows):
+                results.add(cell, cell_rows)
+            done += len(group)
+            runs += sum(len(r) for r in rows)
+            if on_progress:
+                on_progress(done, len(allcells), runs)
+    finally:
+        results.close()
+    return len(allcells), runs
+
+
 def done_hashes(path: str) -> set[str]:
     if not os.path.exists(path):
         return set()
