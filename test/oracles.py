@@ -16,3 +16,13 @@ def lambda2_gradient_fd(p, radio_range, s2, h=1e-6):
             down = graph.lambda2(graph.weights(p - dp, radio_range, s2))
             out[i, k] = (up - down) / (2 * h)
     return out
+
+
+def write_foreign_mcap(path):
+    """A valid MCAP file that is not a conn_maint recording (no metadata of ours)."""
+    from mcap.writer import Writer
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        w.finish()
+    return path

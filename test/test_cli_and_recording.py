@@ -9,6 +9,7 @@ import pytest
 
 from conn_maint.core import config, graph
 from conn_maint.recording import bag
+from oracles import write_foreign_mcap
 
 
 def cli(*args):
@@ -88,11 +89,5 @@ def test_mcap_channels_are_ros2_profile(tmp_path):
 
 
 def test_not_a_conn_maint_bag(tmp_path):
-    from mcap.writer import Writer
-    path = tmp_path / "other.mcap"
-    with open(path, "wb") as fh:
-        w = Writer(fh)
-        w.start()
-        w.finish()
     with pytest.raises(ValueError, match="not a conn_maint recording"):
-        bag.read_run_info(path)
+        bag.read_run_info(write_foreign_mcap(tmp_path / "other.mcap"))

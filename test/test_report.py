@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+from oracles import write_foreign_mcap
 
 
 def cli(*args):
@@ -52,12 +53,7 @@ def test_report_of_a_truncated_recording_says_so(tmp_path):
 
 
 def test_report_refuses_files_that_are_not_ours(tmp_path):
-    other = tmp_path / "x.mcap"
-    from mcap.writer import Writer
-    with open(other, "wb") as fh:
-        w = Writer(fh)
-        w.start()
-        w.finish()
+    other = write_foreign_mcap(tmp_path / "x.mcap")
     r = cli("report", str(other), "--out", str(tmp_path / "rep"))
     assert r.returncode == 2 and "not a conn_maint recording" in r.stderr
     junk = tmp_path / "junk.mcap"
