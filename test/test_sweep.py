@@ -81,3 +81,28 @@ def test_other_columns_in_the_results_file_are_refused(tmp_path):
     assert cli("sweep", "--grid", "robots=3", "--seeds", "1", "--duration", "0.05", "--out", str(out)).returncode == 0
     r = cli("sweep", "--grid", "channel.p_fail=0", "--seeds", "1", "--duration", "0.05", "--out", str(out))
     assert r.returncode == 2 and "are not this sweep's" in r.stderr
+
+
+def test_interrupt_loses_only_batches_in_flight(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "i.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "sweep", "--grid", "robots=3:10",
+                             "--grid", "channel.p_fail=0,0.2", "--seeds", "50", "--duration", "1.0", "--workers", "2",
+                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and len(rows(out) if out.exists() else []) < 100:
+        time.sleep(0.2)
+    t = time.monotonic()
+    proc.send_signal(signal.SIGINT)  # to the sweep only, not its workers (as `kill -INT <pid>`)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.monotonic() - t < 15, err
+    done = rows(out)
+    counts = {}
+    for r in done:
+        counts[r["config_hash"]] = counts.get(r["config_hash"], 0) + 1
+    assert counts and set(counts.values()) == {50}  # whole cells only
+    r = cli("sweep", "--grid", "robots=3:10", "--grid", "channel.p_fail=0,0.2", "--seeds", "50", "--duration", "1.0",
+            "--workers", "2", "--out", str(out))
+    assert r.returncode == 0 and f"{len(counts)} already in" in r.stderr
+    assert len(rows(out)) == 16 * 50

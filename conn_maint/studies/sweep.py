@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -128,11 +129,16 @@ def execute(work: list[list[Cell]], executor: str = "local", workers: int = 1, s
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed as finished
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    completed = False
     try:
         futures = {pool.submit(run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)}
         for fut in finished(futures):
             yield futures[fut], fut.result()
+        completed = True
     finally:
+        if not completed:  # interrupted: the batches in flight are lost anyway, so end their workers now
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -184,9 +190,13 @@ class ResultsFile:
             self.fh.flush()
 
     def add(self, cell: Cell, rows: list[dict]) -> None:
+        """All rows of a cell in one write, so an interrupt never leaves half a cell (resume skips by cell)."""
+        buf = io.StringIO()
+        w = csv.writer(buf)
         for r in rows:
-            self.w.writerow([cell.hash, *[v for _, v in cell.values], r["seed"],
-                             *["" if r[m] is None else r[m] for m in METRICS]])
+            w.writerow([cell.hash, *[v for _, v in cell.values], r["seed"],
+                        *["" if r[m] is None else r[m] for m in METRICS]])
+        self.fh.write(buf.getvalue())
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
