@@ -1,6 +1,8 @@
 """The paper's findings (DESIGN.md section 4) measured by Monte Carlo in the batch simulator.
 
-    python -m conn_maint.studies.paper_table --seeds 100 --out docs/REPRODUCTION.md
+    python -m conn_maint.studies.paper_table --seeds 100 --out findings.md
+
+(``conn-maint reproduce`` runs the same study with figures and grids.)
 
 Writes a Markdown report: the cell table (P(disconnect) with 95 % Wilson intervals, min lambda2,
 estimation error, high-frequency share of u^c) for ideal and filtered agents, the dt check
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--dt-check-seeds", type=int, default=100)
-    ap.add_argument("--out", default="docs/REPRODUCTION.md")
+    ap.add_argument("--out", default="findings.md")
     args = ap.parse_args(argv)
     t0 = time.time()
     cells, dt_cells, stress = study(args.seeds, args.dt_check_seeds)
