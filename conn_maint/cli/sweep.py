@@ -32,7 +32,7 @@ def _progress(done_cells, total_cells, runs, t0):
     el = time.monotonic() - t0
     rate = runs / el if el > 0 else 0.0
     left = (el / done_cells * (total_cells - done_cells)) if done_cells else float("nan")
-    sys.stderr.write(f"\rcells {done_cells}/{total_cells}  {rate:7.1f} runs/s  time left {left:6.0f} s   ")
+    sys.stderr.write(f"\rcells {done_cells}/{total_cells} (this run)  {rate:7.1f} runs/s  time left {left:6.0f} s   ")
     sys.stderr.flush()
 
 
@@ -57,8 +57,8 @@ def main(args) -> int:
           f"{todo} to run on {args.executor}", file=sys.stderr)
     t0 = time.monotonic()
     try:
-        _, runs = sweep.run(cfg, grid, args.seeds, args.out, args.workers, args.executor, args.scheduler,
-                            on_progress=lambda done, total, runs: _progress(done, total, runs, t0))
+        runs = sweep.run(allcells, keys, args.out, args.workers, args.executor, args.scheduler,
+                         on_progress=lambda done, total, runs: _progress(done, total, runs, t0))
     except sweep.GridError as exc:
         raise common.UsageError(str(exc)) from None
     except KeyboardInterrupt:
@@ -76,20 +76,12 @@ def main(args) -> int:
 
 
 def _write_summary(path, keys):
-    import csv
-
     from ..studies import sweep
-    rows = sweep.summarize(path, keys)
+    rows, dest = sweep.write_summary(path, keys)
     if not rows:
         return
-    base, _ = os.path.splitext(path)
-    out = base + "_summary.csv"
-    with open(out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
     cols = keys + ["runs", "p_disconnect", "ci95_lo", "ci95_hi", "min_lambda2_median", "est_err_median"]
     print("  ".join(f"{c:>14}" for c in cols))
     for r in rows:
         print("  ".join(f"{r[c]:>14.4g}" if isinstance(r[c], float) else f"{str(r[c]):>14}" for c in cols))
-    print(f"summary: {out}", file=sys.stderr)
+    print(f"summary: {dest}", file=sys.stderr)

@@ -7,7 +7,6 @@ grid_summary.csv (one row per cell).
 
 from __future__ import annotations
 
-import csv
 import time
 from pathlib import Path
 
@@ -125,15 +124,12 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
 def _grid(out: Path, name: str, spec: dict, base: config.Config, workers: int, log) -> list[dict]:
     grid = [("channel.p_fail", spec["p_fail"]), ("channel.noise_var", spec["noise"]), ("robots", spec["robots"])]
     path = str(out / f"{name}.csv")
+    keys = [k for k, _ in grid]
     t = time.time()
-    cells, runs = sweep.run(base, grid, spec["seeds"], path, workers)
-    log(f"reproduce: {name}: {cells} cells, {runs} runs run now ({time.time() - t:.0f} s)")
-    rows = sweep.summarize(path, [k for k, _ in grid])
-    with open(out / f"{name}_summary.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return rows
+    allcells = sweep.cells(base, grid, spec["seeds"])
+    runs = sweep.run(allcells, keys, path, workers)
+    log(f"reproduce: {name}: {len(allcells)} cells, {runs} runs run now ({time.time() - t:.0f} s)")
+    return sweep.write_summary(path, keys)[0]
 
 
 def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=print) -> Path:

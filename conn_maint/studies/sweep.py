@@ -142,14 +142,14 @@ def execute(work: list[list[Cell]], executor: str = "local", workers: int = 1, s
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def run(base: config.Config, grid: list[tuple[str, list]], seeds: int, out: str, workers: int = 1,
-        executor: str = "local", scheduler: str | None = None, on_progress=None) -> tuple[int, int]:
-    """A whole sweep into ``out`` (resuming); returns (cells, runs done this time)."""
-    allcells = cells(base, grid, seeds)
-    results = ResultsFile(out, [k for k, _ in grid])
+def run(allcells: list[Cell], keys: list[str], out: str, workers: int = 1, executor: str = "local",
+        scheduler: str | None = None, on_progress=None) -> int:
+    """Run the cells not yet in ``out`` (the sweep over grid ``keys``); returns the runs done this time.
+    ``on_progress(cells done now, cells to do now, runs done now)`` is called as batches finish."""
+    results = ResultsFile(out, keys)
     finished_cells = done_hashes(out)
     todo = [c for c in allcells if c.hash not in finished_cells]
-    done, runs = len(allcells) - len(todo), 0
+    done, runs = 0, 0
     try:
         for group, rows in execute(tasks(todo), executor, workers, scheduler):
             for cell, cell_rows in zip(group, rows):
@@ -157,10 +157,10 @@ def run(base: config.Config, grid: list[tuple[str, list]], seeds: int, out: str,
             done += len(group)
             runs += sum(len(r) for r in rows)
             if on_progress:
-                on_progress(done, len(allcells), runs)
+                on_progress(done, len(todo), runs)
     finally:
         results.close()
-    return len(allcells), runs
+    return runs
 
 
 def done_hashes(path: str) -> set[str]:
@@ -224,3 +224,15 @@ def summarize(path: str, grid_keys: list[str]) -> list[dict]:
                         min_lambda2_median=float(np.median(ml2)), est_err_mean=float(err.mean()),
                         est_err_median=float(np.median(err)), est_err_q95=float(np.quantile(err, 0.95))))
     return out
+
+
+def write_summary(path: str, keys: list[str]) -> tuple[list[dict], str]:
+    """``summarize`` written next to the results as ``<name>_summary.csv``; returns (rows, its path)."""
+    rows = summarize(path, keys)
+    dest = os.path.splitext(path)[0] + "_summary.csv"
+    if rows:
+        with open(dest, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    return rows, dest
