@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ..core import config, graph, scenario
 from ..recording import bag, summary
@@ -91,7 +92,8 @@ def _trajectories(plt, s, cfg, sc, dest, instants=None):
         target = p[k].mean(axis=0) - sc.offsets.mean(axis=0) + sc.offsets
         ax.plot(target[:, 0], target[:, 1], "x", color="C1", ms=5)
         ax.annotate(f"t={t[k]:.2f}s", p[k].max(axis=0), fontsize=7)
-    ax.plot([], [], "o", color="C3", label="robots"), ax.plot([], [], "x", color="C1", label="formation targets")
+    ax.plot([], [], "o", color="C3", label="robots")
+    ax.plot([], [], "x", color="C1", label="formation targets")
     ax.plot([], [], color="g", label="radio links (width ~ weight)")
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Trajectories", aspect="equal")
     ax.legend(loc="best", fontsize=8)
@@ -125,7 +127,7 @@ def _pages(path, cfg, summ, out):
     rows = "\n".join(f"| {k} | {v} |" for k, v in run.items())
     md = (f"# Report: {Path(path).name}\n\n{warn}| metric | value |\n|---|---|\n{rows}\n\n"
           + "".join(f"![{f}]({f})\n\n" for f in FIGURES)
-          + "## Configuration\n\n```yaml\n" + __import__("yaml").safe_dump(cfg.to_dict(), sort_keys=False) + "```\n")
+          + "## Configuration\n\n```yaml\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False) + "```\n")
     (out / "report.md").write_text(md)
     body = "".join(f'<p><img src="{f}" alt="{f}"></p>' for f in FIGURES)
     table = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>" for k, v in run.items())
