@@ -18,10 +18,10 @@ import signal
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from dataclasses import dataclass
 
 from ..launch.children import ProcessGroup
 
@@ -103,6 +103,8 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     lease = DomainLease(domain_id)
+    # The children inherit these; the supervisor's own participant reads them at rclpy.init. Restored after.
+    saved_env = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
     if localhost:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -186,6 +188,11 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
             rclpy.try_shutdown()
         lease.release()
         shutil.rmtree(rundir, ignore_errors=True)
+        for k, v in saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
         world = next((c for c in group.children if c.name == "world"), None)
         for line in (world.lines if world else []):
             m = re.search(r"lockstep (\d+) steps/s", line)
