@@ -3,11 +3,14 @@
 import subprocess
 import sys
 
-MODULES = ["conn_maint.core.config", "conn_maint.core.graph", "conn_maint.core.channel", "conn_maint.core.estimator",
-           "conn_maint.core.control", "conn_maint.core.controller", "conn_maint.core.scenario",
-           "conn_maint.core.metrics", "conn_maint.sim.batch", "conn_maint.sim.reference",
-           "conn_maint.recording.bag", "conn_maint.recording.topics", "conn_maint.recording.sim_record",
-           "conn_maint.cli.main", "conn_maint.cli.sim", "conn_maint.cli.bench"]
+def non_ros_modules():
+    """Every module of the package outside conn_maint.ros (found by walking it, so new ones are covered)."""
+    import pkgutil
+
+    import conn_maint
+    return [m.name for m in pkgutil.walk_packages(conn_maint.__path__, "conn_maint.")
+            if not (m.name == "conn_maint.ros" or m.name.startswith("conn_maint.ros."))]
+
 
 BLOCKER = """
 import importlib, sys
@@ -23,5 +26,7 @@ print("ok")
 
 
 def test_no_rclpy_outside_ros():
-    out = subprocess.run([sys.executable, "-c", BLOCKER, *MODULES], capture_output=True, text=True)
+    modules = non_ros_modules()
+    assert "conn_maint.studies.sweep" in modules and "conn_maint.launch.children" in modules
+    out = subprocess.run([sys.executable, "-c", BLOCKER, *modules], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
