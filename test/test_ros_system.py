@@ -5,6 +5,7 @@ at once on one machine.
 """
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -132,3 +133,33 @@ def test_sigint_stops_every_process(tmp_path):
     assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
     assert "SIGINT received" in err
     assert out.exists() and bag.read_run_info(out)["config"]["robots"] == 3  # the record is finalised
+
+
+def test_monitor_killed_leaves_a_readable_record(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration", "60",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    lines = []
+    monitor_pid = None
+    end = time.monotonic() + 120
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        lines.append(line)
+        m = re.search(r"started monitor pid (\d+)", line)
+        monitor_pid = int(m.group(1)) if m else monitor_pid
+        if "starting" in line:
+            break
+    time.sleep(25.0)  # well past the first second of sim time at lockstep speed
+    os.kill(monitor_pid, signal.SIGKILL)
+    _, rest = proc.communicate(timeout=60)
+    err = "".join(lines) + rest
+    assert proc.returncode != 0 and "monitor" in err.split("supervisor: error:")[-1], err[-2000:]
+    assert not any(alive_conn_maint(p) for p in child_pids(err))
+    rep = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "report", str(out), "--out",
+                          str(tmp_path / "rep")], capture_output=True, text=True, timeout=120)
+    assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
+    summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert summ["complete"] is False and summ["steps_recorded"] >= 1000  # at least the first full second

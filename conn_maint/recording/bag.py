@@ -10,6 +10,7 @@ writes it. The resolved configuration goes into a metadata record ``conn_maint``
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -87,6 +88,12 @@ class BagWriter:
                             sequence=self._seq[topic])
         self._seq[topic] += 1
         self.counts[topic] += 1
+
+    def flush(self) -> None:
+        """Seal the chunk in progress and push it to disk: what is flushed survives a crash of the writer."""
+        self._w.flush()
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         self._w.add_metadata(name, values)

@@ -3,7 +3,8 @@ function, publishes it on /monitor/lambda2, publishes /viz/markers, and writes e
 into one MCAP file (a ROS 2 bag: the CDR bytes as received, each channel with its offered QoS).
 
 Log times are sim time: read from the header stamp of stamped messages, and step index x dt for the
-per-step unstamped ones (std_msgs/Float64). The monitor ends itself (exit 0) once every per-step
+per-step unstamped ones (std_msgs/Float64). Every second of sim time the current chunk is sealed and
+synced to disk, so a monitor killed mid-run leaves a file readable up to the last such second. The monitor ends itself (exit 0) once every per-step
 topic holds one message per step, 0..steps; it publishes /monitor/progress every 100 steps, which the
 world uses as backpressure and the supervisor as its progress line.
 """
@@ -53,6 +54,7 @@ class MonitorNode(LockstepNode):
         for t in gt.run_topics(cfg.robots):
             self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
         self.last_lambda2 = float("nan")
+        self.flush_every = max(1, int(round(1.0 / cfg.dt)))  # steps per second of sim time
         self.closed = False
 
     def _recorder(self, topic):
@@ -85,6 +87,8 @@ class MonitorNode(LockstepNode):
             arr = markers.scene(msg.header, p, self.sc, self.cfg)
             self.marker_pub.publish(arr)
             self.writer.write_raw(gt.MARKERS, serialize_message(arr), t_ns)
+        if k % self.flush_every == 0:
+            self.writer.flush()  # a killed monitor leaves a file readable up to the last second of sim time
         if k % 100 == 0 or k == self.steps:
             prog = JointState()
             prog.header = msg.header

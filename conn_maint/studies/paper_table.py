@@ -39,8 +39,14 @@ def cells_over_noise(base, seeds, noise=NOISE, **sets):
                       min_l2=float(np.median(r.min_lambda2[sl])),
                       min_l2_q05=float(np.quantile(r.min_lambda2[sl], 0.05)),
                       err=float(np.median(err)), spread=float(np.median(r.estimate_spread_mean[sl])),
-                      hf=float(np.nanmedian(r.hf_power_ratio[sl])))
+                      hf=_median_defined(r.hf_power_ratio[sl]))
     return out
+
+
+def _median_defined(x) -> float:
+    """Median of the defined values; NaN when none is (e.g. the HF share of a u^c that is always zero)."""
+    x = x[np.isfinite(x)]
+    return float(np.median(x)) if len(x) else float("nan")
 
 
 def cell(base, seeds, **sets):
