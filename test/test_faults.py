@@ -51,7 +51,7 @@ def alive(pid):
 
 
 @pytest.mark.parametrize("victim", ["relay", "world"])
-def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim):
+def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, reliability):
     proc, out = start(tmp_path)
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
@@ -65,19 +65,25 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim):
     assert not any(alive(p) for p in pids.values())
     info = bag.read_run_info(out)
     assert info["status"]["complete"] is True  # the monitor finalised the file on its way out
+    reliability(f"{victim} killed with SIGKILL mid-mission", "the supervisor stops the mission within seconds, "
+                "says why, exits non-zero; the MCAP is complete up to that point",
+                f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no process left; "
+                "MCAP finalised")
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_signal_during_startup_leaves_no_process(tmp_path, sig, code):
+def test_signal_during_startup_leaves_no_process(tmp_path, sig, code, reliability):
     proc, _ = start(tmp_path)
     lines, pids = read_until(proc, r"started robot_2 pid")  # every child spawned, none ready yet
     proc.send_signal(sig)
     _, rest = proc.communicate(timeout=60)
     assert proc.returncode == code, "".join(lines) + rest
     assert len(pids) == 6 and not any(alive(p) for p in pids.values())
+    reliability(f"{signal.Signals(sig).name} to the supervisor during start-up", f"every child gone, exit {code}",
+                f"exit {proc.returncode}; all 6 children gone (checked by PID)")
 
 
-def test_sigterm_mid_mission_exits_143_with_a_finalised_record(tmp_path):
+def test_sigterm_mid_mission_exits_143_with_a_finalised_record(tmp_path, reliability):
     proc, out = start(tmp_path)
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
@@ -86,12 +92,16 @@ def test_sigterm_mid_mission_exits_143_with_a_finalised_record(tmp_path):
     assert proc.returncode == 143, "".join(lines) + rest
     assert not any(alive(p) for p in pids.values())
     assert bag.read_run_info(out)["status"]["complete"] is True
+    reliability("SIGTERM to the supervisor mid-mission", "every child gone within 10 s, MCAP finalised, exit 143",
+                f"exit {proc.returncode}; no process left; MCAP complete")
 
 
-def test_unwritable_output_fails_before_any_process_starts(tmp_path):
+def test_unwritable_output_fails_before_any_process_starts(tmp_path, reliability):
     r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", "/nonexistent-dir/run.mcap"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "does not exist" in r.stderr and "started" not in r.stderr
+    reliability("output path in a missing directory", "a clear error before the mission starts",
+                f"exit 2, `{r.stderr.strip().splitlines()[-1]}`, no process started")
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
@@ -111,7 +121,7 @@ BAD = [("--robots", "1"), ("--p-fail", "1.5"), ("--noise-var", "-1"), ("--dt", "
 
 
 @pytest.mark.parametrize("verb", ["sim", "run", "sweep"])
-def test_bad_configurations_exit_2_before_any_process_starts(verb):
+def test_bad_configurations_exit_2_before_any_process_starts(verb, reliability):
     extra = ["--grid", "seed=0"] if verb == "sweep" else []
     for args in BAD:
         r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", verb, *extra, *args], capture_output=True,
@@ -120,9 +130,11 @@ def test_bad_configurations_exit_2_before_any_process_starts(verb):
         lines = [line for line in r.stderr.splitlines() if line.strip()]
         assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in r.stderr, (verb, args, r.stderr)
         assert "started" not in r.stderr
+    reliability(f"{len(BAD)} bad configurations (`conn-maint {verb}`)", "exit 2 and one line naming the key, the "
+                "value and what is allowed, before any process starts", f"all {len(BAD)}: exit 2, one line each")
 
 
-def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path):
+def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliability):
     scen = tmp_path / "s.yaml"
     scen.write_text("robots: 3\n")
     from conn_maint.ros.supervisor import DomainLease
@@ -136,3 +148,5 @@ def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path):
         lease.release()
     assert r.returncode == 2
     assert "robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)" in r.stderr
+    reliability("robot_node started with an id outside the scenario's team", "refuses to start with a clear "
+                "message", "exit 2: `robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)`")

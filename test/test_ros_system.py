@@ -110,7 +110,7 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
         np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
-def test_sigint_stops_every_process(tmp_path):
+def test_sigint_stops_every_process(tmp_path, reliability):
     import signal
     import time
     out = tmp_path / "cut.mcap"
@@ -133,9 +133,11 @@ def test_sigint_stops_every_process(tmp_path):
     assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
     assert "SIGINT received" in err
     assert out.exists() and bag.read_run_info(out)["config"]["robots"] == 3  # the record is finalised
+    reliability("SIGINT to the supervisor mid-mission", "every child gone within 10 s, MCAP finalised, exit 130",
+                f"exit {proc.returncode}; no process left; MCAP readable")
 
 
-def test_monitor_killed_leaves_a_readable_record(tmp_path):
+def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     import signal
     import time
     out = tmp_path / "killed.mcap"
@@ -163,3 +165,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path):
     assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
     summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert summ["complete"] is False and summ["steps_recorded"] >= 1000  # at least the first full second
+    reliability("monitor killed with SIGKILL", "the MCAP so far is recoverable up to at most the last second of "
+                "sim time; `conn-maint report` reads it and says it was cut short",
+                f"supervisor exit {proc.returncode} naming the monitor; report recovered {summ['steps_recorded']} "
+                "steps and says `was cut short`")

@@ -96,6 +96,7 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit code."""
     import rclpy
     from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
@@ -126,7 +127,9 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
         for name, argv in node_commands(cfg, scenario_file, out):
             child = group.start(name, argv)
             log(f"supervisor: started {name} pid {child.pid}")
-        rclpy.init(domain_id=lease.domain_id)
+        # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's own handler
+        # would shut the context down under it, so it is not installed.
+        rclpy.init(domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         rclpy_up = True
         node = Node("supervisor")
         ready: set[str] = set()
