@@ -83,7 +83,8 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
     eta = sorted({float(r["channel.noise_var"]) for r in summary_rows})
     cols = min(4, len(robots))
     rows = int(np.ceil(len(robots) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.8 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(3.2 * cols, 6.0), max(2.8 * rows, 4.5)), squeeze=False,
+                             layout="constrained")
     for ax, n in zip(axes.flat, robots):
         grid = np.full((len(eta), len(pf)), np.nan)
         for r in summary_rows:
@@ -92,7 +93,7 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
         im = ax.imshow(grid, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
         ax.set_xticks(range(len(pf)), [f"{x:g}" for x in pf], fontsize=6, rotation=90)
         ax.set_yticks(range(len(eta)), [f"{x:g}" for x in eta], fontsize=6)
-        ax.set_title(f"N = {n}", fontsize=9)
+        ax.set_title(f"N = {n} (max P = {np.nanmax(grid):.2f})", fontsize=9)
     for ax in axes.flat[len(robots):]:
         ax.axis("off")
     fig.supxlabel("p_fail")
@@ -100,7 +101,7 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
     fig.colorbar(im, ax=axes, shrink=0.8, label="P(disconnect)")
     fig.suptitle(title, fontsize=10)
     heat = f"{prefix}heatmap_p_disconnect.png"
-    fig.savefig(out / heat, dpi=110)
+    fig.savefig(out / heat, dpi=110)  # constrained layout keeps titles and labels inside the canvas
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(8, 4))
     for n in robots:
