@@ -30,8 +30,15 @@ def pytest_sessionfinish(session, exitstatus):
     for fault, expected, observed, nodeid in _RELIABILITY_ROWS:
         if nodeid in passed:
             lines.append(f"| {fault} | {expected} | {observed} | `{nodeid.split('::', 1)[1]}` |")
+    lines += ["", _NOT_YET]
     with open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
+
+
+# What the table cannot show yet; update as the reliability issue progresses.
+_NOT_YET = ("Not covered yet (issue 5 is open): a robot that dies mid-mission while the others continue (today\n"
+            "`ros.step_timeout` ends the run and names the robot), rogue publishers, two concurrent missions with\n"
+            "per-file isolation checks, a full disk, and the 100 000-step memory benchmark.")
 
 
 @pytest.hookimpl(hookwrapper=True)
