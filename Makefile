@@ -32,7 +32,7 @@ test: $(STAMP)
 # docs/RELIABILITY.md: the fault and bad-input tests, with what each observed.
 reliability: $(STAMP)
 	CONN_MAINT_RELIABILITY_OUT=$(CURDIR)/docs/RELIABILITY.md $(VENV)/bin/python -m pytest -q test/test_faults.py \
-	    test/test_ros_system.py -k "fault or killed or sigint or signal or sigterm or unwritable or bad or outside"
+	    test/test_ros_system.py -k "killed or signal or unwritable or bad or outside"
 
 # Build the package with colcon in a throw-away workspace, as on a Jazzy machine, and check that the
 # console scripts land where `ros2 run conn_maint <exe>` looks for them.

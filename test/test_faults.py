@@ -5,7 +5,6 @@ process it started is left.
 """
 
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -14,45 +13,14 @@ import time
 import pytest
 
 from conn_maint.recording import bag
+from missions import alive, read_until, start_mission
 
 pytestmark = pytest.mark.timeout(300)
 
 
-def start(tmp_path, *args):
-    out = tmp_path / "run.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration", "60",
-                             "--out", str(out), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
-    return proc, out
-
-
-def read_until(proc, pattern, timeout=120):
-    lines, pids = [], {}
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        lines.append(line)
-        m = re.search(r"started (\S+) pid (\d+)", line)
-        if m:
-            pids[m.group(1)] = int(m.group(2))
-        if re.search(pattern, line):
-            break
-    return lines, pids
-
-
-def alive(pid):
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as fh:
-            return b"conn_maint" in fh.read()
-    except OSError:
-        return False
-
-
 @pytest.mark.parametrize("victim", ["relay", "world"])
 def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, reliability):
-    proc, out = start(tmp_path)
+    proc, out = start_mission(tmp_path)
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
     t = time.monotonic()
@@ -73,7 +41,7 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, relia
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_during_startup_leaves_no_process(tmp_path, sig, code, reliability):
-    proc, _ = start(tmp_path)
+    proc, _ = start_mission(tmp_path)
     lines, pids = read_until(proc, r"started robot_2 pid")  # every child spawned, none ready yet
     proc.send_signal(sig)
     _, rest = proc.communicate(timeout=60)
@@ -83,17 +51,22 @@ def test_signal_during_startup_leaves_no_process(tmp_path, sig, code, reliabilit
                 f"exit {proc.returncode}; all 6 children gone (checked by PID)")
 
 
-def test_sigterm_mid_mission_exits_143_with_a_finalised_record(tmp_path, reliability):
-    proc, out = start(tmp_path)
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_mid_mission_stops_every_process_and_finalises_the_record(tmp_path, sig, code, reliability):
+    proc, out = start_mission(tmp_path)
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, rest = proc.communicate(timeout=60)
-    assert proc.returncode == 143, "".join(lines) + rest
-    assert not any(alive(p) for p in pids.values())
-    assert bag.read_run_info(out)["status"]["complete"] is True
-    reliability("SIGTERM to the supervisor mid-mission", "every child gone within 10 s, MCAP finalised, exit 143",
-                f"exit {proc.returncode}; no process left; MCAP complete")
+    err = "".join(lines) + rest
+    assert proc.returncode == code, err[-3000:]
+    assert len(pids) == 6 and not any(alive(p) for p in pids.values())
+    assert f"{signal.Signals(sig).name} received" in err
+    info = bag.read_run_info(out)
+    assert info["status"]["complete"] is True and info["config"]["robots"] == 3  # the record is finalised
+    reliability(f"{signal.Signals(sig).name} to the supervisor mid-mission",
+                f"every child gone within 10 s, MCAP finalised, exit {code}",
+                f"exit {proc.returncode}; no process left (checked by PID); MCAP complete")
 
 
 def test_unwritable_output_fails_before_any_process_starts(tmp_path, reliability):

@@ -6,7 +6,6 @@ at once on one machine.
 
 import json
 import os
-import re
 import subprocess
 import sys
 
@@ -16,6 +15,7 @@ import pytest
 from conn_maint.core import config, graph
 from conn_maint.recording import bag, summary
 from conn_maint.sim import batch
+from missions import alive, child_pids, read_until, start_mission
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -27,23 +27,11 @@ def run_mission(tmp_path, *args):
     return proc, out
 
 
-def child_pids(stderr):
-    return [int(p) for p in re.findall(r"supervisor: started \S+ pid (\d+)", stderr)]
-
-
-def alive_conn_maint(pid):
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as fh:
-            return b"conn_maint" in fh.read()
-    except OSError:
-        return False
-
-
 def test_three_robot_mission(tmp_path):
     proc, out = run_mission(tmp_path, "--robots", "3", "--duration", "0.1")
     assert proc.returncode == 0, proc.stderr[-3000:]
     pids = child_pids(proc.stderr)
-    assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
+    assert len(pids) == 6 and not any(alive(p) for p in pids)
     s = json.loads(proc.stdout)
     steps = 100
     assert s["steps_recorded"] == s["steps_expected"] == steps + 1
@@ -110,56 +98,18 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
         np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
-def test_sigint_stops_every_process(tmp_path, reliability):
-    import signal
-    import time
-    out = tmp_path / "cut.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration", "60",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
-    lines = []
-    end = time.monotonic() + 120
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        lines.append(line)
-        if "starting" in line:
-            break
-    time.sleep(2.0)
-    proc.send_signal(signal.SIGINT)
-    _, rest = proc.communicate(timeout=60)
-    err = "".join(lines) + rest
-    assert proc.returncode == 130, err[-3000:]
-    pids = child_pids(err)
-    assert len(pids) == 6 and not any(alive_conn_maint(p) for p in pids)
-    assert "SIGINT received" in err
-    assert out.exists() and bag.read_run_info(out)["config"]["robots"] == 3  # the record is finalised
-    reliability("SIGINT to the supervisor mid-mission", "every child gone within 10 s, MCAP finalised, exit 130",
-                f"exit {proc.returncode}; no process left; MCAP readable")
-
-
 def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     import signal
     import time
-    out = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration", "60",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
-    lines = []
-    monitor_pid = None
-    end = time.monotonic() + 120
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        lines.append(line)
-        m = re.search(r"started monitor pid (\d+)", line)
-        monitor_pid = int(m.group(1)) if m else monitor_pid
-        if "starting" in line:
-            break
+    proc, out = start_mission(tmp_path)
+    lines, pids = read_until(proc, "starting")
+    monitor_pid = pids["monitor"]
     time.sleep(25.0)  # well past the first second of sim time at lockstep speed
     os.kill(monitor_pid, signal.SIGKILL)
     _, rest = proc.communicate(timeout=60)
     err = "".join(lines) + rest
     assert proc.returncode != 0 and "monitor" in err.split("supervisor: error:")[-1], err[-2000:]
-    assert not any(alive_conn_maint(p) for p in child_pids(err))
+    assert not any(alive(p) for p in child_pids(err))
     rep = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "report", str(out), "--out",
                           str(tmp_path / "rep")], capture_output=True, text=True, timeout=120)
     assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr

@@ -1,0 +1,45 @@
+"""Helpers for tests that start real missions: start one, follow its start-up, check PIDs."""
+
+import re
+import subprocess
+import sys
+import time
+
+
+def start_mission(tmp_path, *args, robots="3", duration="60"):
+    """``conn-maint run`` in the background; returns (process, the MCAP path)."""
+    out = tmp_path / "run.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", robots, "--duration",
+                             duration, "--out", str(out), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path)
+    return proc, out
+
+
+def read_until(proc, pattern, timeout=120):
+    """Read the supervisor's stderr until a line matches; returns (lines, {child name: pid})."""
+    lines, pids = [], {}
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        m = re.search(r"started (\S+) pid (\d+)", line)
+        if m:
+            pids[m.group(1)] = int(m.group(2))
+        if re.search(pattern, line):
+            break
+    return lines, pids
+
+
+def child_pids(stderr):
+    return [int(p) for p in re.findall(r"supervisor: started \S+ pid (\d+)", stderr)]
+
+
+def alive(pid):
+    """True if ``pid`` is still one of our processes (a reused PID of another program does not count)."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return b"conn_maint" in fh.read()
+    except OSError:
+        return False
