@@ -42,15 +42,22 @@ def low_bins(steps: int, dt: float, cutoff: float = HF_CUTOFF_HZ) -> int:
     return min(int(math.floor(cutoff * steps * dt + 1e-9)), steps // 2)
 
 
+def power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies [Hz], one-sided periodogram |DFT|^2 summed over every channel) of ``u (T, ...)``."""
+    n = u.shape[0]
+    spec = (np.abs(np.fft.rfft(u.reshape(n, -1), axis=0)) ** 2).sum(axis=1)
+    return np.fft.rfftfreq(n, dt), spec
+
+
 def hf_ratio_from_fft(u: np.ndarray, dt: float, cutoff: float = HF_CUTOFF_HZ) -> float:
     """Share of the power of ``u (T, ...)`` above ``cutoff`` Hz, from the periodogram (DC included
     in the total). Every channel (robot, axis) contributes its own power."""
     n = u.shape[0]
-    spec = np.abs(np.fft.rfft(u.reshape(n, -1), axis=0)) ** 2
+    _, spec = power_spectrum(u, dt)
     k = low_bins(n, dt, cutoff)
-    low = spec[0].sum() + 2.0 * spec[1:k + 1].sum()
+    low = spec[0] + 2.0 * spec[1:k + 1].sum()
     if k == n // 2 and n % 2 == 0 and k > 0:
-        low -= spec[k].sum()  # the Nyquist bin has no mirror
+        low -= spec[k]  # the Nyquist bin has no mirror
     total = n * float(np.sum(u * u))
     return float("nan") if total <= 0.0 else float(max(0.0, 1.0 - low / total))
 

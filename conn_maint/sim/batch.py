@@ -88,7 +88,7 @@ class Lambda2Monitor:
         self.l2_ref = np.zeros(n_runs)
         self.solves = 0
 
-    def observe(self, k: int, a: np.ndarray, force=None) -> np.ndarray:
+    def observe(self, k: int, a: np.ndarray, force=None) -> tuple[np.ndarray, np.ndarray]:
         """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly this step
         (always including ``force``) and their lambda2, as (indices, values)."""
         if self.a_ref is None:

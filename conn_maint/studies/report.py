@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..core import config, graph, scenario
+from ..core import config, graph, metrics, scenario
 from ..recording import bag, summary
 
 FIGURES = ("lambda2.png", "u_c.png", "trajectories.png", "spectrum.png")
@@ -103,10 +103,7 @@ def _trajectories(plt, s, cfg, sc, dest, instants=None):
 
 
 def _spectrum(plt, s, dest):
-    u = s["u_c"][:-1].reshape(len(s["t"]) - 1, -1)
-    step = float(np.median(np.diff(s["t"])))
-    f = np.fft.rfftfreq(len(u), step)
-    power = (np.abs(np.fft.rfft(u, axis=0)) ** 2).sum(axis=1)
+    f, power = metrics.power_spectrum(s["u_c"][:-1], float(np.median(np.diff(s["t"]))))
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.loglog(f[1:], power[1:] + 1e-300, lw=0.8)
     ax.axvline(10.0, color="r", ls="--", lw=1, label="10 Hz")

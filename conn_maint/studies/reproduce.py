@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import config
+from ..core import config, metrics
 from ..sim import batch
 from . import paper_table, sweep
 
@@ -38,8 +38,10 @@ def paper_figures(out: Path) -> list[str]:
     plt = _plt()
     cfg0, undisturbed = _single({})
     files = []
+    traces = {}
     for label, sets in (("pfail0.2", {"channel.p_fail": 0.2}), ("eta0.5", {"channel.noise_var": 0.5})):
         cfg, tr = _single(sets)
+        traces[label] = tr
         fig, ax = plt.subplots(figsize=(8, 4))
         ax.plot(tr["t"], tr["estimates"][:, 0], lw=0.7, alpha=0.8)
         ax.plot(tr["t"], tr["lambda2"][:, 0], "k", lw=2, label="lambda2")
@@ -62,10 +64,9 @@ def paper_figures(out: Path) -> list[str]:
         plt.close(fig)
         files += [name, f"u_c_{label}.png"]
     fig, ax = plt.subplots(figsize=(8, 4))
-    for label, tr in (("eta = 0", undisturbed), ("eta = 0.5", _single({"channel.noise_var": 0.5})[1])):
-        u = tr["u_c"][:-1, 0].reshape(len(tr["t"]) - 1, -1)
-        f = np.fft.rfftfreq(len(u), cfg0.dt)
-        ax.loglog(f[1:], (np.abs(np.fft.rfft(u, axis=0)) ** 2).sum(axis=1)[1:] + 1e-300, lw=0.8, label=label)
+    for label, tr in (("eta = 0", undisturbed), ("eta = 0.5", traces["eta0.5"])):
+        f, power = metrics.power_spectrum(tr["u_c"][:-1, 0], cfg0.dt)
+        ax.loglog(f[1:], power[1:] + 1e-300, lw=0.8, label=label)
     ax.axvline(10, color="r", ls="--", lw=1, label="10 Hz")
     ax.set(xlabel="f [Hz]", ylabel="power of u^c", title="Spectrum of u^c with and without noise")
     ax.legend()
