@@ -4,7 +4,7 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup run sim test reliability colcon-check bench clean
+.PHONY: setup run sim test reliability colcon-check bench bench-memory clean
 
 setup: $(STAMP)
 
@@ -32,7 +32,7 @@ test: $(STAMP)
 # docs/RELIABILITY.md: the fault and bad-input tests, with what each observed.
 reliability: $(STAMP)
 	CONN_MAINT_RELIABILITY_OUT=$(CURDIR)/docs/RELIABILITY.md $(VENV)/bin/python -m pytest -q test/test_faults.py \
-	    test/test_ros_system.py -k "killed or signal or unwritable or bad or outside"
+	    test/test_isolation.py test/test_ros_system.py::test_monitor_killed_leaves_a_readable_record
 
 # Build the package with colcon in a throw-away workspace, as on a Jazzy machine, and check that the
 # console scripts land where `ros2 run conn_maint <exe>` looks for them.
@@ -42,6 +42,9 @@ colcon-check: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/conn-maint bench sim
 	$(VENV)/bin/conn-maint bench ros
+
+bench-memory: $(STAMP)  # a 100 000-step lockstep mission: about 15 min here
+	$(VENV)/bin/conn-maint bench memory
 
 clean:
 	rm -rf $(VENV) $(OUT) build install log

@@ -35,10 +35,11 @@ def pytest_sessionfinish(session, exitstatus):
         fh.write("\n".join(lines) + "\n")
 
 
-# What the table cannot show yet; update as the reliability issue progresses.
-_NOT_YET = ("Not covered yet (issue 5 is open): a robot that dies mid-mission while the others continue (today\n"
-            "`ros.step_timeout` ends the run and names the robot), rogue publishers, two concurrent missions with\n"
-            "per-file isolation checks, a full disk, and the 100 000-step memory benchmark.")
+# What the table cannot show: limits by design, explained in the README.
+_NOT_YET = ("Not covered, by design (README, \"Rogue messages, and what can and cannot be guaranteed without DDS\n"
+            "security\"): a malicious participant in the mission's domain that publishes well-formed messages for\n"
+            "the current step; stopping it needs SROS 2 access control. Memory over a 100 000-step run is a\n"
+            "benchmark (`conn-maint bench memory`, docs/BENCHMARKS.md), not a test.")
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -33,8 +33,9 @@ def test_replay_round_trip(tmp_path):
         got = {t: [] for t in TOPICS}
         for t in TOPICS:
             node.create_subscription(replay.message_class(chans[t][0]), t, got[t].append, chans[t][1], raw=True)
+        # --delay: the listener must also have matched the player; on a loaded machine that takes a while
         proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "replay", str(rec), "--rate", "2",
-                                 "--topics", *TOPICS, "--wait-for-subscribers", "30",
+                                 "--topics", *TOPICS, "--wait-for-subscribers", "30", "--delay", "3",
                                  "--domain-id", str(lease.domain_id)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         end = time.monotonic() + 120

@@ -20,10 +20,12 @@ GRID_ROBOTS = range(3, 11)
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("target", choices=["sim", "ros"], help="what to benchmark: the batch simulator or the "
-                        "distributed system")
+    parser.add_argument("target", choices=["sim", "ros", "memory"], help="what to benchmark: the batch simulator, "
+                        "the distributed system's speed, or its memory over a long lockstep run")
     parser.add_argument("--ros-duration", type=float, default=1.0, help="mission length of the ros lockstep "
                         "measurements [s]")
+    parser.add_argument("--memory-steps", type=int, default=100_000, help="lockstep steps of the memory run")
+    parser.add_argument("--memory-robots", type=int, default=5, help="robots in the memory run")
     parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
     parser.add_argument("--steps", type=int, default=1000, help="steps of the batch measurement")
     parser.add_argument("--ref-steps", type=int, default=100, help="steps of the reference measurement")
@@ -78,6 +80,9 @@ def _memory_probe(args):
 def main(args) -> int:
     if args.target == "ros":
         return main_ros(args)
+    if args.target == "memory":
+        from . import bench_memory
+        return bench_memory.main(args)
     from ..core import config
     full = config.Config()
     cfg = _cfg(5, args.steps)
@@ -155,21 +160,27 @@ def main_ros(args) -> int:
     limit = _pingpong_rate(3, 2000)
     out = {"loopback_limit_steps_per_s": limit, "hops_per_step": 3}
     with tempfile.TemporaryDirectory() as tmp:
-        for n in (5, 10):
+        # N5_rclpy_spin: the same mission with rclpy's stock executor in every node instead of lean_spin
+        for key, n, stock in (("N5", 5, False), ("N10", 10, False), ("N5_rclpy_spin", 5, True)):
             cfg = config.load(None, {"robots": n, "duration": args.ros_duration})
-            res = supervisor.supervise(cfg, os.path.join(tmp, f"bench_{n}.mcap"), log=lambda s: None)
+            if stock:
+                os.environ["CONN_MAINT_RCLPY_SPIN"] = "1"  # the children inherit it
+            try:
+                res = supervisor.supervise(cfg, os.path.join(tmp, f"bench_{key}.mcap"), log=lambda s: None)
+            finally:
+                os.environ.pop("CONN_MAINT_RCLPY_SPIN", None)
             if res.code != 0:
-                raise RuntimeError(f"bench mission N={n} failed with exit code {res.code}")
-            out[f"N{n}"] = dict(lockstep_steps_per_s=res.lockstep_steps_per_s,
-                                share_of_limit=res.lockstep_steps_per_s / limit,
-                                real_time_factor=cfg.duration / res.wall_s, mission_wall_s=res.wall_s,
-                                startup_s=res.startup_s, dt=cfg.dt, steps=cfg.steps)
+                raise RuntimeError(f"bench mission {key} failed with exit code {res.code}")
+            out[key] = dict(lockstep_steps_per_s=res.lockstep_steps_per_s,
+                            share_of_limit=res.lockstep_steps_per_s / limit,
+                            real_time_factor=cfg.duration / res.wall_s, mission_wall_s=res.wall_s,
+                            startup_s=res.startup_s, dt=cfg.dt, steps=cfg.steps)
     if args.json:
         print(json.dumps(out))
     else:
         print(f"loopback limit ({out['hops_per_step']} sequential rclpy hops): {limit:.0f} steps/s")
-        for n in (5, 10):
-            r = out[f"N{n}"]
-            print(f"N={n}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of the "
-                  f"limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}")
+        for key, label in (("N5", "N=5"), ("N10", "N=10"), ("N5_rclpy_spin", "N=5, rclpy.spin")):
+            r = out[key]
+            print(f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of "
+                  f"the limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -64,6 +65,15 @@ def check_writable(path: str) -> Path:
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise UsageError(f"output {path!r}: not writable")
     return p
+
+
+def check_space(path: Path, needed: int) -> None:
+    """Fail before the work starts if the output's file system cannot hold about ``needed`` bytes."""
+    parent = path.parent if str(path.parent) else Path(".")
+    free = shutil.disk_usage(parent).free + (path.stat().st_size if path.is_file() else 0)
+    if free < needed:
+        raise UsageError(f"output {str(path)!r}: the recording needs about {needed / 2**20:.1f} MiB and only "
+                         f"{free / 2**20:.1f} MiB are free on that file system")
 
 
 def positive_int(text: str) -> int:

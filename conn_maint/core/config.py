@@ -111,8 +111,11 @@ class InitConfig:
 
 @dataclass(frozen=True)
 class RosConfig:
-    step_timeout: float = _f(10.0, "lockstep watchdog: abort when a step waits longer than this (wall clock)",
-                             lo=0.0, lo_open=True, unit="s")
+    step_timeout: float = _f(10.0, "lockstep watchdog: abort when a step waits longer than this (wall clock) with "
+                             "no robot answering, or the recorder not catching up", lo=0.0, lo_open=True, unit="s")
+    robot_timeout: float = _f(3.0, "a robot whose cmd_vel is this late (wall clock) while the others answered is "
+                              "declared failed: it stops where it is and leaves the radio graph", lo=0.0,
+                              lo_open=True, unit="s")
     startup_timeout: float = _f(60.0, "give up when the nodes are not all discovered and ready by then",
                                 lo=0.0, lo_open=True, unit="s")
     viz_every: int = _f(50, "publish /viz/markers every this many steps", lo=1)
@@ -195,6 +198,12 @@ def _validate_fields(obj, prefix: str) -> None:
 
 
 def _validate_cross(cfg: Config) -> None:
+    ros = cfg.ros
+    # A robot that lost one inbox in transport waits radio_timeout before stepping: it must not be declared
+    # failed for that, and failures must be found before the whole step is abandoned.
+    if not ros.radio_timeout < ros.robot_timeout < ros.step_timeout:
+        raise ConfigError(f"ros.robot_timeout = {ros.robot_timeout}: must lie between ros.radio_timeout = "
+                          f"{ros.radio_timeout} and ros.step_timeout = {ros.step_timeout} (exclusive)")
     est = cfg.estimator
     # Weights are <= 1, so lambda2 <= N for every graph of N robots: these bounds hold whatever the motion.
     n = cfg.robots
@@ -333,6 +342,24 @@ def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = N
     data = {} if path is None else parse_scenario_text(read_scenario_text(path), str(path))
     data = _set_dotted(from_dict(data).to_dict(), overrides or {})
     return from_dict(data).validate()
+
+
+def constraints() -> dict[str, str]:
+    """Dotted key -> its allowed values in words ("(0, 1)", ">= 2", "one of ..."), for keys that have any."""
+    out = {}
+
+    def walk(cls, prefix):
+        for f in fields(cls):
+            if dataclasses.is_dataclass(f.default_factory if f.default_factory is not dataclasses.MISSING else None):
+                walk(f.default_factory, prefix + f.name + ".")
+                continue
+            meta = f.metadata
+            if meta.get("choices"):
+                out[prefix + f.name] = "one of " + ", ".join(map(str, meta["choices"]))
+            elif meta.get("lo") is not None or meta.get("hi") is not None:
+                out[prefix + f.name] = _describe_range(meta)
+    walk(Config, "")
+    return out
 
 
 def describe() -> list[tuple[str, Any, str, str]]:

@@ -100,6 +100,8 @@ class ProcessGroup:
             self.signal_all(sig)
             if self.wait_all(grace):
                 break
+            stuck = [f"{c.name} (pid {c.pid})" for c in self.children if c.alive()]
+            self.write(f"supervisor: still running {grace:g} s after {signal.Signals(sig).name}: {', '.join(stuck)}")
         if any(c.alive() for c in self.children):
             self.signal_all(signal.SIGKILL)
             self.wait_all(5.0)
@@ -107,11 +109,14 @@ class ProcessGroup:
             if c._reader is not None:
                 c._reader.join(timeout=2.0)
 
-    def worst_exit(self, ignore_signal_exits: bool = True) -> int:
+    def worst_exit(self, ignore_signal_exits: bool = True, ignore: set[str] = frozenset()) -> int:
         """The worst exit code, shell style (a death by signal s is 128 + s). Ends by the SIGINT or SIGTERM
-        of a graded shutdown count as clean; having to SIGKILL does not."""
+        of a graded shutdown count as clean; having to SIGKILL does not. Children named in ``ignore`` (whose
+        end the caller has already accounted for) do not count."""
         worst = 0
         for c in self.children:
+            if c.name in ignore:
+                continue
             rc = c.returncode
             if rc is None or rc == 0:
                 continue

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import yaml
 from mcap.reader import make_reader
 
 from . import bag
@@ -15,7 +16,7 @@ def to_yaml(msg, indent: int = 0) -> str:
     pad = "  " * indent
     lines = []
     for f in dataclasses.fields(msg):
-        if f.name.startswith("__"):
+        if f.name.startswith("__") or f.name.isupper():  # ROS fields are lower case; constants are upper
             continue
         v = getattr(msg, f.name)
         if dataclasses.is_dataclass(v):
@@ -33,10 +34,17 @@ def to_yaml(msg, indent: int = 0) -> str:
                 lines.append(f"{pad}{f.name}:")
                 lines += [f"{pad}- {x}" for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
         elif isinstance(v, str):
-            lines.append(f"{pad}{f.name}: {v if v else chr(39) * 2}")
+            lines.append(f"{pad}{f.name}: {_yaml_str(v)}")
         else:
             lines.append(f"{pad}{f.name}: {v}")
     return "\n".join(lines)
+
+
+def _yaml_str(v: str) -> str:
+    """A string as YAML shows it: quoted when bare it would read as something else ('' , '0', 'true')."""
+    if not v or not isinstance(yaml.safe_load(v), str) or v != v.strip():
+        return "'" + v.replace("'", "''") + "'"
+    return v
 
 
 def echo(path, topic: str, first: int = 0, count: int = 1) -> str:

@@ -7,9 +7,18 @@ import numpy as np
 from . import bag
 
 QUEUE_DEPTH = 1000  # history depth of every run topic, batch recordings and distributed system alike
+# The monitor's zstd-compressed bag takes about 350 bytes per robot and step (measured: N = 3 and 4, 1 and
+# 4 MB for 500 and 2000 steps); this estimate, with a margin, is what a mission must find free on disk.
+RUN_BYTES_PER_ROBOT_STEP = 400
+RUN_BYTES_FIXED = 4 << 20  # chunk buffer, schemas, summary section
 CLOCK = "/clock"
 POSES = "/world/poses"
 LAMBDA2 = "/monitor/lambda2"
+
+
+def run_bytes(robots: int, steps: int) -> int:
+    """Expected size of a distributed run's recording."""
+    return RUN_BYTES_FIXED + RUN_BYTES_PER_ROBOT_STEP * robots * (steps + 1)
 
 
 def robot_topic(i: int, name: str) -> str:

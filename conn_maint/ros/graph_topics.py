@@ -4,19 +4,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import MarkerArray
 
+from ..recording import health
 from . import qos
 
 READY = "/conn_maint/ready"
 START = "/conn_maint/start"
 PROGRESS = "/monitor/progress"
 MARKERS = "/viz/markers"
-RELAY_STATS = "/relay/stats"
+
+
+def ready_data(node: str, run_id: str) -> str:
+    return f"{node} run={run_id}"
+
+
+def start_data(run_id: str) -> str:
+    return f"start run={run_id}"
 
 
 @dataclass(frozen=True)
@@ -40,7 +49,8 @@ def robot(i: int, name: str) -> str:
 def run_topics(n: int) -> list[Topic]:
     out = [Topic("/clock", Clock, qos.CONTROL, "world", True),
            Topic("/world/poses", PoseArray, qos.CONTROL, "world", True),
-           Topic(RELAY_STATS, JointState, qos.CONTROL, "relay", True)]
+           Topic(health.ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", True),
+           Topic(health.DIAGNOSTICS, DiagnosticArray, qos.CONTROL, "every node", True)]
     for i in range(n):
         out += [Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
                 Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),

@@ -1,5 +1,6 @@
 """/viz/markers: the scene as visualization_msgs/MarkerArray (robots, radio links shaded by weight,
-obstacles, formation targets), frame ``map``, for Foxglove and RViz, live and from the MCAP."""
+obstacles, formation targets; failed robots in red and without links), frame ``map``, for Foxglove and
+RViz, live and from the MCAP."""
 
 from __future__ import annotations
 
@@ -25,10 +26,13 @@ def _pts(xy) -> list[Point]:
     return [Point(x=float(x), y=float(y), z=0.0) for x, y in xy]
 
 
-def scene(header, p: np.ndarray, sc, cfg) -> MarkerArray:
+def scene(header, p: np.ndarray, sc, cfg, in_graph: np.ndarray | None = None) -> MarkerArray:
+    in_graph = np.ones(len(p), dtype=bool) if in_graph is None else in_graph
     robots = _marker(header, "robots", 0, Marker.SPHERE_LIST, 0.8, (0.1, 0.4, 0.9, 1.0))
-    robots.points = _pts(p)
-    a = graph.weights(p, cfg.radio.range, cfg.sigma2)
+    robots.points = _pts(p[in_graph])
+    failed = _marker(header, "failed_robots", 0, Marker.SPHERE_LIST, 0.8, (0.9, 0.1, 0.1, 1.0))
+    failed.points = _pts(p[~in_graph])
+    a = graph.weights(p, cfg.radio.range, cfg.sigma2) * np.outer(in_graph, in_graph)
     links = _marker(header, "links", 0, Marker.LINE_LIST, 0.12, (0.2, 0.7, 0.2, 1.0))
     for i, j in zip(*np.nonzero(np.triu(a))):
         links.points += _pts([p[i], p[j]])
@@ -38,4 +42,4 @@ def scene(header, p: np.ndarray, sc, cfg) -> MarkerArray:
     obstacles.points = _pts(sc.obstacles)
     targets = _marker(header, "formation_targets", 0, Marker.SPHERE_LIST, 0.6, (0.9, 0.5, 0.1, 0.5))
     targets.points = _pts(p.mean(axis=0) - sc.offsets.mean(axis=0) + sc.offsets)
-    return MarkerArray(markers=[robots, links, obstacles, targets])
+    return MarkerArray(markers=[robots, failed, links, obstacles, targets])

@@ -2,11 +2,18 @@
 function, publishes it on /monitor/lambda2, publishes /viz/markers, and writes every topic of the run
 into one MCAP file (a ROS 2 bag: the CDR bytes as received, each channel with its offered QoS).
 
-Log times are sim time: read from the header stamp of stamped messages, and step index x dt for the
-per-step unstamped ones (std_msgs/Float64). Every second of sim time the current chunk is sealed and
-synced to disk, so a monitor killed mid-run leaves a file readable up to the last such second. The monitor ends itself (exit 0) once every per-step
-topic holds one message per step, 0..steps; it publishes /monitor/progress every 100 steps, which the
-world uses as backpressure and the supervisor as its progress line.
+Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check it
+(layout, finite values, run id, the step it must carry) and anything else is dropped and counted
+(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and step index x dt for
+the per-step unstamped ones (std_msgs/Float64).
+
+The true lambda2 is that of the robots still in the graph: one the world declared failed
+(``/world/robot_status``) leaves it from the step given there; the monitor acknowledges each failure on
+/monitor/progress before the world publishes that step. Every second of sim time the current chunk is
+sealed and synced to disk, so a monitor killed mid-run leaves a file readable up to the last such second.
+The monitor ends itself (exit 0) once every per-step topic of the live robots holds one message per step,
+0..steps, and every live node has sent its last /diagnostics; it publishes /monitor/progress every
+qos.PROGRESS_EVERY steps, which the world uses as backpressure and the supervisor as its progress line.
 """
 
 from __future__ import annotations
@@ -15,18 +22,34 @@ import json
 import struct
 import sys
 
+import numpy as np
 import yaml
-from geometry_msgs.msg import PoseArray
 from rclpy.serialization import deserialize_message, serialize_message
+from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Header
 
 from ..core import graph, scenario
-from ..recording import bag
-from . import graph_topics as gt, markers, messages, qos
+from ..recording import bag, cdr, health
+from . import diagnostics, graph_topics as gt, markers, messages, qos
 from .node_base import LockstepNode, run
 
 PER_STEP = ("/clock", "/world/poses", "pose", "obstacles", "packet", "inbox", "cmd_vel", "lambda2_estimate",
             "u_c", "u_c_filtered")
+NEVER = np.iinfo(np.int64).max
+
+
+# doubles after the header of the fixed-layout stamped types
+FIXED_DOUBLES = {Vector3Stamped: 3, TwistStamped: 6, PoseStamped: 7}
+
+
+def numbers(msg) -> list[float]:
+    """Every floating-point value a deserialised run message carries (all must be finite to be recorded):
+    sensor_msgs/JointState's arrays; DiagnosticArray carries none."""
+    if isinstance(msg, JointState):
+        return [*msg.position, *msg.velocity, *msg.effort]
+    return []
 
 
 class MonitorNode(LockstepNode):
@@ -35,10 +58,12 @@ class MonitorNode(LockstepNode):
         self.declare_parameter("out", "run.mcap")
         path = self.get_parameter("out").value
         cfg = self.cfg
+        self.n = cfg.robots
         self.steps = cfg.steps
         self.sc = scenario.generate(cfg)
         self.writer = bag.BagWriter(path)
-        self.writer.add_run_info(cfg.to_json(), yaml.safe_dump(cfg.to_dict(), sort_keys=False), source="monitor_node")
+        self.writer.add_run_info(cfg.to_json(), yaml.safe_dump(cfg.to_dict(), sort_keys=False), source="monitor_node",
+                                 run_id=self.run_id)
         self.topics = gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS
         for t in self.topics:
             self.writer.add_topic(t.name, t.typename, qos.is_reliable(t.qos), qos.DEPTH)
@@ -48,57 +73,158 @@ class MonitorNode(LockstepNode):
         self.expected = {t.name: self.steps + 1 for t in per_step if qos.is_reliable(t.qos)}
         self.expected["/monitor/lambda2"] = self.steps + 1
         self.best_effort = {t.name: self.steps + 1 for t in per_step if not qos.is_reliable(t.qos)}
-        self.lambda2_pub = self.create_publisher(type(messages.scalar(0.0)), "/monitor/lambda2", qos.CONTROL)
+        self.last_step = {t.name: -1 for t in per_step if not qos.is_reliable(t.qos)}
+        self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
+        self.final_diagnostics: set[str] = set()
+        self.left_graph_at = np.full(self.n, NEVER)
+        self.failures: dict[int, health.Failure] = {}
+        self.lambda2_pub = self.create_publisher(Float64, "/monitor/lambda2", qos.CONTROL)
         self.marker_pub = self.create_publisher(gt.MONITOR_TOPICS[1].type, gt.MARKERS, qos.CONTROL)
         self.progress_pub = self.expect(self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2)
         for t in gt.run_topics(cfg.robots):
             self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
         self.last_lambda2 = float("nan")
-        self.flush_every = max(1, int(round(1.0 / cfg.dt)))  # steps per second of sim time
         self.closed = False
+        self.write_error = None
+        self.synced_ns = 0
+
+    # --- checking ------------------------------------------------------------------------------------
 
     def _recorder(self, topic):
-        name, stamped = topic.name, topic.stamped
-        is_poses = name == "/world/poses"
+        name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
+        owner = name.split("/")[1] if name.startswith("/robot_") else None
+        reliable_per_step, radio = name in self.expected, name in self.best_effort
+        radio_sender = ("relay" if kind == "inbox" else owner) if radio else None
 
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
-            if stamped:
-                sec, nsec = struct.unpack_from("<iI", data, 4)  # after the 4-byte CDR encapsulation header
-                t_ns = sec * 1_000_000_000 + nsec
-            else:
-                t_ns = self.writer.counts[name] * self.dt_ns
-            self.writer.write_raw(name, data, t_ns)
-            if is_poses:
-                self._on_poses(deserialize_message(data, PoseArray), t_ns)
+            try:
+                msg, values, stamp_ns = self._read(name, msg_type, data)
+                if not np.all(np.isfinite(values)):
+                    raise messages.BadMessage("non_finite", name)
+                if stamp_ns is None:  # per-step Float64: its place in the sequence is its step
+                    k = self.writer.counts[name]
+                else:
+                    k, rem = divmod(stamp_ns, self.dt_ns)
+                    if rem:
+                        raise messages.BadMessage("off_grid_stamp", name)
+                if name == "/world/poses" and values.shape != (self.n, 7):
+                    raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
+                if reliable_per_step:
+                    messages.check_step(k, self.writer.counts[name])
+                elif radio:
+                    messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
+                    if k <= self.last_step[name]:
+                        raise messages.BadMessage("stale", f"{name} step {k}")
+                    # a packet is one step ahead of the world, which is at most MAX_LEAD ahead of this record
+                    if k > self.writer.counts["/world/poses"] + qos.MAX_LEAD or k > self.steps:
+                        raise messages.BadMessage("future", f"{name} step {k}")
+                    self.last_step[name] = k
+                elif name == health.ROBOT_STATUS:
+                    self._on_status(msg)
+                elif name == health.DIAGNOSTICS:
+                    self._on_diagnostics(msg, k)
+            except (messages.BadMessage, health.BadHealth, cdr.BadLayout, struct.error) as exc:
+                self.reject(exc if isinstance(exc, messages.BadMessage) else messages.BadMessage(
+                    "foreign_run" if isinstance(exc, health.BadHealth) else "malformed"))
+                return
+            if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
+                return  # the monitor writes its own counters directly
+            t_ns = k * self.dt_ns
+            self._write(name, data, t_ns)
+            if name == "/world/poses":
+                self._on_poses(values[:, :2], k, t_ns)
             self._maybe_finish()
         return on_message
 
-    def _on_poses(self, msg: PoseArray, t_ns: int) -> None:
-        p = messages.points_of(msg)
-        k = t_ns // self.dt_ns
-        l2 = float(graph.lambda2(graph.weights(p, self.cfg.radio.range, self.cfg.sigma2)))
+    @staticmethod
+    def _read(name: str, msg_type, data: bytes):
+        """(message or None, every float it carries, stamp in ns or None). The per-step geometry and
+        Float64 topics are read straight from their bytes: building message objects for each was half the
+        recorder's CPU. The rest (radio, health) is deserialised."""
+        if msg_type in FIXED_DOUBLES:
+            return None, cdr.stamped_doubles(data, FIXED_DOUBLES[msg_type]), cdr.stamp_ns(data)
+        if msg_type is PoseArray:
+            return None, cdr.pose_array(data), cdr.stamp_ns(data)
+        if msg_type is Float64:
+            return None, np.array([cdr.float64(data)]), None
+        if msg_type is Clock:
+            return None, np.zeros(0), cdr.stamp_ns(data)
+        msg = deserialize_message(data, msg_type)
+        return msg, np.asarray(numbers(msg), dtype=float), messages.stamp_ns(msg.header.stamp)
+
+    def _on_status(self, msg) -> None:
+        failed = health.failures_of(msg, self.n, self.run_id)
+        new = [f for i, f in failed.items() if i not in self.failures]
+        for f in new:
+            self.failures[f.robot] = f
+            self.left_graph_at[f.robot] = f.left_graph_at_step
+            self.nodes.discard(f"robot_{f.robot}")
+            for t in list(self.expected):
+                if t.startswith(f"/robot_{f.robot}/"):
+                    del self.expected[t]
+            self.get_logger().warn(f"robot_{f.robot} left the graph at step {f.left_graph_at_step}: {f.reason}")
+        if new:
+            self._publish_progress(self.writer.counts["/world/poses"] - 1)  # acknowledge to the world
+
+    def _on_diagnostics(self, msg, k: int) -> None:
+        node, step, _ = health.counters_of(msg, self.run_id)
+        if node not in self.nodes | {"monitor"} or step != k or k > self.steps:
+            raise messages.BadMessage("unknown_robot" if node not in self.nodes else "malformed", "diagnostics")
+        if k == self.steps:
+            self.final_diagnostics.add(node)
+
+    # --- ground truth and the record -------------------------------------------------------------------
+
+    def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
+        try:
+            self.writer.write_raw(topic, data, t_ns)
+            if flush:
+                self.writer.flush()
+        except OSError as exc:
+            self.write_error = exc
+            self.fail(f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was synced "
+                      f"(sim time up to t = {self.synced_ns * 1e-9:.3f} s); stopping the run")
+        if flush:
+            self.synced_ns = t_ns
+
+    def _on_poses(self, p: np.ndarray, k: int, t_ns: int) -> None:
+        in_graph = k < self.left_graph_at
+        l2 = float(graph.lambda2(graph.weights(p[in_graph], self.cfg.radio.range, self.cfg.sigma2))) \
+            if in_graph.sum() > 1 else 0.0
         self.last_lambda2 = l2
         out = messages.scalar(l2)
         self.lambda2_pub.publish(out)
-        self.writer.write_raw("/monitor/lambda2", serialize_message(out), t_ns)
+        self._write("/monitor/lambda2", serialize_message(out), t_ns)
         if k % self.cfg.ros.viz_every == 0 or k == self.steps:
-            arr = markers.scene(msg.header, p, self.sc, self.cfg)
+            header = Header(stamp=messages.step_time(k, self.dt_ns), frame_id=messages.FRAME)
+            arr = markers.scene(header, p, self.sc, self.cfg, in_graph)
             self.marker_pub.publish(arr)
-            self.writer.write_raw(gt.MARKERS, serialize_message(arr), t_ns)
-        if k % self.flush_every == 0:
-            self.writer.flush()  # a killed monitor leaves a file readable up to the last second of sim time
-        if k % 100 == 0 or k == self.steps:
-            prog = JointState()
-            prog.header = msg.header
-            prog.name = ["step", "steps", "lambda2"]
-            prog.position = [float(k), float(self.steps), l2]
-            self.progress_pub.publish(prog)
+            self._write(gt.MARKERS, serialize_message(arr), t_ns)
+        if self.diagnostics_due(k):
+            self.publish_diagnostics(k)
+        if k % self.steps_per_second == 0:
+            self._write_own_diagnostics(k, flush=True)  # a killed monitor leaves a file readable up to here
+        if k % qos.PROGRESS_EVERY == 0 or k == self.steps:
+            self._publish_progress(k)
+
+    def _write_own_diagnostics(self, k: int, flush: bool = False) -> None:
+        warn = any(self.rejected.values())
+        msg = diagnostics.counters("monitor", k, self.dt_ns, {f"rejected_{r}": v for r, v in self.rejected.items()},
+                                   self.run_id, warn)
+        self._write(health.DIAGNOSTICS, serialize_message(msg), k * self.dt_ns, flush=flush)
+
+    def _publish_progress(self, k: int) -> None:
+        prog = JointState()
+        prog.header.stamp = messages.step_time(max(k, 0), self.dt_ns)
+        prog.name = ["step", "steps", "lambda2", "failures"]
+        prog.position = [float(max(k, 0)), float(self.steps), self.last_lambda2, float(len(self.failures))]
+        self.progress_pub.publish(prog)
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
-        if all(counts[name] >= n for name, n in self.expected.items()):
+        if self.nodes <= self.final_diagnostics and all(counts[name] >= n for name, n in self.expected.items()):
             self.done()
 
     def finish(self) -> None:
@@ -107,17 +233,33 @@ class MonitorNode(LockstepNode):
         self.closed = True
         counts = self.writer.counts
         short = {n: (counts[n], want) for n, want in self.expected.items() if counts[n] < want}
-        lost = {n: want - counts[n] for n, want in self.best_effort.items() if counts[n] < want}
+        lost = {n: want - counts[n] for n, want in self.best_effort.items()
+                if counts[n] < want and int(n.split("/")[1][6:]) not in self.failures}
+        if self.write_error is not None:
+            print(f"monitor: {self.writer.path} cut short by a write error "
+                  f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
+                  f"t = {self.synced_ns * 1e-9:.3f} s", flush=True)
+            return
+        self._write_own_diagnostics(min(self.writer.counts["/world/poses"] - 1, self.steps) if
+                                    self.writer.counts["/world/poses"] else 0)
         self.writer.add_metadata("record_counts", {
             "complete": str(not short).lower(), "expected_per_step": str(self.steps + 1),
             "missing_reliable": json.dumps({n: want - got for n, (got, want) in short.items()}),
             "lost_best_effort": json.dumps(lost)})
-        self.writer.close()
+        self.writer.add_metadata("robot_failures", {"failures": json.dumps([f.__dict__ for f in self.failures.values()])})
+        self.writer.add_metadata("monitor_rejected", {r: str(v) for r, v in self.rejected.items()})
+        try:
+            self.writer.close()
+        except OSError as exc:
+            print(f"monitor: cannot finalise {self.writer.path}: {exc.strerror or exc}", flush=True)
+            return
         if short:
             print(f"monitor: record incomplete (reliable topics, got/expected): {short}", flush=True)
         if lost:
             print(f"monitor: best-effort messages that never reached the recorder: {lost}", flush=True)
-        print(f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages)", flush=True)
+        rejected = {r: v for r, v in self.rejected.items() if v}
+        print(f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages); "
+              f"rejected {rejected or 0}", flush=True)
 
 
 def main(args=None) -> int:

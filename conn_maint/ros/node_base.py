@@ -1,32 +1,43 @@
-"""What every conn_maint node shares: configuration from parameters, the ready/start handshake, and a
-``main`` that treats Ctrl-C and external shutdown as a clean exit."""
+"""What every conn_maint node shares: configuration from parameters, the ready/start handshake, counted
+rejections published on /diagnostics, and a ``main`` that treats Ctrl-C and external shutdown as a clean
+exit."""
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
+import time
+from collections import Counter
 
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from . import graph_topics, params, qos
+from ..recording import health
+from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
 
 
-class LockstepNode(Node):
+class LockstepNode(lean_spin.QuietEndpoints, Node):
     """A node that announces itself on /conn_maint/ready once each of its publishers has matched the
-    subscribers it expects, and begins when /conn_maint/start arrives."""
+    subscribers it expects, and begins when its run's /conn_maint/start arrives."""
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
         self.cfg = params.declare_config(self)
+        self.run_id = params.declare_run_id(self)
         self.dt_ns = int(round(self.cfg.dt * 1e9))
+        self.steps_per_second = max(1, int(round(1.0 / self.cfg.dt)))
         self.exit_code = EXIT_OK
+        self.rejected: Counter[str] = Counter({r: 0 for r in messages.REJECT_REASONS})
         self._expect: list[tuple[object, int]] = []
         self._ready_pub = self.create_publisher(String, graph_topics.READY, qos.LATCHED)
+        self._diag_pub = self.expect(self.create_publisher(DiagnosticArray, health.DIAGNOSTICS, qos.CONTROL), 1)
         self._started = False
         self.create_subscription(String, graph_topics.START, self._on_start, qos.LATCHED)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -40,12 +51,30 @@ class LockstepNode(Node):
     def _check_ready(self) -> None:
         if all(p.get_subscription_count() >= n for p, n in self._expect):
             self._ready_timer.cancel()
-            self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
+            self._ready_pub.publish(String(data=graph_topics.ready_data(self.get_fully_qualified_name(),
+                                                                        self.run_id)))
 
-    def _on_start(self, _msg) -> None:
+    def _on_start(self, msg) -> None:
+        if msg.data != graph_topics.start_data(self.run_id):
+            self.rejected["foreign_run"] += 1
+            return
         if not self._started:
             self._started = True
             self.on_start()
+
+    def reject(self, exc: messages.BadMessage) -> None:
+        self.rejected[exc.reason] += 1
+
+    def publish_diagnostics(self, k: int, **counts: int) -> None:
+        """This node's counters at step k: its rejections by reason and ``counts``."""
+        warn = any(self.rejected.values())
+        name = self.get_fully_qualified_name().lstrip("/").replace("/robot", "") or "node"
+        self._diag_pub.publish(diagnostics.counters(name, k, self.dt_ns, {**counts, **{
+            f"rejected_{r}": v for r, v in self.rejected.items()}}, self.run_id, warn))
+
+    def diagnostics_due(self, k: int) -> bool:
+        """Once per second of sim time and at the last step (the recorder waits for that one)."""
+        return k % self.steps_per_second == 0 or k == self.cfg.steps
 
     def on_start(self) -> None:  # pragma: no cover - overridden
         pass
@@ -65,25 +94,58 @@ class LockstepNode(Node):
 
 
 def run(node_class, args=None) -> int:
-    """init, build the node, spin; Ctrl-C / external shutdown / a finished node are clean exits."""
+    """init, build the node, spin; Ctrl-C / external shutdown / a finished node are clean exits.
+
+    With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
+    developer's tool for finding where a lockstep step's time goes)."""
     rclpy.init(args=args)
     node = None
     code = EXIT_OK
+    profiler = None
     try:
         try:
             node = node_class()
         except params.ParameterError as exc:
             print(f"{node_class.__name__}: refusing to start: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMS
-        rclpy.spin(node)
+        if os.environ.get("CONN_MAINT_PROFILE"):
+            import cProfile
+            profiler = cProfile.Profile(time.process_time)  # CPU time: waiting is not the cost
+            profiler.enable()
+        if os.environ.get("CONN_MAINT_RCLPY_SPIN"):  # the stock executor, for comparison (bench ros)
+            rclpy.spin(node)
+        else:
+            lean_spin.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else EXIT_FAILED
     finally:
+        if profiler is not None:
+            profiler.disable()
+            name = node.get_fully_qualified_name().strip("/").replace("/", "_")
+            profiler.dump_stats(os.path.join(os.environ["CONN_MAINT_PROFILE"], f"{name}.prof"))
         if node is not None:
             code = code or node.exit_code
             node.finish()
+            _exit_if_teardown_hangs(code)
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+TEARDOWN_S = 3.0
+
+
+def _exit_if_teardown_hangs(code: int) -> None:
+    """Everything a node owns is flushed and reported by ``finish``; what remains is DDS teardown. That hung
+    (deaf to SIGTERM) in about 1 of 30 concurrent missions while lean_spin's wait set still held the
+    node's entities; since the wait set is released, 54 missions showed no hang. This stays as the safety
+    net: rather than leave the supervisor to SIGKILL a node whose work is done, exit with its code."""
+    def bail() -> None:
+        print(f"{sys.argv[0]}: DDS teardown still running after {TEARDOWN_S:g} s; exiting", file=sys.stderr,
+              flush=True)
+        os._exit(code)
+    timer = threading.Timer(TEARDOWN_S, bail)
+    timer.daemon = True
+    timer.start()

@@ -1,8 +1,9 @@
 """ROS parameters declared from the configuration dataclasses.
 
-Every dotted config key is a read-only parameter (``ros2 param get /world channel.p_fail``); its default
-comes from ``scenario_file`` (the supervisor writes the resolved scenario there), and
-``--ros-args -p key:=value`` overrides it. All of a run's parameters are structural: changing one
+Every dotted config key is a read-only parameter (``ros2 param get /world channel.p_fail``). With a
+``scenario_file`` (the supervisor writes the resolved scenario there) the file is the run's truth: a
+``-p key:=value`` that contradicts it makes the node refuse to start, since every node of a run must
+share one configuration. Without one, ``--ros-args -p key:=value`` sets keys over the built-in defaults. All of a run's parameters are structural: changing one
 mid-run would break the lockstep's equality with the batch simulator, hence read-only.
 """
 
@@ -26,12 +27,16 @@ def declare_config(node) -> config.Config:
     except config.ConfigError as exc:
         raise ParameterError(str(exc)) from None
     docs = {key: (unit, text) for key, _, unit, text in config.describe()}
+    allowed = config.constraints()
     values = {}
     for key, value in config.flatten(base).items():
         unit, text = docs[key]
         desc = ParameterDescriptor(description=f"{text}{f' [{unit}]' if unit else ''}", read_only=True,
-                                   dynamic_typing=True)
+                                   dynamic_typing=True, additional_constraints=allowed.get(key, ""))
         values[key] = node.declare_parameter(key, value, desc).value
+        if path and values[key] != value:
+            raise ParameterError(f"{key} = {values[key]!r} contradicts the scenario file {path!r} ({key} = "
+                                 f"{value!r}); every node of a run shares one configuration")
     try:
         return config.from_flat(values)
     except config.ConfigError as exc:
@@ -46,3 +51,10 @@ def declare_robot_id(node, cfg: config.Config) -> int:
         raise ParameterError(f"robot_id = {rid!r}: must be an integer in [0, {cfg.robots - 1}] "
                              f"(the scenario has robots = {cfg.robots})")
     return rid
+
+
+def declare_run_id(node) -> str:
+    node.declare_parameter("run_id", "", ParameterDescriptor(
+        description="the mission's id (the supervisor draws one per run): radio frames and the start "
+                    "signal carry it, and messages of another run are dropped", read_only=True))
+    return str(node.get_parameter("run_id").value)

@@ -1,6 +1,7 @@
 """Loopback limit of the lockstep: a message passed around a ring of processes, one rclpy participant
 each, through as many sequential hops as one lockstep step has (world -> relay -> robot -> world), with
-the same QoS per hop and a packet-sized sensor_msgs/JointState.
+the same QoS per hop, a packet-sized sensor_msgs/JointState, and the nodes' own machinery (endpoints
+without QoS-event handlers, lean_spin).
 
     python -m conn_maint.ros.pingpong --index I --hops 3 --rounds 2000
 
@@ -14,12 +15,17 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from . import qos
+from . import lean_spin, qos
 
 HOP_QOS = (qos.CONTROL, qos.RADIO, qos.CONTROL)  # poses to the relay, inbox to a robot, cmd_vel to the world
+
+
+class Hop(lean_spin.QuietEndpoints, Node):
+    pass
 
 
 def main(argv=None) -> int:
@@ -30,10 +36,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     i, hops = args.index, args.hops
     rclpy.init()
-    node = Node(f"pingpong_{i}")
+    node = Hop(f"pingpong_{i}")
     q_out, q_in = HOP_QOS[i % len(HOP_QOS)], HOP_QOS[(i - 1) % hops % len(HOP_QOS)]
     pub = node.create_publisher(JointState, f"/pingpong/hop_{i}", q_out)
-    state = {"rounds": 0, "lost": 0, "last": time.monotonic()}
+    state = {"rounds": 0, "lost": 0, "last": time.monotonic(), "running": False}
     msg = JointState(name=["seq", "nu", "z1", "z2", "w1", "w2"], position=[0.0] * 6)
 
     def on_msg(m: JointState) -> None:
@@ -45,24 +51,25 @@ def main(argv=None) -> int:
         pub.publish(m)
 
     node.create_subscription(JointState, f"/pingpong/hop_{(i - 1) % hops}", on_msg, q_in)
+    def resend_if_lost() -> None:
+        if state["running"] and time.monotonic() - state["last"] > 1.0:  # a best-effort hop lost it
+            state["lost"] += 1
+            state["last"] = time.monotonic()
+            pub.publish(msg)
+    node.create_timer(0.25, resend_if_lost)
     try:
-        while pub.get_subscription_count() < 1:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        lean_spin.spin(node, until=lambda: pub.get_subscription_count() >= 1)
         if i == 0:
             time.sleep(1.0)  # let the rest of the ring match
-            t0 = time.monotonic()
+            t0 = state["last"] = time.monotonic()
+            state["running"] = True
             pub.publish(msg)
-            while state["rounds"] < args.rounds:
-                rclpy.spin_once(node, timeout_sec=0.1)
-                if time.monotonic() - state["last"] > 1.0:  # a best-effort hop lost it: resend
-                    state["lost"] += 1
-                    state["last"] = time.monotonic()
-                    pub.publish(msg)
+            lean_spin.spin(node, until=lambda: state["rounds"] >= args.rounds)
             rate = args.rounds / (time.monotonic() - t0)
             print(f"pingpong: {rate:.1f} round trips/s ({hops} hops, {state['lost']} resent)", flush=True)
         else:
-            rclpy.spin(node)
-    except KeyboardInterrupt:
+            lean_spin.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

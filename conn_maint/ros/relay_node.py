@@ -3,7 +3,8 @@ scenario's disturbance model to the nu values, and delivers to each robot the pa
 neighbours, with their true positions and clean consensus variables.
 
 Draws come from ``core.channel`` keyed by (seed, step, sender[, receiver]), so they equal the batch
-simulator's whatever the order in which packets arrive.
+simulator's whatever the order in which packets arrive. A robot the world declared failed
+(``/world/robot_status``) is heard by nobody and gets no inbox from the step it left the graph.
 """
 
 from __future__ import annotations
@@ -11,12 +12,16 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import JointState
 
 from ..core import channel, graph
+from ..recording import health
 from . import graph_topics as gt, messages, qos
 from .node_base import LockstepNode, run
+
+NEVER = np.iinfo(np.int64).max
 
 
 class RelayNode(LockstepNode):
@@ -27,66 +32,90 @@ class RelayNode(LockstepNode):
         self.key = channel.run_key(cfg.seed)
         self.receivers = np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
         self.held = np.full((n, n), cfg.channel.default_value)
-        self.poses: dict[int, np.ndarray] = {}
-        self.packets: dict[int, dict[int, np.ndarray]] = {}
+        self.next = 0  # the step being gathered: lockstep never has two in flight at the relay
+        self.poses: np.ndarray | None = None
+        self.packets: dict[int, np.ndarray] = {}
+        self.left_graph_at = np.full(n, NEVER)
         self.inbox_pubs = [self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO), 2)
                            for i in range(n)]
-        self.stats_pub = self.expect(self.create_publisher(JointState, gt.RELAY_STATS, qos.CONTROL), 1)
-        self.create_subscription(PoseArray, "/world/poses", self._on_poses, qos.CONTROL)
+        self.create_subscription(PoseArray, "/world/poses", self._on_poses, qos.CONTROL, raw=True)
+        self.create_subscription(DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED)
         for i in range(n):
-            self.create_subscription(JointState, gt.robot(i, "packet"), self._on_packet, qos.RADIO)
-        self.counts = dict(delivered=0, failed=0, dropped=0, rejected=0, dds_lost=0)
-        self.waiting_since: dict[int, object] = {}
+            self.create_subscription(JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO)
+        self.counts = dict(delivered=0, failed=0, dropped=0, dds_lost=0)
+        self.waiting_since = None
         self.create_timer(0.1, self._radio_deadline, clock=self.steady)
 
-    def _on_poses(self, msg: PoseArray) -> None:
+    def _on_status(self, msg: DiagnosticArray) -> None:
         try:
-            k = messages.step_of(msg.header.stamp, self.dt_ns)
-        except messages.BadMessage:
-            self.counts["rejected"] += 1
+            failed = health.failures_of(msg, self.n, self.run_id)
+        except health.BadHealth:
+            self.reject(messages.BadMessage("foreign_run", "robot status"))
             return
-        p = messages.points_of(msg)
-        if p.shape != (self.n, 2) or not np.all(np.isfinite(p)):
-            self.counts["rejected"] += 1
-            return
-        self.poses[k] = p
-        self.waiting_since[k] = self.steady.now()
-        self._try_deliver(k)
+        for i, f in failed.items():
+            self.left_graph_at[i] = min(self.left_graph_at[i], f.left_graph_at_step)
+        self._try_deliver()
 
-    def _on_packet(self, msg: JointState) -> None:
+    def _on_poses(self, data: bytes) -> None:
         try:
-            sender, k, vals = messages.parse_packet(msg, self.n)
-            if messages.step_of(msg.header.stamp, self.dt_ns) != k:
-                raise messages.BadMessage("seq and stamp disagree")
-        except messages.BadMessage:
-            self.counts["rejected"] += 1
+            k, p = messages.raw_points(data, self.dt_ns, self.n)
+            messages.check_step(k, self.next)
+            if self.poses is not None:
+                raise messages.BadMessage("duplicate", f"poses of step {self.next}")
+        except messages.BadMessage as exc:
+            self.reject(exc)
             return
-        self.packets.setdefault(k, {})[sender] = vals
-        self._try_deliver(k)
+        self.poses = p
+        self.waiting_since = self.steady.now()
+        self._try_deliver()
+
+    def _packet_callback(self, i: int):
+        def on_packet(msg: JointState) -> None:
+            try:
+                sender, k, vals = messages.parse_packet(msg, self.n, self.run_id)
+                if sender != i:
+                    raise messages.BadMessage("unknown_robot", f"robot_{sender}'s packet on robot_{i}'s topic")
+                if messages.step_of(msg.header.stamp, self.dt_ns) != k:
+                    raise messages.BadMessage("malformed", "seq and stamp disagree")
+                messages.check_step(k, self.next)
+                if k >= self.left_graph_at[i]:
+                    raise messages.BadMessage("from_failed_robot", f"robot_{i}")
+                if i in self.packets:
+                    raise messages.BadMessage("duplicate", f"robot_{i}'s packet for step {k}")
+            except messages.BadMessage as exc:
+                self.reject(exc)
+                return
+            self.packets[i] = vals
+            self._try_deliver()
+        return on_packet
 
     def _radio_deadline(self) -> None:
         """A packet DDS lost (best effort) must not stall the lockstep: deliver without it, and count it."""
-        now = self.steady.now()
-        for k, since in list(self.waiting_since.items()):
-            if (now - since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
-                missing = self.n - len(self.packets.get(k, {}))
-                self.counts["dds_lost"] += missing
-                self.get_logger().warn(f"step {k}: {missing} packet(s) lost in transport; delivering without them")
-                self._try_deliver(k, force=True)
-
-    def _try_deliver(self, k: int, force: bool = False) -> None:
-        got = self.packets.get(k, {})
-        if k not in self.poses or (len(got) < self.n and not force):
+        if self.waiting_since is None:
             return
-        p = self.poses.pop(k)
-        self.packets.pop(k, None)
-        self.waiting_since.pop(k, None)
-        present = np.array([j in got for j in range(self.n)])
+        if (self.steady.now() - self.waiting_since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
+            missing = [j for j in self._in_graph() if j not in self.packets]
+            self.counts["dds_lost"] += len(missing)
+            self.get_logger().warn(f"step {self.next}: packet(s) of robot(s) {missing} not received; "
+                                   "delivering without them")
+            self._try_deliver(force=True)
+
+    def _in_graph(self) -> list[int]:
+        return [j for j in range(self.n) if self.next < self.left_graph_at[j]]
+
+    def _try_deliver(self, force: bool = False) -> None:
+        k, got = self.next, self.packets
+        members = self._in_graph()
+        if self.poses is None or (not force and any(j not in got for j in members)):
+            return
+        p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
+        self.next = k + 1
+        present = np.array([j in got and j in members for j in range(self.n)])
         vals = np.stack([got.get(j, np.zeros(5)) for j in range(self.n)])  # (n, [nu, z1, z2, w1, w2])
         nu = vals[:, 0]
         ch = self.cfg.channel
         a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2)
-        in_range = (a > 0.0) & present[None, :]  # a lost packet reaches nobody
+        in_range = (a > 0.0) & present[None, :]  # a lost packet (or a failed robot) reaches nobody
         if ch.p_fail > 0.0 or ch.noise_var > 0.0:
             u, g = channel.draws(self.key, k, np.arange(self.n)[None, :], self.receivers)
             recv, usable, held_next = channel.receive(np.broadcast_to(nu[None, :], (self.n, self.n)), u, g, self.held,
@@ -101,25 +130,18 @@ class RelayNode(LockstepNode):
         else:
             recv = np.broadcast_to(nu[None, :], (self.n, self.n))
             usable = np.ones((self.n, self.n), dtype=bool)
-        for i in range(self.n):
+        if self.diagnostics_due(k):
+            self.publish_diagnostics(k, **self.counts)
+        for i in members:
             nb = np.nonzero(in_range[i])[0]
             rows = np.column_stack([np.full(len(nb), float(k)), recv[i, nb], usable[i, nb].astype(float),
                                     vals[nb, 1:5], p[nb]])
-            self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows))
+            self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
-        if k % 100 == 0 or k == self.cfg.steps:
-            self._publish_stats(k)
-
-    def _publish_stats(self, k: int) -> None:
-        m = JointState()
-        m.header.stamp = messages.step_time(k, self.dt_ns)
-        m.header.frame_id = "relay"
-        m.name = list(self.counts)
-        m.position = [float(v) for v in self.counts.values()]
-        self.stats_pub.publish(m)
 
     def finish(self) -> None:
-        print(f"relay: {self.counts}", flush=True)
+        rejected = {r: v for r, v in self.rejected.items() if v}
+        print(f"relay: {self.counts}; rejected {rejected or 0}", flush=True)
 
 
 def main(args=None) -> int:

@@ -36,7 +36,6 @@ class RobotNode(LockstepNode):
         self.pose: dict[int, np.ndarray] = {}
         self.sensed: dict[int, np.ndarray] = {}
         self.inbox: dict[int, tuple] = {}
-        self.rejected = 0
         self.lost_inboxes = 0
         self.pose_since = None
         self.create_timer(0.1, self._radio_deadline, clock=self.steady)
@@ -46,8 +45,8 @@ class RobotNode(LockstepNode):
         self.est_pub = self.expect(self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1)
         self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
         self.ucf_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1)
-        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL)
-        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
+        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
         self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
         if self.get_namespace() != f"/robot_{self.i}":
             raise params.ParameterError(f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
@@ -57,47 +56,45 @@ class RobotNode(LockstepNode):
         self._send_packet()
 
     def _send_packet(self) -> None:
-        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0]))
+        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0],
+                                                self.run_id))
 
-    def _step_of(self, stamp):
+    def _current_step(self, k: int, store: dict) -> int:
+        """The step of a (well-formed) message, which must be the one this robot is on and not yet seen."""
+        messages.check_step(k, self.k)
+        if k in store:
+            raise messages.BadMessage("duplicate", f"step {k}")
+        return k
+
+    def _on_pose(self, data: bytes) -> None:
         try:
-            return messages.step_of(stamp, self.dt_ns)
-        except messages.BadMessage:
-            self.rejected += 1
-            return None
-
-    def _on_pose(self, msg: PoseStamped) -> None:
-        k = self._step_of(msg.header.stamp)
-        xy = np.array([msg.pose.position.x, msg.pose.position.y])
-        if k is None or k < self.k or not np.all(np.isfinite(xy)):
-            self.rejected += k is not None
+            k, xy = messages.raw_stamped_xy(data, 7, self.dt_ns)
+            k = self._current_step(k, self.pose)
+        except messages.BadMessage as exc:
+            self.reject(exc)
             return
         self.pose[k] = xy
-        if k == self.k:
-            self.pose_since = self.steady.now()
+        self.pose_since = self.steady.now()
         self._try_step()
 
-    def _on_obstacles(self, msg: PoseArray) -> None:
-        k = self._step_of(msg.header.stamp)
-        pts = messages.points_of(msg)
-        if k is None or k < self.k or not np.all(np.isfinite(pts)):
-            self.rejected += k is not None
+    def _on_obstacles(self, data: bytes) -> None:
+        try:
+            k, pts = messages.raw_points(data, self.dt_ns)
+            k = self._current_step(k, self.sensed)
+        except messages.BadMessage as exc:
+            self.reject(exc)
             return
         self.sensed[k] = pts
         self._try_step()
 
     def _on_inbox(self, msg: JointState) -> None:
-        k = self._step_of(msg.header.stamp)
-        if k is None or k < self.k:
-            self.rejected += k is not None
-            return
         try:
-            senders, rows = messages.parse_inbox(msg, self.cfg.robots)
-        except messages.BadMessage:
-            self.rejected += 1
-            return
-        if np.any(rows[:, 0] != k) or np.any(senders == self.i):
-            self.rejected += 1
+            senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
+            k = self._current_step(messages.step_of(msg.header.stamp, self.dt_ns), self.inbox)
+            if np.any(rows[:, 0] != k) or np.any(senders == self.i):
+                raise messages.BadMessage("malformed", "inbox seq differs from its stamp, or lists the receiver")
+        except messages.BadMessage as exc:
+            self.reject(exc)
             return
         self.inbox[k] = (senders, rows)
         self._try_step()
@@ -117,7 +114,7 @@ class RobotNode(LockstepNode):
         k = self.k
         if k > self.cfg.steps or k not in self.pose or k not in self.sensed or k not in self.inbox:
             return
-        self.pose_since = self.steady.now() if k + 1 in self.pose else None
+        self.pose_since = None
         p = self.pose.pop(k)[None]
         sensed = self.sensed.pop(k)[None]
         senders, rows = self.inbox.pop(k)
@@ -130,6 +127,8 @@ class RobotNode(LockstepNode):
         out = controller.law(self.prm, p, p_nb, self.nu, self.z, self.w, nu_recv, usable, z_nb, w_nb,
                              self.offsets[self.i:self.i + 1], self.offsets[senders][None], sensed, self.uf)
         dt_ns = self.dt_ns
+        if self.diagnostics_due(k):
+            self.publish_diagnostics(k, lost_inboxes=self.lost_inboxes)
         self.cmd_pub.publish(messages.twist(k, dt_ns, out.velocity[0]))
         self.est_pub.publish(messages.scalar(out.lam_est[0]))
         self.uc_pub.publish(messages.vector(k, dt_ns, out.u_c[0]))
@@ -144,7 +143,8 @@ class RobotNode(LockstepNode):
             self._send_packet()
 
     def finish(self) -> None:
-        print(f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected} messages, "
+        rejected = {r: v for r, v in self.rejected.items() if v}
+        print(f"robot_{self.i}: stopped at step {self.k}; rejected {rejected or 0}, "
               f"{self.lost_inboxes} inboxes lost in transport", flush=True)
 
 

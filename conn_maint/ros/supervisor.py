@@ -10,15 +10,17 @@ process: the supervisor's own node only listens for ready/progress and sends sta
 from __future__ import annotations
 
 import fcntl
+import math
 import os
 import random
 import re
+import secrets
 import shutil
 import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
@@ -26,6 +28,7 @@ import yaml
 from ..launch.children import ProcessGroup
 
 NODES = ("world", "relay", "monitor")
+EXIT_ROBOT_FAILED = 4  # the mission ran to its end, but robots failed (and --allow-robot-failures was not given)
 DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "conn_maint_domains"
 DOMAIN_RANGE = range(1, 101)  # 0 is everybody's default; Fast DDS ports stay valid up to 232
 
@@ -60,10 +63,14 @@ class DomainLease:
             self.fh = None
 
 
-def node_commands(cfg, scenario_file: str, out: str) -> list[tuple[str, list[str]]]:
+def new_run_id() -> str:
+    return f"run-{secrets.token_hex(6)}"
+
+
+def node_commands(cfg, scenario_file: str, out: str, run_id: str = "") -> list[tuple[str, list[str]]]:
     """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS arguments."""
     py = [sys.executable, "-m"]
-    common = ["-p", f"scenario_file:={scenario_file}"]
+    common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
     cmds = [("world", py + ["conn_maint.ros.world_node", "--ros-args", "-r", "__node:=world"] + common),
             ("relay", py + ["conn_maint.ros.relay_node", "--ros-args", "-r", "__node:=relay"] + common),
             ("monitor", py + ["conn_maint.ros.monitor_node", "--ros-args", "-r", "__node:=monitor"] + common +
@@ -84,6 +91,8 @@ class MissionResult:
     wall_s: float = float("nan")            # start signal to mission complete
     lockstep_steps_per_s: float = float("nan")  # as the world measured its own stepping
     startup_s: float = float("nan")
+    run_id: str = ""
+    robot_failures: list = field(default_factory=list)  # health.Failure, as the world declared them
 
 
 class _Interrupted(Exception):
@@ -92,14 +101,21 @@ class _Interrupted(Exception):
 
 
 def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = True, show_progress=None,
-              log=None) -> MissionResult:
-    """Run one mission through the distributed system; ``result.code`` is the supervisor's exit code."""
+              log=None, allow_robot_failures: bool = False, watch=None) -> MissionResult:
+    """Run one mission through the distributed system; ``result.code`` is the supervisor's exit code.
+
+    A robot process that dies mid-mission does not stop it: the world declares the robot failed after
+    ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
+    ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children, step)``, if
+    given, is called between spins during the mission (benchmarks sample the children's memory with it)."""
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
+    from ..recording import health
     from . import graph_topics as gt, qos
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -119,12 +135,14 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     code = 1
-    result = MissionResult(code)
+    result = MissionResult(code, run_id=new_run_id())
     rclpy_up = False
+    robots_gone: set[str] = set()  # robot processes that ended mid-mission
     try:
         log(f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
-            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} steps")
-        for name, argv in node_commands(cfg, scenario_file, out):
+            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} steps, "
+            f"run id {result.run_id}")
+        for name, argv in node_commands(cfg, scenario_file, out, result.run_id):
             child = group.start(name, argv)
             log(f"supervisor: started {name} pid {child.pid}")
         # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's own handler
@@ -134,12 +152,30 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
         node = Node("supervisor")
         ready: set[str] = set()
         progress = {"step": 0, "lambda2": float("nan")}
-        node.create_subscription(String, gt.READY, lambda m: ready.add(m.data), qos.LATCHED)
+        suffix = gt.ready_data("", result.run_id)
+
+        def on_ready(m):
+            if m.data.endswith(suffix):  # another run's (or a stray) announcement does not count
+                ready.add(m.data[:-len(suffix)])
+        node.create_subscription(String, gt.READY, on_ready, qos.LATCHED)
 
         def on_progress(m):
-            if m.name[:3] == ["step", "steps", "lambda2"]:
+            if list(m.name[:3]) == ["step", "steps", "lambda2"] and len(m.position) >= 3 and all(
+                    map(math.isfinite, m.position[:3])):
                 progress["step"], progress["lambda2"] = int(m.position[0]), m.position[2]
         node.create_subscription(JointState, gt.PROGRESS, on_progress, qos.CONTROL)
+
+        def on_status(m):
+            try:
+                failed = health.failures_of(m, cfg.robots, result.run_id)
+            except health.BadHealth:
+                return
+            for f in failed.values():
+                if all(g.robot != f.robot for g in result.robot_failures):
+                    result.robot_failures.append(f)
+                    log(f"supervisor: robot_{f.robot} declared failed by the world: left the graph at step "
+                        f"{f.left_graph_at_step} (t = {f.left_graph_at_step * cfg.dt:.3f} s): {f.reason}")
+        node.create_subscription(DiagnosticArray, health.ROBOT_STATUS, on_status, qos.LATCHED)
         start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
 
         want = expected_ready(cfg)
@@ -153,15 +189,22 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
                                       f"{sorted(want - ready)}")
         result.startup_s = time.monotonic() - t0
         log(f"supervisor: all {len(want)} nodes ready after {result.startup_s:.1f} s; starting")
-        start_pub.publish(String(data="start"))
+        start_pub.publish(String(data=gt.start_data(result.run_id)))
         t_start = time.monotonic()
         last_show = 0.0
         monitor = next(c for c in group.children if c.name == "monitor")
         while monitor.alive():
             rclpy.spin_once(node, timeout_sec=0.05)
-            others_failed = [c for c in group.exited() if c.name != "monitor"]
+            for c in group.exited():
+                if c.name.startswith("robot_") and c.name not in robots_gone:
+                    robots_gone.add(c.name)
+                    log(f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the others go on "
+                        f"(the world declares it failed after ros.robot_timeout = {cfg.ros.robot_timeout} s)")
+            others_failed = [c for c in group.exited() if c.name != "monitor" and not c.name.startswith("robot_")]
             if others_failed:
                 raise SupervisorError(_exit_report(group, "stopped before the mission ended"))
+            if watch:
+                watch(group.children, progress["step"])
             now = time.monotonic()
             if show_progress and now - last_show > 0.2:
                 last_show = now
@@ -174,7 +217,16 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
             show_progress(cfg.steps, cfg.steps, cfg.dt, cfg.steps / max(wall, 1e-9), progress["lambda2"], final=True)
         log(f"supervisor: mission complete: {cfg.steps} steps in {wall:.1f} s "
             f"({cfg.steps / max(wall, 1e-9):.0f} steps/s, real-time factor {cfg.duration / max(wall, 1e-9):.2f})")
+        rclpy.spin_once(node, timeout_sec=0.05)  # the last status, if it is still on its way
         code = 0
+        if result.robot_failures or robots_gone:
+            failed = sorted({f"robot_{f.robot}" for f in result.robot_failures} | robots_gone)
+            if allow_robot_failures:
+                log(f"supervisor: robot failures allowed (--allow-robot-failures): {failed}")
+            else:
+                log(f"supervisor: error: robot(s) failed during the mission: {failed} "
+                    f"(exit {EXIT_ROBOT_FAILED}; --allow-robot-failures accepts this)")
+                code = EXIT_ROBOT_FAILED
     except _Interrupted as exc:
         log(f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node")
         code = 130 if exc.signum == signal.SIGINT else 143
@@ -185,8 +237,9 @@ def supervise(cfg, out: str, domain_id: int | None = None, localhost: bool = Tru
         for s, h in old.items():
             signal.signal(s, h)
         group.shutdown()
-        if code == 0:
-            code = group.worst_exit()
+        if code in (0, EXIT_ROBOT_FAILED):
+            # robots that died were handled above; the others must have ended cleanly
+            code = max(code, group.worst_exit(ignore=robots_gone | {f"robot_{f.robot}" for f in result.robot_failures}))
         if rclpy_up:
             rclpy.try_shutdown()
         lease.release()

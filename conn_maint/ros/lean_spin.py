@@ -1,0 +1,109 @@
+"""A lean spin loop for the lockstep nodes: one wait set, kept, and callbacks called directly.
+
+rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node and wraps each
+callback in a Task on every wake-up; in a lockstep step each node wakes several times, and that
+bookkeeping was most of a robot's CPU. This loop serves exactly what the nodes have: subscriptions
+(message-only callbacks), timers, services (the parameter services, so ``ros2 param`` keeps working)
+and guard conditions; Ctrl-C wakes it through rclpy's SIGINT guard condition. A node with clients or
+waitables is refused (``rclpy.spin`` serves those).
+"""
+
+from __future__ import annotations
+
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerGuardCondition
+from rclpy.subscription import Subscription
+
+WAKE_NS = 100_000_000  # also look at the context this often, in case a shutdown came without a signal
+
+
+class QuietEndpoints:
+    """Node mixin: publishers and subscriptions without rclpy's default QoS-event handlers (incompatible QoS
+    or type warnings). The executor adds each of them to its wait set on every wake-up; with the ~20
+    endpoints of a lockstep node that was most of a step's CPU. Our QoS all come from qos.py, so our own
+    endpoints always match."""
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        return super().create_publisher(*args, event_callbacks=event_callbacks or PublisherEventCallbacks(
+            use_default_callbacks=False), **kwargs)
+
+    def create_subscription(self, *args, event_callbacks=None, **kwargs):
+        return super().create_subscription(*args, event_callbacks=event_callbacks or SubscriptionEventCallbacks(
+            use_default_callbacks=False), **kwargs)
+
+
+def spin(node, until=None) -> None:
+    """Serve ``node`` until ``until()`` is true (then return) or its context shuts down (then raise
+    ExternalShutdownException)."""
+    if list(node.clients) or list(node.waitables):
+        raise ValueError(f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin")
+    ctx = node.context
+    sigint = SignalHandlerGuardCondition(ctx)
+    try:
+        entities = wait_set = subs = timers = services = guards = None
+        while ctx.ok():
+            if until is not None and until():
+                return
+            now = (tuple(node.subscriptions), tuple(node.timers), tuple(node.services), tuple(node.guards))
+            if now != entities:  # entities were added (or removed): a new wait set
+                entities = now
+                subs, timers, services, guards = now
+                for sub in subs:
+                    if sub._callback_type is not Subscription.CallbackType.MessageOnly:
+                        raise ValueError(f"{sub.topic_name}: lean_spin calls message-only callbacks")
+                wait_set = _rclpy.WaitSet(len(subs), len(guards) + 1, len(timers), 0, len(services), 0, ctx.handle)
+            wait_set.clear_entities()
+            for sub in subs:
+                wait_set.add_subscription(sub.handle)
+            for srv in services:
+                wait_set.add_service(srv.handle)
+            for tmr in timers:
+                wait_set.add_timer(tmr.handle)
+            for gc in guards:
+                wait_set.add_guard_condition(gc.handle)
+            wait_set.add_guard_condition(sigint.handle)
+            try:
+                _serve(wait_set, ctx, subs, timers, services, guards)
+            except RuntimeError:
+                # A signal landing inside an rclpy call surfaces as a pybind RuntimeError; by then rclpy's
+                # handler has shut the context down, so that is a shutdown. Anything else is a real error.
+                if ctx.ok():
+                    raise
+                break
+        raise ExternalShutdownException()
+    finally:
+        # Hold no entity past the loop: the node is destroyed next, as after rclpy.spin.
+        if wait_set is not None:
+            wait_set.clear_entities()
+        wait_set = entities = subs = timers = services = guards = None
+        sigint.destroy()
+
+
+def _serve(wait_set, ctx, subs, timers, services, guards) -> None:
+    """One wake-up: wait, then call what is ready (timers, subscriptions, services, guard conditions)."""
+    wait_set.wait(WAKE_NS)
+    if not ctx.ok():
+        return
+    ready = wait_set.get_ready_entities("timer")
+    for tmr in timers:
+        if tmr.handle.pointer in ready and tmr.handle.is_timer_ready():
+            tmr.handle.call_timer()
+            tmr.callback()
+    ready = wait_set.get_ready_entities("subscription")
+    for sub in subs:
+        if sub.handle.pointer in ready:
+            got = sub.handle.take_message(sub.msg_type, sub.raw)
+            if got is not None:
+                sub.callback(got[0])
+    ready = wait_set.get_ready_entities("service")
+    for srv in services:
+        if srv.handle.pointer in ready:
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            if header is not None:
+                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+    ready = wait_set.get_ready_entities("guard_condition")
+    for gc in guards:
+        if gc.handle.pointer in ready and gc.callback is not None:
+            gc.callback()
