@@ -49,12 +49,12 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
         raise ValueError(f"{path}: no complete step recorded")
 
     def per_robot(kind):
-        cols = []
+        cols, tail = [], (2,) if kind.startswith("u_c") else ()
         for i in range(n_robots):
-            v = np.asarray(data[f"/robot_{i}/{kind}"][:steps], dtype=float)
+            v = np.asarray(data[f"/robot_{i}/{kind}"][:steps], dtype=float).reshape(-1, *tail)
             if i in failures:  # nothing from the step it left the graph
                 keep = min(len(v), failures[i].left_graph_at_step)
-                v = np.concatenate([v[:keep], np.full((steps - keep, *v.shape[1:]), np.nan)])
+                v = np.concatenate([v[:keep], np.full((steps - keep, *tail), np.nan)])
             cols.append(v)
         return np.stack(cols, 1)
     return dict(t=np.asarray(times[:steps]) * 1e-9, positions=np.asarray(data["/world/poses"][:steps]),
