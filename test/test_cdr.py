@@ -29,7 +29,8 @@ def test_direct_reads_equal_deserialisation(k, frame, xy, pts):
     data = serialize_message(arr)
     got = cdr.pose_array(data)
     assert got.shape == (len(pts), 7)
-    np.testing.assert_array_equal(got[:, :2], messages.points_of(deserialize_message(data, type(arr))))
+    back = deserialize_message(data, type(arr))
+    np.testing.assert_array_equal(got[:, :2], np.array([[q.position.x, q.position.y] for q in back.poses]).reshape(-1, 2))
     x = xy[0]
     np.testing.assert_array_equal(cdr.float64(serialize_message(messages.scalar(x))), x)
 

@@ -152,10 +152,6 @@ def pose_array(k: int, dt_ns: int, points: np.ndarray) -> PoseArray:
     return m
 
 
-def points_of(m: PoseArray) -> np.ndarray:
-    return np.array([[p.position.x, p.position.y] for p in m.poses], dtype=float).reshape(-1, 2)
-
-
 def raw_stamped_xy(data: bytes, doubles: int, dt_ns: int) -> tuple[int, np.ndarray]:
     """(step, the first two doubles) of serialised PoseStamped (7 doubles) or TwistStamped (6), read without
     building the message (the hot subscriptions take raw bytes); BadMessage unless well formed and finite."""

@@ -24,15 +24,15 @@ import sys
 
 import numpy as np
 import yaml
-from rclpy.serialization import deserialize_message, serialize_message
 from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from ..core import graph, scenario
 from ..recording import bag, cdr, health
-from . import diagnostics, graph_topics as gt, markers, messages, qos
+from . import graph_topics as gt, markers, messages, qos
 from .node_base import LockstepNode, run
 
 PER_STEP = ("/clock", "/world/poses", "pose", "obstacles", "packet", "inbox", "cmd_vel", "lambda2_estimate",
@@ -106,9 +106,7 @@ class MonitorNode(LockstepNode):
                 if stamp_ns is None:  # per-step Float64: its place in the sequence is its step
                     k = self.writer.counts[name]
                 else:
-                    k, rem = divmod(stamp_ns, self.dt_ns)
-                    if rem:
-                        raise messages.BadMessage("off_grid_stamp", name)
+                    k = messages.step_of_ns(stamp_ns, self.dt_ns)
                 if name == "/world/poses" and values.shape != (self.n, 7):
                     raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
                 if reliable_per_step:
@@ -203,17 +201,11 @@ class MonitorNode(LockstepNode):
             self.marker_pub.publish(arr)
             self._write(gt.MARKERS, serialize_message(arr), t_ns)
         if self.diagnostics_due(k):
-            self.publish_diagnostics(k)
-        if k % self.steps_per_second == 0:
-            self._write_own_diagnostics(k, flush=True)  # a killed monitor leaves a file readable up to here
+            msg = self.publish_diagnostics(k)
+            if k % self.steps_per_second == 0:  # written here, flushed: a killed monitor's file reads up to here
+                self._write(health.DIAGNOSTICS, serialize_message(msg), t_ns, flush=True)
         if k % qos.PROGRESS_EVERY == 0 or k == self.steps:
             self._publish_progress(k)
-
-    def _write_own_diagnostics(self, k: int, flush: bool = False) -> None:
-        warn = any(self.rejected.values())
-        msg = diagnostics.counters("monitor", k, self.dt_ns, {f"rejected_{r}": v for r, v in self.rejected.items()},
-                                   self.run_id, warn)
-        self._write(health.DIAGNOSTICS, serialize_message(msg), k * self.dt_ns, flush=flush)
 
     def _publish_progress(self, k: int) -> None:
         prog = JointState()
@@ -240,8 +232,8 @@ class MonitorNode(LockstepNode):
                   f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
                   f"t = {self.synced_ns * 1e-9:.3f} s", flush=True)
             return
-        self._write_own_diagnostics(min(self.writer.counts["/world/poses"] - 1, self.steps) if
-                                    self.writer.counts["/world/poses"] else 0)
+        last = min(max(self.writer.counts["/world/poses"] - 1, 0), self.steps)
+        self._write(health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns)
         self.writer.add_metadata("record_counts", {
             "complete": str(not short).lower(), "expected_per_step": str(self.steps + 1),
             "missing_reliable": json.dumps({n: want - got for n, (got, want) in short.items()}),
@@ -257,9 +249,8 @@ class MonitorNode(LockstepNode):
             print(f"monitor: record incomplete (reliable topics, got/expected): {short}", flush=True)
         if lost:
             print(f"monitor: best-effort messages that never reached the recorder: {lost}", flush=True)
-        rejected = {r: v for r, v in self.rejected.items() if v}
         print(f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages); "
-              f"rejected {rejected or 0}", flush=True)
+              f"rejected {self.rejected_so_far()}", flush=True)
 
 
 def main(args=None) -> int:

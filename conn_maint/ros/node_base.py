@@ -65,12 +65,22 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
     def reject(self, exc: messages.BadMessage) -> None:
         self.rejected[exc.reason] += 1
 
-    def publish_diagnostics(self, k: int, **counts: int) -> None:
+    def diagnostics_msg(self, k: int, **counts: int) -> DiagnosticArray:
         """This node's counters at step k: its rejections by reason and ``counts``."""
         warn = any(self.rejected.values())
         name = self.get_fully_qualified_name().lstrip("/").replace("/robot", "") or "node"
-        self._diag_pub.publish(diagnostics.counters(name, k, self.dt_ns, {**counts, **{
-            f"rejected_{r}": v for r, v in self.rejected.items()}}, self.run_id, warn))
+        return diagnostics.counters(name, k, self.dt_ns, {**counts, **{
+            f"rejected_{r}": v for r, v in self.rejected.items()}}, self.run_id, warn)
+
+    def publish_diagnostics(self, k: int, **counts: int) -> DiagnosticArray:
+        """Publish ``diagnostics_msg`` on /diagnostics; returns it."""
+        msg = self.diagnostics_msg(k, **counts)
+        self._diag_pub.publish(msg)
+        return msg
+
+    def rejected_so_far(self) -> dict[str, int] | int:
+        """The reasons with rejections and their counts, or 0 (for the closing line of a node)."""
+        return {r: v for r, v in self.rejected.items() if v} or 0
 
     def diagnostics_due(self, k: int) -> bool:
         """Once per second of sim time and at the last step (the recorder waits for that one)."""

@@ -140,8 +140,7 @@ class RelayNode(LockstepNode):
             self.counts["delivered"] += len(nb)
 
     def finish(self) -> None:
-        rejected = {r: v for r, v in self.rejected.items() if v}
-        print(f"relay: {self.counts}; rejected {rejected or 0}", flush=True)
+        print(f"relay: {self.counts}; rejected {self.rejected_so_far()}", flush=True)
 
 
 def main(args=None) -> int:

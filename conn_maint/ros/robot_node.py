@@ -143,8 +143,7 @@ class RobotNode(LockstepNode):
             self._send_packet()
 
     def finish(self) -> None:
-        rejected = {r: v for r, v in self.rejected.items() if v}
-        print(f"robot_{self.i}: stopped at step {self.k}; rejected {rejected or 0}, "
+        print(f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected_so_far()}, "
               f"{self.lost_inboxes} inboxes lost in transport", flush=True)
 
 

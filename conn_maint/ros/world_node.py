@@ -175,9 +175,8 @@ class WorldNode(LockstepNode):
         if self._t_first is not None and self.k:
             wall = (self._last_progress - self._t_first).nanoseconds * 1e-9
             rate = f"; lockstep {self.k / max(wall, 1e-9):.0f} steps/s"
-        rejected = {r: v for r, v in self.rejected.items() if v}
         print(f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots {sorted(self.failed)}; "
-              f"rejected {rejected or 0}{rate}", flush=True)
+              f"rejected {self.rejected_so_far()}{rate}", flush=True)
 
 
 def main(args=None) -> int:
