@@ -4,19 +4,36 @@ rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the no
 callback in a Task on every wake-up; in a lockstep step each node wakes several times, and that
 bookkeeping was most of a robot's CPU. This loop serves exactly what the nodes have: subscriptions
 (message-only callbacks), timers, services (the parameter services, so ``ros2 param`` keeps working)
-and guard conditions; Ctrl-C wakes it through rclpy's SIGINT guard condition. A node with clients or
-waitables is refused (``rclpy.spin`` serves those).
+and guard conditions. A node with clients or waitables is refused (``rclpy.spin`` serves those).
+
+Signals: with rclpy's own handlers, Ctrl-C raises KeyboardInterrupt wherever Python happens to be, for
+instance halfway through the recorder writing a chunk, which left a corrupt record (seen about once in 20
+interrupted missions). ``stop_on_signals`` replaces them: SIGINT and SIGTERM only set a flag, which
+``spin`` checks between wake-ups, so no callback is ever cut in two. Initialise rclpy with
+``SignalHandlerOptions.NO`` to use it.
 """
 
 from __future__ import annotations
 
+import signal
+
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.signals import SignalHandlerGuardCondition
 from rclpy.subscription import Subscription
 
-WAKE_NS = 100_000_000  # also look at the context this often, in case a shutdown came without a signal
+WAKE_NS = 100_000_000  # how soon a stop request or a context shut down elsewhere is noticed
+
+
+def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """Make ``signals`` request a stop instead of raising; returns ``stopped()`` (the signal number or 0)."""
+    received = {"signum": 0}
+
+    def on_signal(signum, _frame) -> None:
+        received["signum"] = signum
+    for s in signals:
+        signal.signal(s, on_signal)
+    return lambda: received["signum"]
 
 
 class QuietEndpoints:
@@ -40,9 +57,8 @@ def spin(node, until=None) -> None:
     if list(node.clients) or list(node.waitables):
         raise ValueError(f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin")
     ctx = node.context
-    sigint = SignalHandlerGuardCondition(ctx)
+    entities = wait_set = subs = timers = services = guards = None
     try:
-        entities = wait_set = subs = timers = services = guards = None
         while ctx.ok():
             if until is not None and until():
                 return
@@ -53,7 +69,7 @@ def spin(node, until=None) -> None:
                 for sub in subs:
                     if sub._callback_type is not Subscription.CallbackType.MessageOnly:
                         raise ValueError(f"{sub.topic_name}: lean_spin calls message-only callbacks")
-                wait_set = _rclpy.WaitSet(len(subs), len(guards) + 1, len(timers), 0, len(services), 0, ctx.handle)
+                wait_set = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(services), 0, ctx.handle)
             wait_set.clear_entities()
             for sub in subs:
                 wait_set.add_subscription(sub.handle)
@@ -63,22 +79,13 @@ def spin(node, until=None) -> None:
                 wait_set.add_timer(tmr.handle)
             for gc in guards:
                 wait_set.add_guard_condition(gc.handle)
-            wait_set.add_guard_condition(sigint.handle)
-            try:
-                _serve(wait_set, ctx, subs, timers, services, guards)
-            except RuntimeError:
-                # A signal landing inside an rclpy call surfaces as a pybind RuntimeError; by then rclpy's
-                # handler has shut the context down, so that is a shutdown. Anything else is a real error.
-                if ctx.ok():
-                    raise
-                break
+            _serve(wait_set, ctx, subs, timers, services, guards)
         raise ExternalShutdownException()
     finally:
         # Hold no entity past the loop: the node is destroyed next, as after rclpy.spin.
         if wait_set is not None:
             wait_set.clear_entities()
         wait_set = entities = subs = timers = services = guards = None
-        sigint.destroy()
 
 
 def _serve(wait_set, ctx, subs, timers, services, guards) -> None:

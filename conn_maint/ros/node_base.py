@@ -15,6 +15,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from ..recording import health
@@ -104,11 +105,13 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
 
 
 def run(node_class, args=None) -> int:
-    """init, build the node, spin; Ctrl-C / external shutdown / a finished node are clean exits.
+    """init, build the node, spin; Ctrl-C, SIGTERM, external shutdown and a finished node are clean exits.
 
     With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
     developer's tool for finding where a lockstep step's time goes)."""
-    rclpy.init(args=args)
+    # Signals only request a stop, checked between callbacks (lean_spin.stop_on_signals says why).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stopped = lean_spin.stop_on_signals()
     node = None
     code = EXIT_OK
     profiler = None
@@ -123,10 +126,11 @@ def run(node_class, args=None) -> int:
             profiler = cProfile.Profile(time.process_time)  # CPU time: waiting is not the cost
             profiler.enable()
         if os.environ.get("CONN_MAINT_RCLPY_SPIN"):  # the stock executor, for comparison (bench ros)
-            rclpy.spin(node)
+            while not stopped() and node.context.ok():
+                rclpy.spin_once(node, timeout_sec=lean_spin.WAKE_NS * 1e-9)
         else:
-            lean_spin.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+            lean_spin.spin(node, until=stopped)
+    except ExternalShutdownException:
         pass
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else EXIT_FAILED

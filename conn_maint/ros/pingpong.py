@@ -17,6 +17,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from . import lean_spin, qos
@@ -35,7 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2000)
     args = ap.parse_args(argv)
     i, hops = args.index, args.hops
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stopped = lean_spin.stop_on_signals()
     node = Hop(f"pingpong_{i}")
     q_out, q_in = HOP_QOS[i % len(HOP_QOS)], HOP_QOS[(i - 1) % hops % len(HOP_QOS)]
     pub = node.create_publisher(JointState, f"/pingpong/hop_{i}", q_out)
@@ -51,6 +53,7 @@ def main(argv=None) -> int:
         pub.publish(m)
 
     node.create_subscription(JointState, f"/pingpong/hop_{(i - 1) % hops}", on_msg, q_in)
+
     def resend_if_lost() -> None:
         if state["running"] and time.monotonic() - state["last"] > 1.0:  # a best-effort hop lost it
             state["lost"] += 1
@@ -58,18 +61,18 @@ def main(argv=None) -> int:
             pub.publish(msg)
     node.create_timer(0.25, resend_if_lost)
     try:
-        lean_spin.spin(node, until=lambda: pub.get_subscription_count() >= 1)
+        lean_spin.spin(node, until=lambda: stopped() or pub.get_subscription_count() >= 1)
         if i == 0:
             time.sleep(1.0)  # let the rest of the ring match
             t0 = state["last"] = time.monotonic()
             state["running"] = True
             pub.publish(msg)
-            lean_spin.spin(node, until=lambda: state["rounds"] >= args.rounds)
+            lean_spin.spin(node, until=lambda: stopped() or state["rounds"] >= args.rounds)
             rate = args.rounds / (time.monotonic() - t0)
             print(f"pingpong: {rate:.1f} round trips/s ({hops} hops, {state['lost']} resent)", flush=True)
         else:
-            lean_spin.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+            lean_spin.spin(node, until=stopped)
+    except ExternalShutdownException:
         pass
     finally:
         node.destroy_node()
