@@ -80,3 +80,14 @@ def test_parse_set():
     assert k == "dt" and math.isnan(v)
     with pytest.raises(ConfigError, match="expected key=value"):
         config.parse_set("channel.p_fail")
+
+
+@pytest.mark.parametrize("text, value", [("1e12", 1e12), ("5E-4", 5e-4), ("-2.5e+3", -2500.0), (".5e1", 5.0)])
+def test_exponents_without_a_dot_are_numbers(tmp_path, text, value):
+    """YAML 1.1 (PyYAML) reads 1e12 as a string; on the command line and in scenario files it is a number."""
+    assert config.parse_set(f"control.gain_cap={text}") == ("control.gain_cap", value)
+    f = tmp_path / "s.yaml"
+    f.write_text(f"control:\n  uc_max: {text}\n")
+    assert config.parse_scenario_text(f.read_text()) == {"control": {"uc_max": value}}
+    for almost in ("1e", "e5", "1e5x"):
+        assert config.parse_set(f"channel.scope={almost}")[1] == almost

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -299,6 +300,20 @@ def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
     return data
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML as PyYAML reads it, plus exponents without a dot (1e12, 5E-4), which YAML 1.1 leaves as strings
+    but YAML 1.2 and every user read as numbers."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def _yaml(text: str):
+    return yaml.load(text, Loader=_Loader)
+
+
 def parse_set(item: str) -> tuple[str, Any]:
     """Parse ``key=value`` from the command line; the value is read as YAML (so 0.3, true, link work)."""
     if "=" not in item:
@@ -308,7 +323,7 @@ def parse_set(item: str) -> tuple[str, Any]:
     if not key:
         raise ConfigError(f"--set {item!r}: empty key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else raw
+        value = _yaml(raw) if raw.strip() else raw
     except yaml.YAMLError as exc:
         raise ConfigError(f"--set {item!r}: value is not valid YAML ({exc.problem})") from None
     if isinstance(value, str) and value.strip().lower() in ("nan", "inf", "-inf", "+inf", ".nan"):
@@ -325,7 +340,7 @@ def read_scenario_text(path: str | Path) -> str:
 
 def parse_scenario_text(text: str, origin: str = "scenario") -> dict:
     try:
-        data = yaml.safe_load(text)
+        data = _yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
