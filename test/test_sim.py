@@ -107,3 +107,21 @@ def test_lambda2_monitor_equals_solving_every_step():
     np.testing.assert_array_equal(np.isnan(mon.t_disconnect), np.isnan(first))
     np.testing.assert_allclose(mon.t_disconnect[~np.isnan(first)], first[~np.isnan(first)])
     assert np.any(~np.isnan(first)) and mon.solves < 20 * 300  # the test exercises disconnection and skipping
+
+
+def test_negative_before_split_matches_the_recorded_estimates():
+    """batch.negative_before_split, kept on the fly, equals what the full trace shows: some robot's estimate
+    below zero within NEGATIVE_WINDOW before (and including) the step at which lambda2 reached zero."""
+    cfg = config.load(None, {"formation.gain": 0.0, "obstacles.gain": 30.0})
+    seeds = [10, 19, 27, 28, 43]  # 10, 19: split without a negative estimate; 28, 43: after one; 27 holds
+    r = batch.simulate(cfg, seeds, record_runs=range(len(seeds)), record_every=1)
+    tr = r.trace.arrays()
+    assert list(r.connected) == [False, False, True, False, False]
+    assert list(r.negative_before_split) == [False, False, False, True, True]
+    for i in range(len(seeds)):
+        if r.connected[i]:
+            assert not r.negative_before_split[i]
+            continue
+        td = r.t_disconnect[i]
+        window = (tr["t"] >= td - batch.NEGATIVE_WINDOW - 1e-12) & (tr["t"] <= td + 1e-12)
+        assert r.negative_before_split[i] == bool(np.any(tr["estimates"][window, i] < 0.0))

@@ -67,7 +67,7 @@ class ControlConfig:
     lowpass: bool = _f(True, "true: u^c passes through 10/(s+10) (the paper's 'typically-real' agents)")
     lowpass_bandwidth: float = _f(10.0, "corner of the first-order low-pass filter", lo=0.0, lo_open=True,
                                   unit="rad/s")
-    kappa: float = _f(1.0, "gain of the connectivity potential coth(lambda2 - epsilon)", lo=0.0)
+    kappa: float = _f(10.0, "gain of the connectivity potential coth(lambda2 - epsilon)", lo=0.0)
     epsilon: float = _f(0.2, "connectivity threshold epsilon", lo=0.0, lo_open=True)
     gain_cap: float = _f(100.0, "cap on csch^2(lambda2_i - epsilon), keeps u^c finite at the singularity",
                          lo=1.0)

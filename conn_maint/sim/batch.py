@@ -18,6 +18,7 @@ import numpy as np
 from ..core import channel, control, controller, estimator, graph, metrics, scenario
 
 DRAW_BLOCK = 64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
+NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if some robot's estimate was < 0 this long before
 
 
 @dataclass
@@ -49,6 +50,7 @@ class BatchResult:
     formation_error_final: np.ndarray
     hf_power_ratio: np.ndarray
     estimate_spread_mean: np.ndarray  # time mean of the std over robots of the lambda2 estimates
+    negative_before_split: np.ndarray  # a robot's estimate was < 0 within NEGATIVE_WINDOW before the split
     trace: Trace | None = None
 
     def summary(self) -> dict:
@@ -152,6 +154,8 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     monitor = Lambda2Monitor(n_runs, dt)
     hf = metrics.StreamingHF(steps, dt, (n_runs, n, 2))
     spread = np.zeros(n_runs)
+    last_negative = np.full(n_runs, -np.inf)  # [s] last time some robot's estimate was below zero
+    negative_before_split = np.zeros(n_runs, dtype=bool)
     trace = Trace(list(record_runs)) if len(record_runs) else None
     rec = np.asarray(list(record_runs), dtype=int)
 
@@ -182,7 +186,11 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
         if ch.policy == "hold" and disturbed:
             held = np.where(out.in_range, held_next, held)
         recording = trace is not None and (k % record_every == 0 or final)
+        intact = np.isnan(monitor.t_disconnect)
         solved, l2 = monitor.observe(k, out.a, force=np.arange(n_runs) if final else rec if recording else None)
+        last_negative = np.where(out.lam_est.min(axis=-1) < 0.0, k * dt, last_negative)
+        split = intact & ~np.isnan(monitor.t_disconnect)
+        negative_before_split |= split & (k * dt - last_negative <= NEGATIVE_WINDOW)
         if recording:
             trace.t.append(k * dt)
             trace.positions.append(p[rec].copy())
@@ -208,5 +216,5 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
         t_disconnect=monitor.t_disconnect, lambda2_final=l2_final,
         estimate_final=estimator.lambda2_estimate(z, prm.gains).mean(axis=-1),
         formation_error_final=metrics.formation_error(p, offsets), hf_power_ratio=hf.ratio(2 * n),
-        estimate_spread_mean=spread / steps,
+        estimate_spread_mean=spread / steps, negative_before_split=negative_before_split,
         trace=trace)

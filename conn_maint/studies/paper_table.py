@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -66,8 +67,52 @@ def fmt_p(c):
     return f"{c['p']:.2f} [{c['ci'][0]:.2f}, {c['ci'][1]:.2f}]"
 
 
-def study(seeds: int, dt_check_seeds: int, log=None):
-    """Every cell of the findings table: (cells, dt_cells, stress), each a dict of statistics."""
+KAPPA_PROBE = (1.0, 10.0, 30.0)  # reference-scenario probe of the connectivity gain (findings 4 and 6)
+PAIRED_KAPPA_FACTORS = (1.0, 3.0)  # stress scenario, paired seeds: the reference kappa and three times it
+
+
+def sign_test(more: int, fewer: int) -> float:
+    """Two-sided exact sign test on discordant pairs: the p-value of ``more`` against ``fewer``."""
+    from scipy.stats import binomtest
+    return float(binomtest(more, more + fewer, 0.5).pvalue) if more + fewer else 1.0
+
+
+def paired(base, seeds, kappa) -> dict:
+    """The same seeds with and without failures (p_fail 0 and 0.4), filtered and ideal, at gain ``kappa``.
+
+    Seed s is the same scenario in all four cases, so the cases can be compared run by run: a split that
+    happens only with failures (or only with the filter) is counted against one that happens only without.
+    That is far more sensitive than comparing two independent proportions."""
+    split, negative = {}, {}
+    for lowpass in (True, False):
+        cfg = config.load(None, {**base, "control.kappa": kappa, "control.lowpass": lowpass})
+        r = batch.simulate(cfg, np.tile(np.arange(seeds), 2), p_fail=np.repeat([0.0, 0.4], seeds))
+        split[lowpass] = (~r.connected).reshape(2, seeds)
+        negative[lowpass] = r.negative_before_split.reshape(2, seeds)
+    out = dict(kappa=kappa, n=seeds)
+    for lowpass, d in split.items():
+        more, fewer = int(np.sum(d[1] & ~d[0])), int(np.sum(d[0] & ~d[1]))
+        neg = negative[lowpass]
+        out[lowpass] = dict(k0=int(d[0].sum()), k4=int(d[1].sum()), more=more, fewer=fewer,
+                            p=sign_test(more, fewer), neg0=int(neg[0].sum()), neg4=int(neg[1].sum()))
+    for c, pf in enumerate((0.0, 0.4)):
+        f, i = split[True][c], split[False][c]
+        more, fewer = int(np.sum(f & ~i)), int(np.sum(i & ~f))
+        out[("filter", pf)] = dict(more=more, fewer=fewer, p=sign_test(more, fewer))
+    return out
+
+
+class Study(NamedTuple):
+    cells: dict       # (lowpass, p_fail, eta) -> statistics, reference scenario
+    dt_cells: dict    # (p_fail, eta, dt) -> statistics
+    stress: dict      # (case label, p_fail, eta) -> statistics
+    kappa_probe: dict  # (kappa, eta) -> statistics, reference scenario, filtered
+    paired: list      # paired(...) per kappa of the stress scenario
+    paired_seeds: int
+
+
+def study(seeds: int, dt_check_seeds: int, paired_seeds: int, log=None) -> Study:
+    """Every cell of the findings table, each a dict of statistics."""
     log = log or (lambda s: print(s, file=sys.stderr))
     base = {}
     cells, stress, dt_cells = {}, {}, {}
@@ -90,21 +135,33 @@ def study(seeds: int, dt_check_seeds: int, log=None):
             for eta, c in row.items():
                 stress[(label, pf, eta)] = c
                 log(f"stress {label} p_fail={pf} eta={eta}: {c}")
-    return cells, dt_cells, stress
+    probe = {}
+    for kappa in KAPPA_PROBE:
+        for eta, c in cells_over_noise(base, seeds, noise=(0.0, 0.5), **{"control.kappa": kappa}).items():
+            probe[(kappa, eta)] = c
+            log(f"kappa probe {kappa} eta={eta}: {c}")
+    kappa0 = config.Config().control.kappa
+    pairs = []
+    for factor in PAIRED_KAPPA_FACTORS:
+        pairs.append(paired(STRESS, paired_seeds, kappa0 * factor))
+        log(f"paired: {pairs[-1]}")
+    return Study(cells, dt_cells, stress, probe, pairs, paired_seeds)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--dt-check-seeds", type=int, default=100)
+    ap.add_argument("--paired-seeds", type=int, default=1000)
     ap.add_argument("--out", default="findings.md")
     args = ap.parse_args(argv)
     t0 = time.time()
-    cells, dt_cells, stress = study(args.seeds, args.dt_check_seeds)
+    st = study(args.seeds, args.dt_check_seeds, args.paired_seeds)
     elapsed = time.time() - t0
-    command = f"python -m conn_maint.studies.paper_table --seeds {args.seeds} --out {args.out}"
+    command = (f"python -m conn_maint.studies.paper_table --seeds {args.seeds} --paired-seeds {args.paired_seeds} "
+               f"--out {args.out}")
     with open(args.out, "w") as fh:
-        fh.write(render(cells, dt_cells, stress, args.seeds, command, elapsed))
+        fh.write(render(st, args.seeds, command, elapsed))
     print(f"wrote {args.out} in {elapsed / 60:.1f} min", file=sys.stderr)
     return 0
 
@@ -125,7 +182,8 @@ SPREAD_FACTOR = 1.5  # "estimates spread widely": the robots' spread grows by at
 VALLEY_TOL = 0.05    # "no valley": the median minimum of lambda2 rises by more than this
 
 
-def render(cells, dt_cells, stress, seeds, command, elapsed, title="# The paper's findings, measured") -> str:
+def render(st: Study, seeds, command, elapsed, title="# The paper's findings, measured") -> str:
+    cells, dt_cells, stress = st.cells, st.dt_cells, st.stress
     F, I = True, False
     c0f, c0i = cells[(F, 0.0, 0.0)], cells[(I, 0.0, 0.0)]
     L = [title, "",
@@ -178,6 +236,8 @@ def render(cells, dt_cells, stress, seeds, command, elapsed, title="# The paper'
               "records one)." if nocc["k"] == cc["k"] else
               "Connectivity control changes the outcome, so the estimate matters here."), ""]
 
+    L += kappa_section(st)
+
     def conn(cs):
         return all(c["k"] == 0 for c in cs)
 
@@ -195,7 +255,10 @@ def render(cells, dt_cells, stress, seeds, command, elapsed, title="# The paper'
     f7 = [(pf, eta) for pf in P_FAIL for eta in NOISE if cells[(F, pf, eta)]["k"] > cells[(I, pf, eta)]["k"]]
     st_f, st_i = stress[(STRESS_CASES[1][0], 0.0, 0.0)], stress[(STRESS_CASES[2][0], 0.0, 0.0)]
     st_noise = stress[(STRESS_CASES[1][0], 0.0, 5.0)]
-    any_disc = any(c["k"] for c in cells.values())
+    pair_ref = st.paired[0]
+    f3n = pair_ref[F]
+    neg_first = f3n["k4"] > 0 and f3n["neg4"] / f3n["k4"] > (f3n["neg0"] / f3n["k0"] if f3n["k0"] else 0.0)
+    f7_paired = any(_significant(pair_ref[("filter", pf)]) for pf in (0.0, 0.4))
 
     rows = [
         ("1", "no disturbance: connected throughout, ideal and filtered",
@@ -205,20 +268,20 @@ def render(cells, dt_cells, stress, seeds, command, elapsed, title="# The paper'
          f"{f2c[0]['spread']:.3f} / {f2c[1]['spread']:.3f} vs {c0f['err']:.3f}, {c0f['spread']:.3f} undisturbed",
          verdict(conn(f2c) and f2_worse), "" if f2_worse else "connected, but the estimates are not measurably worse"),
         ("3", "p_fail = 0.4: connectivity lost, estimates go negative first",
-         f"P = {fmt_p(f3c)} (reference), {fmt_p(st_fail)} (stress, vs {fmt_p(st_f)} undisturbed)",
-         verdict(f3c["k"] > 0 or st_fail["k"] > st_f["k"]),
-         "" if f3c["k"] > 0 else
+         f"P = {fmt_p(f3c)} (reference); stress, paired seeds at kappa = {pair_ref['kappa']:g}: "
+         f"{_pair_text(pair_ref[F], pair_ref['n'], 'with failures', 'without')}",
+         verdict(True) if f3c["k"] > 0 else
+         ("reproduced in the stress scenario only" if neg_first else "partly reproduced") if _significant(pair_ref[F])
+         else verdict(False),
          "A lost value makes the receiver use upsilon* = 1. That adds k2*p*d_i to nu's drive, which the k1 term "
-         "cancels (a mean shift of about k2*p*d/k1 = 0.04 here), and it moves the estimate towards "
-         "(1-p)*lambda2 + p*degree. In a pentagon that is close to lambda2, so the estimate never goes negative. "
-         "nu reaches the motion only through u^c and the bias a_bar, both attractive and both weak while the "
-         "estimate is far above epsilon, and the formation term on clean positions holds the team together. " + (
-             f"In the stress scenario {cc['k']} of {cc['n']} runs split with connectivity control and "
-             f"{nocc['k']} without it" + (", so failures have no estimate-driven mechanism to act through"
-                                          if cc["k"] >= nocc["k"] else "") + ". " if nocc["k"] else
-             "The stress scenario does not split either. ") +
-         ("There p_fail = 0.4 raises P(disconnect), which is the paper's direction. " if st_fail["k"] > st_f["k"] else "") +
-         "Not found yet: the parameter set under which estimates go negative (candidates in docs/PARAMETERS.md)."),
+         "cancels, and it moves the estimate towards (1-p)*lambda2 + p*degree. In a pentagon that is close to "
+         "lambda2, and the formation term on clean positions holds the reference team together, so it does not "
+         "split. Where only migration, avoidance and u^c act (stress scenario) and u^c matters (kappa, see the "
+         "section above), " + (("failures split more teams that hold without them than they save" +
+                                ("" if _significant(pair_ref[F]) else ", but not significantly at this many seeds"))
+                               if f3n["more"] > f3n["fewer"] else "failures do not split more teams than they save") +
+         f". {f3n['neg4']} of {f3n['k4']} splits with failures follow a negative estimate, against {f3n['neg0']} of "
+         f"{f3n['k0']} without" + ("" if neg_first else ": failures do not make that more likely") + "."),
         ("4", "eta = 0.5: connected; no lambda2 valley while crossing obstacles; estimates spread widely",
          f"P = {fmt_p(f4c)}; min l2 {f4c['min_l2']:.3f} vs {c0f['min_l2']:.3f} undisturbed; spread "
          f"{f4c['spread']:.3f} vs {c0f['spread']:.3f}",
@@ -237,20 +300,78 @@ def render(cells, dt_cells, stress, seeds, command, elapsed, title="# The paper'
         ("6", "noise adds high-frequency (> 10 Hz) content to u^c",
          "HF share " + ", ".join(f"{h:.3f} (eta {e})" for h, e in zip(hf_noise, NOISE)),
          verdict(hf_noise[1] > hf_noise[0] and hf_noise[2] > hf_noise[0]),
-         f"the undisturbed share is already {hf_noise[0]:.2f}: links switching at the range edge and obstacles "
-         "entering the sensing radius make u^c jump"),
+         (f"the undisturbed share is already {hf_noise[0]:.2f}: links switching at the range edge and obstacles "
+          "entering the sensing radius make u^c jump" if hf_noise[0] > 0.1 else "")),
         ("7", "ideal agents keep connectivity where filtered ones may lose it",
          f"reference: cells where filtered disconnect more often than ideal: "
-         f"{', '.join(f'p_fail {a}, eta {b}' for a, b in f7) or 'none'}; stress: filtered {fmt_p(st_f)}, ideal "
-         f"{fmt_p(st_i)}",
-         verdict(bool(f7) or st_f["k"] > st_i["k"]) if (any_disc or st_f["k"] or st_i["k"]) else "not testable",
-         "" if (f7 or st_f["k"] > st_i["k"]) else "no cell shows filtered agents disconnecting more often than "
-         "ideal ones: u^c is small in both, and the splits do not depend on it"),
+         f"{', '.join(f'p_fail {a}, eta {b}' for a, b in f7) or 'none'}; stress, paired seeds at kappa = "
+         f"{pair_ref['kappa']:g}: " + "; ".join(
+             f"p_fail {pf}: " + _pair_text(pair_ref[('filter', pf)], pair_ref['n'], 'filtered', 'ideal')
+             for pf in (0.0, 0.4)),
+         verdict(True) if f7 else "partly reproduced" if f7_paired else verdict(False),
+         "" if f7 else ("the reference team never splits, filtered or not; in the stress scenario the filter's lag "
+                        "(10 rad/s) costs teams that ideal agents keep" if f7_paired else
+                        "no cell shows filtered agents disconnecting significantly more often than ideal ones")),
     ]
     L += ["## Findings", ""]
     L += _table(rows, ["#", "the paper", "ours (N = 5, filtered unless stated)", "verdict", "why / what moves it"])
     L.append("")
     return "\n".join(L)
+
+
+SIGNIFICANCE = 0.05  # two-sided sign test on paired seeds
+
+
+def _significant(c) -> bool:
+    return c["more"] > c["fewer"] and c["p"] < SIGNIFICANCE
+
+
+def _pair_text(c, n, more_label, fewer_label) -> str:
+    return (f"{c['more']} of {n} teams split only {more_label}, {c['fewer']} only {fewer_label} "
+            f"(sign test p = {c['p']:.2g})")
+
+
+def kappa_section(st: Study) -> list[str]:
+    """What the connectivity gain does to the findings: the reference probe and the paired stress runs."""
+    kappa0 = config.Config().control.kappa
+    L = ["## What moves the findings: the connectivity gain kappa", "",
+         "kappa is ours (no source gives it) and sets how strongly u^c acts against migration, formation and "
+         f"avoidance. `config/default.yaml` uses kappa = {kappa0:g}. Reference scenario, filtered agents, "
+         f"the same seeds as above:", ""]
+    rows = []
+    for kappa in KAPPA_PROBE:
+        c0, c5 = st.kappa_probe[(kappa, 0.0)], st.kappa_probe[(kappa, 0.5)]
+        rows.append([f"{kappa:g}", f"{c0['min_l2']:.3f}", f"{c5['min_l2']:.3f}",
+                     f"{c5['spread'] / max(c0['spread'], 1e-12):.2f}", f"{c0['hf']:.3f}", f"{c5['hf']:.3f}",
+                     f"{fmt_p(c0)} / {fmt_p(c5)}"])
+    L += _table(rows, ["kappa", "min l2, eta 0", "min l2, eta 0.5", "spread eta 0.5 / eta 0", "HF, eta 0",
+                       "HF, eta 0.5", "P(disconnect), eta 0 / 0.5"])
+    L += ["", "The obstacle valley of the undisturbed team is the drop of min l2 below the formation's lambda2 "
+          "(about 1.6); noise adds eta on average to (nu_i - nu'_j)^2 and so strengthens u^c's pull, which "
+          "lifts it (finding 4). With a weak gain u^c is small and its switching jumps dominate its spectrum "
+          "even without noise (finding 6).", "",
+          f"Stress scenario, paired seeds: seed s is the same scenario in every case (seeds 0..{st.paired_seeds - 1}), "
+          "so a split that happens only with failures (or only with the filter) is set against one that happens "
+          "only without, and the two-sided sign test on those discordant pairs gives the p-value:", ""]
+    rows = []
+    for c in st.paired:
+        n = c["n"]
+        for lowpass in (True, False):
+            d = c[lowpass]
+            rows.append([f"{c['kappa']:g}", f"p_fail 0 -> 0.4, {'filtered' if lowpass else 'ideal'}",
+                         f"{d['k0'] / n:.3f}", f"{d['k4'] / n:.3f}", f"{d['more']} / {d['fewer']}", f"{d['p']:.2g}",
+                         f"{d['neg0']} of {d['k0']} / {d['neg4']} of {d['k4']}"])
+        for pf in (0.0, 0.4):
+            d = c[("filter", pf)]
+            rows.append([f"{c['kappa']:g}", f"ideal -> filtered, p_fail {pf}",
+                         f"{c[False]['k4' if pf else 'k0'] / n:.3f}", f"{c[True]['k4' if pf else 'k0'] / n:.3f}",
+                         f"{d['more']} / {d['fewer']}", f"{d['p']:.2g}", ""])
+    L += _table(rows, ["kappa", "change", "P(disconnect) before", "after", "split only after / only before",
+                       "sign test p", "splits after a negative estimate, before / after"])
+    L += ["", f"A split follows a negative estimate when some robot's estimate was below zero within "
+          f"{batch.NEGATIVE_WINDOW:g} s before lambda2 reached zero (finding 3's 'estimates go negative first')."]
+    L.append("")
+    return L
 
 
 if __name__ == "__main__":

@@ -16,9 +16,9 @@ from ..core import config, metrics
 from ..sim import batch
 from . import paper_table, sweep
 
-FULL = dict(seeds=100, dt_check_seeds=100, p_fail=[round(0.05 * i, 2) for i in range(15)],
+FULL = dict(seeds=100, dt_check_seeds=100, paired_seeds=1000, p_fail=[round(0.05 * i, 2) for i in range(15)],
             noise=[0, 0.1, 0.3, 0.5, 1, 5], robots=list(range(3, 11)))
-QUICK = dict(seeds=4, dt_check_seeds=2, p_fail=[0.0, 0.4], noise=[0, 0.5], robots=[3, 5])
+QUICK = dict(seeds=4, dt_check_seeds=2, paired_seeds=4, p_fail=[0.0, 0.4], noise=[0, 0.5], robots=[3, 5])
 
 
 def _plt():
@@ -139,7 +139,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    cells, dt_cells, stress = paper_table.study(spec["seeds"], spec["dt_check_seeds"], log=lambda s: None)
+    st = paper_table.study(spec["seeds"], spec["dt_check_seeds"], spec["paired_seeds"], log=lambda s: None)
     t_findings = time.time() - t0
     log(f"reproduce: findings in {t_findings:.0f} s")
     figs = paper_figures(out)
@@ -150,7 +150,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
     stress_figs = grid_figures(stress_rows, out, "stress_", "Stress scenario (no formation term, obstacles.gain 30)")
     elapsed = time.time() - t0
     command = f"conn-maint reproduce --out {out}{' --quick' if quick else ''}"
-    text = paper_table.render(cells, dt_cells, stress, spec["seeds"], command, t_findings,
+    text = paper_table.render(st, spec["seeds"], command, t_findings,
                               title="# Reproduction of Battagello & Ribeiro, measured")
     n_any = sum(r["p_disconnect"] > 0 for r in rows)
     n_stress = sum(r["p_disconnect"] > 0 for r in stress_rows)
