@@ -255,6 +255,7 @@ def render(st: Study, seeds, command, elapsed, title="# The paper's findings, me
     f7 = [(pf, eta) for pf in P_FAIL for eta in NOISE if cells[(F, pf, eta)]["k"] > cells[(I, pf, eta)]["k"]]
     st_f, st_i = stress[(STRESS_CASES[1][0], 0.0, 0.0)], stress[(STRESS_CASES[2][0], 0.0, 0.0)]
     st_noise = stress[(STRESS_CASES[1][0], 0.0, 5.0)]
+    any_disc = any(c["k"] for c in cells.values())
     pair_ref = st.paired[0]
     f3n = pair_ref[F]
     neg_first = f3n["k4"] > 0 and f3n["neg4"] / f3n["k4"] > (f3n["neg0"] / f3n["k0"] if f3n["k0"] else 0.0)
@@ -273,15 +274,7 @@ def render(st: Study, seeds, command, elapsed, title="# The paper's findings, me
          verdict(True) if f3c["k"] > 0 else
          ("reproduced in the stress scenario only" if neg_first else "partly reproduced") if _significant(pair_ref[F])
          else verdict(False),
-         "A lost value makes the receiver use upsilon* = 1. That adds k2*p*d_i to nu's drive, which the k1 term "
-         "cancels, and it moves the estimate towards (1-p)*lambda2 + p*degree. In a pentagon that is close to "
-         "lambda2, and the formation term on clean positions holds the reference team together, so it does not "
-         "split. Where only migration, avoidance and u^c act (stress scenario) and u^c matters (kappa, see the "
-         "section above), " + (("failures split more teams that hold without them than they save" +
-                                ("" if _significant(pair_ref[F]) else ", but not significantly at this many seeds"))
-                               if f3n["more"] > f3n["fewer"] else "failures do not split more teams than they save") +
-         f". {f3n['neg4']} of {f3n['k4']} splits with failures follow a negative estimate, against {f3n['neg0']} of "
-         f"{f3n['k0']} without" + ("" if neg_first else ": failures do not make that more likely") + "."),
+         "" if f3c["k"] > 0 else _finding3_why(st)),
         ("4", "eta = 0.5: connected; no lambda2 valley while crossing obstacles; estimates spread widely",
          f"P = {fmt_p(f4c)}; min l2 {f4c['min_l2']:.3f} vs {c0f['min_l2']:.3f} undisturbed; spread "
          f"{f4c['spread']:.3f} vs {c0f['spread']:.3f}",
@@ -309,8 +302,9 @@ def render(st: Study, seeds, command, elapsed, title="# The paper's findings, me
              f"p_fail {pf}: " + _pair_text(pair_ref[('filter', pf)], pair_ref['n'], 'filtered', 'ideal')
              for pf in (0.0, 0.4)),
          verdict(True) if f7 else "partly reproduced" if f7_paired else verdict(False),
-         "" if f7 else ("the reference team never splits, filtered or not; in the stress scenario the filter's lag "
-                        "(10 rad/s) costs teams that ideal agents keep" if f7_paired else
+         "" if f7 else (("the reference team never splits, filtered or not; " if not any_disc else "") +
+                        "in the stress scenario the filter's lag (10 rad/s) costs teams that ideal agents keep"
+                        if f7_paired else
                         "no cell shows filtered agents disconnecting significantly more often than ideal ones")),
     ]
     L += ["## Findings", ""]
@@ -329,6 +323,25 @@ def _significant(c) -> bool:
 def _pair_text(c, n, more_label, fewer_label) -> str:
     return (f"{c['more']} of {n} teams split only {more_label}, {c['fewer']} only {fewer_label} "
             f"(sign test p = {c['p']:.2g})")
+
+
+def _finding3_why(st: Study) -> str:
+    """Why the reference team keeps connectivity under failures, and what the paired stress runs show."""
+    text = ("A lost value makes the receiver use upsilon* = 1. That adds k2*p*d_i to nu's drive, which the k1 term "
+            "cancels, and it moves the estimate towards (1-p)*lambda2 + p*degree. In a pentagon that is close to "
+            "lambda2, and the formation term on clean positions holds the reference team together, so it does not "
+            "split. In the stress scenario only migration, avoidance and u^c act; paired seeds, filtered agents: ")
+    parts, moved = [], []
+    for c in st.paired:
+        d = c[True]
+        parts.append(f"at kappa = {c['kappa']:g}, {_pair_text(d, c['n'], 'with failures', 'without')}, and "
+                     f"{d['neg4']} of {d['k4']} splits with failures follow a negative estimate against {d['neg0']} "
+                     f"of {d['k0']} without")
+        if _significant(d):
+            moved.append(c["kappa"])
+    text += "; ".join(parts) + ". "
+    return text + (f"So kappa moves it: from kappa = {min(moved):g} failures cost significantly more teams than "
+                   "they save." if moved else "No probed kappa makes failures cost significantly more teams.")
 
 
 def kappa_section(st: Study) -> list[str]:
