@@ -247,13 +247,12 @@ def render(st: Study, seeds, command, elapsed, title="# The paper's findings, me
     f2c = [cells[(F, 0.2, 0.0)], cells[(F, 0.3, 0.0)]]
     f2_worse = all(c["err"] > c0f["err"] * 1.1 or c["spread"] > c0f["spread"] * 1.1 for c in f2c)
     f3c = cells[(F, 0.4, 0.0)]
-    st_fail = stress[(STRESS_CASES[1][0], 0.4, 0.0)]
     f4c = cells[(F, 0.0, 0.5)]
     valley = f4c["min_l2"] <= c0f["min_l2"] + VALLEY_TOL
     spread_up = f4c["spread"] >= SPREAD_FACTOR * c0f["spread"]
     hf_noise = [cells[(F, 0.0, e)]["hf"] for e in NOISE]
     f7 = [(pf, eta) for pf in P_FAIL for eta in NOISE if cells[(F, pf, eta)]["k"] > cells[(I, pf, eta)]["k"]]
-    st_f, st_i = stress[(STRESS_CASES[1][0], 0.0, 0.0)], stress[(STRESS_CASES[2][0], 0.0, 0.0)]
+    st_f = stress[(STRESS_CASES[1][0], 0.0, 0.0)]
     st_noise = stress[(STRESS_CASES[1][0], 0.0, 5.0)]
     any_disc = any(c["k"] for c in cells.values())
     pair_ref = st.paired[0]
