@@ -28,7 +28,7 @@ estimator:             # ours: no public source gives the paper's gains (docs/PA
 control:
   lowpass: true        # the paper's "typically-real" agents, H(s) = 10/(s+10)
   lowpass_bandwidth: 10.0
-  kappa: 10.0          # ours: u^c then acts at the scale of the other terms (docs/PARAMETERS.md)
+  kappa: 10.0          # ours: the smallest probed gain at which connectivity control matters (docs/PARAMETERS.md)
   epsilon: 0.2         # the authors' related code uses 0.2..0.25
   gain_cap: 100.0      # cap on csch^2(lambda2_i - epsilon)
   uc_max: 50.0         # cap on |u^c| [m/s]
