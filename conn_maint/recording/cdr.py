@@ -36,8 +36,7 @@ def _header_end(data: bytes) -> int:
 
 
 def frame_id(data: bytes) -> str:
-    (length,) = _U32.unpack_from(data, _ORIGIN + 8)
-    return bytes(data[_ORIGIN + 12:_ORIGIN + 12 + max(length - 1, 0)]).decode()
+    return bytes(data[_ORIGIN + 12:max(_header_end(data) - 1, _ORIGIN + 12)]).decode()  # without the NUL
 
 
 def _doubles(data: bytes, off: int, count: int) -> np.ndarray:

@@ -25,12 +25,9 @@ def robot_status(k: int, dt_ns: int, n: int, failed: dict[int, health.Failure], 
     for i in range(n):
         name = f"robot_{i}"
         values = [KeyValue(key="run_id", value=run_id)]
+        level, message = DiagnosticStatus.OK, "alive"
         if i in failed:
-            f = failed[i]
-            values.append(KeyValue(key="left_graph_at_step", value=str(f.left_graph_at_step)))
-            m.status.append(DiagnosticStatus(level=DiagnosticStatus.ERROR, name=name, message=f.reason,
-                                             hardware_id=name, values=values))
-        else:
-            m.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=name, message="alive",
-                                             hardware_id=name, values=values))
+            level, message = DiagnosticStatus.ERROR, failed[i].reason
+            values.append(KeyValue(key="left_graph_at_step", value=str(failed[i].left_graph_at_step)))
+        m.status.append(DiagnosticStatus(level=level, name=name, message=message, hardware_id=name, values=values))
     return m
