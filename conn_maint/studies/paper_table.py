@@ -136,11 +136,14 @@ def study(seeds: int, dt_check_seeds: int, paired_seeds: int, log=None) -> Study
                 stress[(label, pf, eta)] = c
                 log(f"stress {label} p_fail={pf} eta={eta}: {c}")
     probe = {}
+    kappa0 = config.Config().control.kappa
     for kappa in KAPPA_PROBE:
+        if kappa == kappa0:  # the reference cells above, already run (p_fail 0, filtered)
+            probe.update({(kappa, eta): cells[(True, 0.0, eta)] for eta in (0.0, 0.5)})
+            continue
         for eta, c in cells_over_noise(base, seeds, noise=(0.0, 0.5), **{"control.kappa": kappa}).items():
             probe[(kappa, eta)] = c
             log(f"kappa probe {kappa} eta={eta}: {c}")
-    kappa0 = config.Config().control.kappa
     pairs = []
     for factor in PAIRED_KAPPA_FACTORS:
         pairs.append(paired(STRESS, paired_seeds, kappa0 * factor))
