@@ -73,6 +73,19 @@ def test_candidate_lists_give_the_same_repulsion():
     cand = control.obstacle_candidates(p, obs, 2.5)
     full = control.obstacle_avoidance(p, obs, 2.0, 10.0)
     assert control.obstacle_avoidance(p, cand, 2.0, 10.0) == pytest.approx(full, abs=1e-13)
+    pairs = control.obstacle_pairs(p, obs, 2.5)
+    assert control.obstacle_avoidance(p, pairs, 2.0, 10.0) == pytest.approx(full, abs=1e-13)
+    # the pairs are exactly the padded lists without their padding, row by row, in obstacle order
+    real = cand[..., 0] < control.FAR_AWAY
+    np.testing.assert_array_equal(pairs.xy, cand[real])
+    np.testing.assert_array_equal(pairs.row, np.nonzero(real.reshape(-1, real.shape[-1]))[0])
+
+
+def test_obstacle_pairs_without_obstacles():
+    p = np.zeros((2, 3, 2))
+    pairs = control.obstacle_pairs(p, np.zeros((2, 0, 2)), 3.0)
+    assert len(pairs.row) == 0
+    assert control.obstacle_avoidance(p, pairs, 2.0, 10.0) == pytest.approx(np.zeros((2, 3, 2)))
 
 
 def test_formation_term_vanishes_in_formation():

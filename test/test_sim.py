@@ -12,6 +12,9 @@ CASES = [
     {"channel.p_fail": 0.4, "channel.scope": "link", "channel.policy": "hold", "channel.noise_var": 0.1},
     {"channel.p_fail": 0.5, "channel.policy": "drop", "control.lowpass": False, "control.below_epsilon": "saturate"},
     {"robots": 4, "channel.p_fail": 0.2, "channel.noise_var": 1.0, "obstacles.count": 400},
+    {"obstacles.count": 0},
+    # obstacles from the start and long enough for the robots to outrun their candidate lists several times
+    {"duration": 0.6, "obstacles.x_min": -6.0, "obstacles.count": 300, "channel.p_fail": 0.2},
 ]
 
 

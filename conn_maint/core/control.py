@@ -7,6 +7,7 @@ Rows/neighbours convention as in ``estimator``: ``diff (..., n, m, 2)`` holds p_
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,25 +73,55 @@ def formation_control(e_self, e_nb, in_range, abar, gain: float):
     return -gain * graph.diff_sum(wgt, e_self, e_nb)
 
 
+class ObstaclePairs(NamedTuple):
+    """Candidate obstacles as a flat list of (row, obstacle) pairs, for rows whose lists differ in length.
+
+    ``row`` indexes the rows of the positions flattened to ``(rows, 2)``; ``xy (P, 2)`` is each pair's
+    obstacle. Pairs are sorted by row and, within a row, by obstacle index.
+    """
+    row: np.ndarray
+    xy: np.ndarray
+
+
+def _repulsion(dx, dy, radius: float, gain: float):
+    """Per robot-obstacle pair, the factor m with u = m (p - o): gain (1 - d/radius)^2 / d for 0 < d < radius."""
+    dist = np.sqrt(dx * dx + dy * dy)
+    near = (dist < radius) & (dist > 0.0)
+    return np.where(near, gain * (1.0 - dist / radius) ** 2 / np.where(near, dist, 1.0), 0.0)
+
+
 def obstacle_avoidance(p, obstacles, radius: float, gain: float):
     """Bounded repulsion from point obstacles closer than ``radius``.
 
     u_i = gain sum_o (1 - d_io/radius)^2 (p_i - o)/d_io for d_io < radius: at most ``gain`` per obstacle,
     zero at the sensing edge with zero slope (no jump when an obstacle comes into view).
-    ``obstacles`` is ``(..., K, 2)`` (shared by the rows) or ``(..., n, K, 2)`` (per row, e.g. a robot's
-    sensed list or a candidate list padded with far-away points).
+    ``obstacles`` is ``(..., K, 2)`` (shared by the rows), ``(..., n, K, 2)`` (per row, e.g. a robot's
+    sensed list or a candidate list padded with far-away points) or ``ObstaclePairs``.
     """
+    if isinstance(obstacles, ObstaclePairs):
+        px, py = p[..., 0].ravel()[obstacles.row], p[..., 1].ravel()[obstacles.row]
+        dx, dy = px - obstacles.xy[:, 0], py - obstacles.xy[:, 1]
+        mag = _repulsion(dx, dy, radius, gain)
+        rows = p.size // 2
+        u = np.stack([np.bincount(obstacles.row, mag * dx, rows), np.bincount(obstacles.row, mag * dy, rows)],
+                     axis=-1)
+        return u.reshape(p.shape)
     if obstacles.ndim == p.ndim:
         obstacles = obstacles[..., None, :, :]
     dx = p[..., :, None, 0] - obstacles[..., 0]
     dy = p[..., :, None, 1] - obstacles[..., 1]
-    dist = np.sqrt(dx * dx + dy * dy)
-    near = (dist < radius) & (dist > 0.0)
-    mag = np.where(near, gain * (1.0 - dist / radius) ** 2 / np.where(near, dist, 1.0), 0.0)
+    mag = _repulsion(dx, dy, radius, gain)
     return np.stack([np.sum(mag * dx, axis=-1), np.sum(mag * dy, axis=-1)], axis=-1)
 
 
 FAR_AWAY = 1e12  # padding for candidate lists: never within any sensing radius
+
+
+def _near(p, obstacles, radius: float) -> np.ndarray:
+    """(..., n, K) mask: obstacle k closer than ``radius`` to row i."""
+    dx = p[..., :, None, 0] - obstacles[..., None, :, 0]
+    dy = p[..., :, None, 1] - obstacles[..., None, :, 1]
+    return dx * dx + dy * dy < radius * radius
 
 
 def obstacle_candidates(p, obstacles, radius: float):
@@ -98,12 +129,9 @@ def obstacle_candidates(p, obstacles, radius: float):
 
     ``p (..., n, 2)``, ``obstacles (..., K, 2)``. Obstacles keep their index order, so a sum over the
     candidates adds the same terms in the same order as a sum over all obstacles (plus exact zeros).
-    Used by the world (what robot i senses) and by the batch simulator (a list valid for several steps
-    when ``radius`` = sensing radius + the distance a robot can travel meanwhile).
+    The world uses it for what robot i senses.
     """
-    dx = p[..., :, None, 0] - obstacles[..., None, :, 0]
-    dy = p[..., :, None, 1] - obstacles[..., None, :, 1]
-    near = dx * dx + dy * dy < radius * radius
+    near = _near(p, obstacles, radius)
     rank = np.cumsum(near, axis=-1) - 1  # slot of each near obstacle in its row's list
     c = max(int(rank[..., -1].max(initial=-1)) + 1, 1) if near.shape[-1] else 1
     cand = np.full(near.shape[:-1] + (c, 2), FAR_AWAY)
@@ -111,6 +139,19 @@ def obstacle_candidates(p, obstacles, radius: float):
     full = np.broadcast_to(obstacles[..., None, :, :], near.shape + (2,))
     cand[hit[:-1] + (rank[hit],)] = full[hit]
     return cand
+
+
+def obstacle_pairs(p, obstacles, radius: float) -> ObstaclePairs:
+    """The obstacles closer than ``radius`` to each row as ``ObstaclePairs`` (no padding: the batch
+    simulator's candidate lists, valid for several steps when ``radius`` includes the travel meanwhile).
+
+    ``p (..., n, 2)``, ``obstacles (..., K, 2)`` with the same leading axes as ``p``.
+    """
+    near = _near(p, obstacles, radius)
+    rows, per_row = p.size // 2, p.shape[-2]  # explicit sizes: -1 cannot be inferred with zero obstacles
+    row, k = np.nonzero(near.reshape(rows, near.shape[-1]))
+    per_set = obstacles.reshape(rows // per_row, *obstacles.shape[-2:])
+    return ObstaclePairs(row, per_set[row // per_row, k])
 
 
 def lowpass_coefficient(bandwidth: float, dt: float) -> float:

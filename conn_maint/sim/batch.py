@@ -18,6 +18,8 @@ import numpy as np
 from ..core import channel, control, controller, estimator, graph, metrics, scenario
 
 DRAW_BLOCK = 64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
+CANDIDATE_REACH = 1.0  # [m] margin of the per-robot obstacle candidate lists (see simulate)
+CANDIDATE_GUARD = 0.25  # [m] the most a robot may travel between two checks of that margin
 NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if some robot's estimate was < 0 this long before
 
 
@@ -119,6 +121,11 @@ class Lambda2Monitor:
         return idx, l2
 
 
+def _max_displacement(p: np.ndarray, p0: np.ndarray) -> float:
+    d = p - p0
+    return float(np.sqrt(np.max(np.einsum("...k,...k->...", d, d), initial=0.0)))
+
+
 def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None,
              noise_var=None) -> BatchResult:
     """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``.
@@ -159,10 +166,14 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     trace = Trace(list(record_runs)) if len(record_runs) else None
     rec = np.asarray(list(record_runs), dtype=int)
 
-    # Candidate obstacles per robot, exact for `refresh` steps: nobody moves faster than speed_bound.
-    reach = 1.0  # [m] travel allowed between refreshes
-    refresh = max(1, int(reach / (prm.speed_bound * dt)))
-    sense = cfg.obstacles.sensing_radius + prm.speed_bound * dt * refresh
+    # Candidate obstacles per robot: those within sensing radius + CANDIDATE_REACH of where the robot was at
+    # the last refresh, exact while no robot has moved CANDIDATE_REACH from there. Displacements are checked
+    # every `guard` steps, in which nobody can travel more than CANDIDATE_GUARD (speed_bound), so the lists
+    # are rebuilt when the robots have really moved, not as often as the worst-case speed would demand
+    # (reference mission, 256 runs: 129 rebuilds in 5000 steps instead of one every 14 steps, 357).
+    guard = max(1, int(CANDIDATE_GUARD / (prm.speed_bound * dt)))
+    sense = cfg.obstacles.sensing_radius + CANDIDATE_REACH
+    p_refresh = near = None
 
     # Steps 0..steps-1 are integrated; at k = steps the law is evaluated once more, without integrating, so
     # that a recording ends with the final state as the distributed system's does (robots answer step n too).
@@ -170,8 +181,8 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     l2_final = None
     for k in range(steps + 1):
         final = k == steps
-        if k % refresh == 0:
-            near = control.obstacle_candidates(p, obstacles, sense)
+        if near is None or (k % guard == 0 and _max_displacement(p, p_refresh) > CANDIDATE_REACH - CANDIDATE_GUARD):
+            near, p_refresh = control.obstacle_pairs(p, obstacles, sense), p
         if disturbed:
             j = k % DRAW_BLOCK
             if j == 0:
