@@ -103,6 +103,21 @@ def test_lambda2_matches_scipy_on_random_batches():
         assert graph.lambda2(a)[k] == pytest.approx(scipy.linalg.eigh(lap, eigvals_only=True)[1], abs=1e-12)
 
 
+@pytest.mark.parametrize("n", [2, 3, 6])
+def test_low_spectrum_matches_scipy(n):
+    """lambda2, lambda3 and a unit Fiedler vector orthogonal to 1 (what the batch monitor's bounds need)."""
+    rng = np.random.default_rng(n)
+    a = graph.weights(rng.uniform(-8, 8, (30, n, 2)), 16.0, graph.sigma2(16.0, 0.2))
+    l2, l3, v = graph.low_spectrum(a)
+    for k in range(30):
+        lap = np.diag(a[k].sum(1)) - a[k]
+        vals = scipy.linalg.eigh(lap, eigvals_only=True)
+        assert l2[k] == pytest.approx(vals[1], abs=1e-12)
+        assert l3[k] == (pytest.approx(vals[2], abs=1e-12) if n > 2 else math.inf)
+        assert abs(v[k].sum()) < 1e-14 and np.linalg.norm(v[k]) == pytest.approx(1.0, abs=1e-14)
+        np.testing.assert_allclose(lap @ v[k], l2[k] * v[k], atol=1e-12)
+
+
 def test_weights_meet_delta_at_range_and_vanish_beyond():
     s2 = graph.sigma2(16.0, 0.2)
     p = np.array([[0.0, 0.0], [16.0, 0.0], [0.0, 16.0 + 1e-9], [3.0, 4.0]])

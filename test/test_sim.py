@@ -106,10 +106,42 @@ def test_lambda2_monitor_equals_solving_every_step():
         l2 = graph.lambda2(a)
         brute_min = np.minimum(brute_min, l2)
         first[np.isnan(first) & (l2 <= 1e-9)] = k * 0.1
+    mon.finish()
     np.testing.assert_allclose(mon.min, brute_min, rtol=0, atol=1e-13)
     np.testing.assert_array_equal(np.isnan(mon.t_disconnect), np.isnan(first))
     np.testing.assert_allclose(mon.t_disconnect[~np.isnan(first)], first[~np.isnan(first)])
     assert np.any(~np.isnan(first)) and mon.solves < 20 * 300  # the test exercises disconnection and skipping
+
+
+@pytest.mark.parametrize("n, seed", [(2, 1), (3, 2), (5, 3), (5, 4), (8, 5)])
+def test_lambda2_monitor_is_exact_under_smooth_motion(n, seed):
+    """Small steps, as in a mission: most steps are settled by the Rayleigh/Temple bounds or kept pending,
+    and the result still equals solving every step; forced runs get their exact value at once. The runs
+    start from regular polygons (lambda2 = lambda3), where Temple's bound is void and Weyl's must serve."""
+    from conn_maint.core import graph
+    rng = np.random.default_rng(seed)
+    runs, steps = 12, 400
+    ang = 2 * np.pi * np.arange(n) / n
+    p = np.broadcast_to(6.0 * np.stack([np.cos(ang), np.sin(ang)], axis=-1), (runs, n, 2)).copy()
+    trend = rng.normal(scale=0.01, size=(runs, n, 2))
+    s2 = graph.sigma2(16.0, 0.2)
+    mon = batch.Lambda2Monitor(runs, 1e-3)
+    brute = np.full(runs, np.inf)
+    for k in range(steps):
+        if k % 100 == 50:
+            trend = rng.normal(scale=0.01, size=(runs, n, 2))  # turn: lambda2 changes direction
+        p = p + trend + rng.normal(scale=0.002, size=p.shape)
+        a = graph.weights(p, 16.0, s2)
+        force = rng.choice(runs, size=2, replace=False) if k % 37 == 0 else None
+        idx, l2 = mon.observe(k, a, force=force)
+        exact = graph.lambda2(a)
+        brute = np.minimum(brute, exact)
+        np.testing.assert_allclose(l2, exact[idx], rtol=0, atol=1e-12)
+        if force is not None:
+            assert set(force) <= set(idx)
+    mon.finish()
+    np.testing.assert_allclose(mon.min, brute, rtol=0, atol=1e-12)
+    assert mon.solves < 0.25 * runs * steps  # the bounds, not eigen-solves, settled most steps
 
 
 def test_negative_before_split_matches_the_recorded_estimates():

@@ -62,6 +62,17 @@ def lambda2(a: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(laplacian(a))[..., 1]
 
 
+def low_spectrum(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lambda2, lambda3, unit Fiedler vector made exactly orthogonal to 1) of ``(..., N, N)``.
+
+    For N = 2 there is no lambda3; it is reported as +inf (nothing else lives orthogonal to 1)."""
+    vals, vecs = np.linalg.eigh(laplacian(a))
+    l3 = vals[..., 2] if a.shape[-1] > 2 else np.full(vals.shape[:-1], np.inf)
+    v = vecs[..., :, 1]
+    v = v - v.mean(axis=-1, keepdims=True)
+    return vals[..., 1], l3, v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
 def fiedler(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lambda2, unit Fiedler vector) of ``(..., N, N)``; the vector's sign is arbitrary."""
     vals, vecs = np.linalg.eigh(laplacian(a))

@@ -75,11 +75,18 @@ class BatchResult:
 class Lambda2Monitor:
     """Minimum true lambda2 and first disconnection per run, exact, with few eigen-solves.
 
-    Weyl's inequality bounds the change of every eigenvalue by the change of the matrix:
-    |lambda2(L) - lambda2(L0)| <= ||L - L0||_2 <= ||L - L0||_F. A step whose lower bound
-    lambda2(L0) - ||L - L0||_F stays above both the running minimum and the connectivity tolerance can
-    neither set a new minimum nor disconnect, so only the other runs are solved exactly (L0 = the run's
-    last solved matrix). The result equals solving every run at every step.
+    Each run keeps the last matrix it solved exactly, L0, with lambda2, lambda3 and the unit Fiedler
+    vector v (orthogonal to 1). A later step's lambda2 then lies in an interval, without solving:
+    - above: the Rayleigh quotient rho = v'Lv (lambda2 is the minimum of it over vectors orthogonal to 1);
+    - below: Weyl, lambda2(L0) - ||L - L0||_F, and Temple's inequality, rho - |Lv - rho v|^2 / (beta - rho)
+      for any beta with rho < beta <= lambda3(L), here beta = lambda3(L0) - ||L - L0||_F (Weyl again).
+      Temple's bound is second order in the drift from L0, so the interval stays narrow.
+    A step is solved now only if its lower bound reaches the connectivity tolerance (so the first
+    disconnection is found in order) or it is forced (recorded runs, the final step). A step whose lower
+    bound lies below the smallest upper bound seen so far may hold the minimum: it is kept as the run's
+    one pending step; it is dropped as soon as an upper bound falls below its lower bound, and solved if
+    another such step comes first (and at ``finish``). So ``min`` after ``finish`` equals the minimum of
+    solving every run at every step.
     """
 
     SAFETY = 1e-12  # covers the eigen-solver's rounding
@@ -90,35 +97,67 @@ class Lambda2Monitor:
         self.t_disconnect = np.full(n_runs, np.nan)
         self.a_ref = None
         self.l2_ref = np.zeros(n_runs)
+        self.l3_ref = np.zeros(n_runs)
+        self.v_ref = None
+        self.upper = np.full(n_runs, np.inf)      # smallest upper bound of any step's lambda2 so far
+        self.pending = np.zeros(n_runs, dtype=bool)
+        self.pending_lower = np.full(n_runs, np.inf)
+        self.pending_a = None
         self.solves = 0
 
+    def _solve(self, idx: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Solve the matrices ``a`` of runs ``idx`` exactly, make them the runs' references, return lambda2."""
+        l2, l3, v = graph.low_spectrum(a)
+        self.solves += len(idx)
+        self.a_ref[idx], self.l2_ref[idx], self.l3_ref[idx], self.v_ref[idx] = a, l2, l3, v
+        self.min[idx] = np.minimum(self.min[idx], l2)
+        self.upper[idx] = np.minimum(self.upper[idx], l2)
+        return l2
+
+    def _flush(self, idx: np.ndarray) -> None:
+        if len(idx):
+            self._solve(idx, self.pending_a[idx])
+            self.pending[idx] = False
+
     def observe(self, k: int, a: np.ndarray, force=None) -> tuple[np.ndarray, np.ndarray]:
-        """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly this step
+        """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly at this step
         (always including ``force``) and their lambda2, as (indices, values)."""
         if self.a_ref is None:
+            self.a_ref, self.v_ref, self.pending_a = np.empty_like(a), np.empty(a.shape[:-1]), np.empty_like(a)
             idx = np.arange(len(a))
         else:
             da = a - self.a_ref
-            ddeg = da.sum(axis=-1)
-            bound = np.sqrt(np.einsum("rij,rij->r", da, da) + np.einsum("ri,ri->r", ddeg, ddeg))
-            lower = self.l2_ref - bound - self.SAFETY
-            need = (lower < self.min) | (lower <= metrics.CONNECTED_TOL)
+            ddeg = np.einsum("rij->ri", da)
+            drift = np.sqrt(np.einsum("rij,rij->r", da, da) + np.einsum("ri,ri->r", ddeg, ddeg))
+            v = self.v_ref
+            lv = np.einsum("rij->ri", a) * v - np.einsum("rij,rj->ri", a, v)
+            rho = np.einsum("ri,ri->r", v, lv)
+            res = lv - rho[:, None] * v
+            gap = self.l3_ref - drift - rho
+            with np.errstate(divide="ignore", invalid="ignore"):
+                temple = np.where(gap > self.SAFETY, rho - np.einsum("ri,ri->r", res, res) / gap, -np.inf)
+            lower = np.maximum(self.l2_ref - drift, temple) - self.SAFETY
+            np.minimum(self.upper, rho + self.SAFETY, out=self.upper)
+            self.pending &= self.pending_lower <= self.upper
+            now = lower <= metrics.CONNECTED_TOL
             if force is not None:
-                need[force] = True
-            idx = np.nonzero(need)[0]
+                now[force] = True
+            maybe_min = ~now & (lower <= self.upper)
+            self._flush(np.nonzero(maybe_min & self.pending)[0])
+            keep = np.nonzero(maybe_min)[0]
+            self.pending[keep], self.pending_lower[keep], self.pending_a[keep] = True, lower[keep], a[keep]
+            idx = np.nonzero(now)[0]
         if len(idx) == 0:
             return idx, np.zeros(0)
-        l2 = graph.lambda2(a[idx])
-        self.solves += len(idx)
-        if self.a_ref is None:
-            self.a_ref = a.copy()
-        else:
-            self.a_ref[idx] = a[idx]
-        self.l2_ref[idx] = l2
-        self.min[idx] = np.minimum(self.min[idx], l2)
+        l2 = self._solve(idx, a[idx])
         newly = (l2 <= metrics.CONNECTED_TOL) & np.isnan(self.t_disconnect[idx])
         self.t_disconnect[idx[newly]] = k * self.dt
         return idx, l2
+
+    def finish(self) -> None:
+        """Solve the pending steps that may still hold a run's minimum; ``min`` is exact afterwards."""
+        self._flush(np.nonzero(self.pending & (self.pending_lower <= self.upper))[0])
+        self.pending[:] = False
 
 
 def _max_displacement(p: np.ndarray, p0: np.ndarray) -> float:
@@ -211,6 +250,7 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
             trace.u_c_filtered.append(out.uf[rec])
         if final:
             l2_final = l2
+            monitor.finish()
             break
         hf.add(out.u_c)
         spread += out.lam_est.std(axis=-1)
