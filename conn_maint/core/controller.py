@@ -67,8 +67,7 @@ def law(prm: LawParams, p_self, p_nb, nu, z, w, nu_recv, usable, z_nb, w_nb, off
         obstacles, uf) -> LawOutput:
     """Rates and commands of the rows. Neighbour arrays are ``(..., n, m, ...)`` or, for the full
     team, ``(..., m, ...)`` without the row axis. ``usable`` marks links whose nu value arrived."""
-    diff = graph.pair_offsets(p_self, p_nb)
-    a = graph.weights_from_offsets(diff, prm.radio_range, prm.s2)
+    a = graph.weights_from_sq_distances(graph.pair_sq_distances(p_self, p_nb), prm.radio_range, prm.s2)
     in_range = a > 0.0
     a_nu = np.where(usable, a, 0.0)
     lam = estimator.lambda2_estimate(z, prm.gains)

@@ -61,7 +61,7 @@ def rates(nu, z, w, a, a_nu, nu_recv, z_nb, w_nb, g: EstimatorGains):
     nu_recv ``(..., n, m)``: nu of the neighbours as received through the channel (nu'_j).
     z_nb/w_nb ``(..., n, m, 2)`` or ``(..., m, 2)`` (full team): the neighbours' z and w.
     """
-    lap_nu = np.sum(a_nu * (nu[..., :, None] - nu_recv), axis=-1)
+    lap_nu = np.einsum("...ij,...ij->...i", a_nu, nu[..., :, None] - nu_recv)
     lap_z = graph.diff_sum(a, z, z_nb)
     lap_w = graph.diff_sum(a, w, w_nb)
     nu_dot = -g.k1 * z[..., 0] - g.k2 * lap_nu - g.k3 * (z[..., 1] - 1.0) * nu

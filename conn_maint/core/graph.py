@@ -28,24 +28,34 @@ def diff_sum(w: np.ndarray, x_self: np.ndarray, x_nb: np.ndarray) -> np.ndarray:
     ``w (..., n, m)``, ``x_self (..., n, k)``; ``x_nb (..., n, m, k)`` (each row its own neighbours) or
     ``(..., m, k)`` (the full team, where it is computed as deg_i x_i - (W x)_i with one matmul).
     """
-    if x_nb.ndim == x_self.ndim:
-        return w.sum(axis=-1)[..., None] * x_self - w @ x_nb
+    if x_nb.ndim == x_self.ndim:  # einsum's row sum is ~3x faster than .sum(axis=-1) on short rows
+        return np.einsum("...ij->...i", w)[..., None] * x_self - w @ x_nb
     return np.einsum("...ij,...ijk->...ik", w, x_self[..., :, None, :] - x_nb)
 
 
-def weights_from_offsets(diff: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
-    """a_ij = exp(-|d|^2 / (2 sigma^2)) if |d| <= R else 0, from offsets ``(..., n, m, 2)``.
+def pair_sq_distances(p_self: np.ndarray, p_nb: np.ndarray) -> np.ndarray:
+    """|p_i - p_j|^2 ``(..., n, m)``, neighbours as for ``pair_offsets``."""
+    if p_nb.ndim == p_self.ndim:  # full team: one contiguous (n, m) block per coordinate is ~2x faster
+        s = np.ascontiguousarray(np.moveaxis(p_self, -1, -2))
+        t = s if p_nb is p_self else np.ascontiguousarray(np.moveaxis(p_nb, -1, -2))
+        d = s[..., :, :, None] - t[..., :, None, :]
+        return np.einsum("...kij,...kij->...ij", d, d)
+    d = pair_offsets(p_self, p_nb)
+    return np.einsum("...k,...k->...", d, d)
 
-    Zero offsets (a robot with itself) get weight 0, so the diagonal of a full matrix is 0.
+
+def weights_from_sq_distances(d2: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
+    """a_ij = exp(-|d|^2 / (2 sigma^2)) if |d| <= R else 0, from squared distances ``(..., n, m)``.
+
+    Zero distances (a robot with itself) get weight 0, so the diagonal of a full matrix is 0.
     """
-    d2 = np.einsum("...k,...k->...", diff, diff)
     a = np.exp(-d2 / (2.0 * s2))
     return np.where((d2 <= radio_range ** 2) & (d2 > 0.0), a, 0.0)
 
 
 def weights(p: np.ndarray, radio_range: float, s2: float) -> np.ndarray:
     """Full weighted adjacency ``(..., N, N)`` of positions ``(..., N, 2)``."""
-    return weights_from_offsets(pair_offsets(p, p), radio_range, s2)
+    return weights_from_sq_distances(pair_sq_distances(p, p), radio_range, s2)
 
 
 def laplacian(a: np.ndarray) -> np.ndarray:
