@@ -28,7 +28,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--memory-robots", type=int, default=5, help="robots in the memory run")
     parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
     parser.add_argument("--steps", type=int, default=1000, help="steps of the batch measurement")
-    parser.add_argument("--ref-steps", type=int, default=100, help="steps of the reference measurement")
+    parser.add_argument("--ref-steps", type=int, default=1000, help="steps of the reference measurement (the "
+                        "default covers the same part of the mission as the batch measurement)")
     parser.add_argument("--seeds-per-cell", type=int, default=100, help="seeds per grid cell (projection)")
     parser.add_argument("--grid-steps", type=int, default=None, help="steps of each grid probe (default: the "
                         "whole mission, so the projection sees the mission's mix of quiet and busy phases)")
@@ -52,6 +53,7 @@ def _rate_batch(cfg, runs: int) -> float:
 
 def _rate_reference(cfg) -> float:
     from ..sim import reference
+    reference.simulate(cfg.replace(duration=10 * cfg.dt), 0)  # warm-up: a first short call ran up to 2x slow
     t = time.perf_counter()
     reference.simulate(cfg, 0)
     return cfg.robots * cfg.steps / (time.perf_counter() - t)

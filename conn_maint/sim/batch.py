@@ -133,7 +133,7 @@ class Lambda2Monitor:
             lv = np.einsum("rij->ri", a) * v - np.einsum("rij,rj->ri", a, v)
             rho = np.einsum("ri,ri->r", v, lv)
             res = lv - rho[:, None] * v
-            gap = self.l3_ref - drift - rho
+            gap = self.l3_ref - drift - self.SAFETY - rho  # beta - rho, beta a lower bound of lambda3(L)
             with np.errstate(divide="ignore", invalid="ignore"):
                 temple = np.where(gap > self.SAFETY, rho - np.einsum("ri,ri->r", res, res) / gap, -np.inf)
             lower = np.maximum(self.l2_ref - drift, temple) - self.SAFETY
