@@ -117,7 +117,7 @@ def test_lambda2_monitor_equals_solving_every_step():
 def test_lambda2_monitor_is_exact_under_smooth_motion(n, seed):
     """Small steps, as in a mission: most steps are settled by the Rayleigh/Temple bounds or kept pending,
     and the result still equals solving every step; forced runs get their exact value at once. The runs
-    start from regular polygons (lambda2 = lambda3), where Temple's bound is void and Weyl's must serve."""
+    start as regular polygons (lambda2 = lambda3), where Temple's bound is void and Weyl's must serve."""
     from conn_maint.core import graph
     rng = np.random.default_rng(seed)
     runs, steps = 12, 400
@@ -128,17 +128,17 @@ def test_lambda2_monitor_is_exact_under_smooth_motion(n, seed):
     mon = batch.Lambda2Monitor(runs, 1e-3)
     brute = np.full(runs, np.inf)
     for k in range(steps):
-        if k % 100 == 50:
-            trend = rng.normal(scale=0.01, size=(runs, n, 2))  # turn: lambda2 changes direction
-        p = p + trend + rng.normal(scale=0.002, size=p.shape)
         a = graph.weights(p, 16.0, s2)
-        force = rng.choice(runs, size=2, replace=False) if k % 37 == 0 else None
+        force = rng.choice(runs, size=2, replace=False) if k % 37 == 36 else None
         idx, l2 = mon.observe(k, a, force=force)
         exact = graph.lambda2(a)
         brute = np.minimum(brute, exact)
         np.testing.assert_allclose(l2, exact[idx], rtol=0, atol=1e-12)
         if force is not None:
             assert set(force) <= set(idx)
+        if k % 100 == 50:
+            trend = rng.normal(scale=0.01, size=(runs, n, 2))  # turn: lambda2 changes direction
+        p = p + trend + rng.normal(scale=0.002, size=p.shape)
     mon.finish()
     np.testing.assert_allclose(mon.min, brute, rtol=0, atol=1e-12)
     assert mon.solves < 0.25 * runs * steps  # the bounds, not eigen-solves, settled most steps
