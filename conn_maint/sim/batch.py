@@ -100,8 +100,7 @@ class Lambda2Monitor:
         self.l3_ref = np.zeros(n_runs)
         self.v_ref = None
         self.upper = np.full(n_runs, np.inf)      # smallest upper bound of any step's lambda2 so far
-        self.pending = np.zeros(n_runs, dtype=bool)
-        self.pending_lower = np.full(n_runs, np.inf)
+        self.pending_lower = np.full(n_runs, np.inf)  # lower bound of the run's pending step; inf: none
         self.pending_a = None
         self.solves = 0
 
@@ -117,7 +116,7 @@ class Lambda2Monitor:
     def _flush(self, idx: np.ndarray) -> None:
         if len(idx):
             self._solve(idx, self.pending_a[idx])
-            self.pending[idx] = False
+            self.pending_lower[idx] = np.inf
 
     def observe(self, k: int, a: np.ndarray, force=None) -> tuple[np.ndarray, np.ndarray]:
         """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly at this step
@@ -130,7 +129,7 @@ class Lambda2Monitor:
             ddeg = np.einsum("rij->ri", da)
             drift = np.sqrt(np.einsum("rij,rij->r", da, da) + np.einsum("ri,ri->r", ddeg, ddeg))
             v = self.v_ref
-            lv = np.einsum("rij->ri", a) * v - np.einsum("rij,rj->ri", a, v)
+            lv = graph.diff_sum(a, v[..., None], v[..., None])[..., 0]  # L v
             rho = np.einsum("ri,ri->r", v, lv)
             res = lv - rho[:, None] * v
             gap = self.l3_ref - drift - self.SAFETY - rho  # beta - rho, beta a lower bound of lambda3(L)
@@ -138,14 +137,14 @@ class Lambda2Monitor:
                 temple = np.where(gap > self.SAFETY, rho - np.einsum("ri,ri->r", res, res) / gap, -np.inf)
             lower = np.maximum(self.l2_ref - drift, temple) - self.SAFETY
             np.minimum(self.upper, rho + self.SAFETY, out=self.upper)
-            self.pending &= self.pending_lower <= self.upper
+            self.pending_lower[self.pending_lower > self.upper] = np.inf  # ruled out: cannot hold the minimum
             now = lower <= metrics.CONNECTED_TOL
             if force is not None:
                 now[force] = True
             maybe_min = ~now & (lower <= self.upper)
-            self._flush(np.nonzero(maybe_min & self.pending)[0])
+            self._flush(np.nonzero(maybe_min & (self.pending_lower < np.inf))[0])
             keep = np.nonzero(maybe_min)[0]
-            self.pending[keep], self.pending_lower[keep], self.pending_a[keep] = True, lower[keep], a[keep]
+            self.pending_lower[keep], self.pending_a[keep] = lower[keep], a[keep]
             idx = np.nonzero(now)[0]
         if len(idx) == 0:
             return idx, np.zeros(0)
@@ -156,8 +155,8 @@ class Lambda2Monitor:
 
     def finish(self) -> None:
         """Solve the pending steps that may still hold a run's minimum; ``min`` is exact afterwards."""
-        self._flush(np.nonzero(self.pending & (self.pending_lower <= self.upper))[0])
-        self.pending[:] = False
+        self._flush(np.nonzero((self.pending_lower < np.inf) & (self.pending_lower <= self.upper))[0])
+        self.pending_lower[:] = np.inf
 
 
 def _max_displacement(p: np.ndarray, p0: np.ndarray) -> float:
