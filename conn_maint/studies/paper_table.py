@@ -77,6 +77,12 @@ def sign_test(more: int, fewer: int) -> float:
     return float(binomtest(more, more + fewer, 0.5).pvalue) if more + fewer else 1.0
 
 
+def _discordant(after: np.ndarray, before: np.ndarray) -> dict:
+    """Paired runs that split only ``after`` (more) or only ``before`` (fewer), with the sign test's p."""
+    more, fewer = int(np.sum(after & ~before)), int(np.sum(before & ~after))
+    return dict(more=more, fewer=fewer, p=sign_test(more, fewer))
+
+
 def paired(base, seeds, kappa) -> dict:
     """The same seeds with and without failures (p_fail 0 and 0.4), filtered and ideal, at gain ``kappa``.
 
@@ -91,14 +97,11 @@ def paired(base, seeds, kappa) -> dict:
         negative[lowpass] = r.negative_before_split.reshape(2, seeds)
     out = dict(kappa=kappa, n=seeds)
     for lowpass, d in split.items():
-        more, fewer = int(np.sum(d[1] & ~d[0])), int(np.sum(d[0] & ~d[1]))
         neg = negative[lowpass]
-        out[lowpass] = dict(k0=int(d[0].sum()), k4=int(d[1].sum()), more=more, fewer=fewer,
-                            p=sign_test(more, fewer), neg0=int(neg[0].sum()), neg4=int(neg[1].sum()))
+        out[lowpass] = dict(k0=int(d[0].sum()), k4=int(d[1].sum()), **_discordant(d[1], d[0]),
+                            neg0=int(neg[0].sum()), neg4=int(neg[1].sum()))
     for c, pf in enumerate((0.0, 0.4)):
-        f, i = split[True][c], split[False][c]
-        more, fewer = int(np.sum(f & ~i)), int(np.sum(i & ~f))
-        out[("filter", pf)] = dict(more=more, fewer=fewer, p=sign_test(more, fewer))
+        out[("filter", pf)] = _discordant(split[True][c], split[False][c])
     return out
 
 
