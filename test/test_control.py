@@ -91,6 +91,6 @@ def test_obstacle_pairs_without_obstacles():
 def test_formation_term_vanishes_in_formation():
     off = np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
     p = off + np.array([3.0, -2.0])
-    u = control.formation_control(p - off, p - off, np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
+    u = control.formation_control(p - off, p - off, off, off, np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
                                   np.zeros((3, 3)), 1.0)
     assert u == pytest.approx(np.zeros((3, 2)), abs=1e-12)

@@ -64,13 +64,18 @@ def bias_weights(lam_est, a_nu, nu, nu_recv, kappa: float, epsilon: float, bias_
     return kappa * g[..., None] * (nu[..., :, None] - nu_recv) ** 2 * a_nu / s2
 
 
-def formation_control(e_self, e_nb, in_range, abar, gain: float):
-    """u^f_i = -gain sum_{j in N_i} (1 + a_bar_ij) (e_i - e_j) with e = p - pbar, the formation error.
+def formation_control(e_self, e_nb, off_self, off_nb, in_range, abar, gain: float):
+    """u^f_i = gain [-sum_{j in N_i} (e_i - e_j) + sum_{j in N_i} a_bar_ij (pbar_i - pbar_j)], e = p - pbar.
 
-    ``e_nb`` as for ``graph.diff_sum``; ``in_range`` marks the neighbours N_i.
+    The paper's u^d = -L* p + b with b_i = sum_{j in N_i} (1 + a_bar_ij) (pbar_i - pbar_j) (seed eqs. 15-16):
+    the consensus part -L* (p - pbar), plus the a_bar part of the bias, which cancels u^c = -L_bar p in
+    exact formation while a_bar is evaluated at the robot's own estimate (above k*epsilon).
+    ``e_nb``/``off_nb`` as for ``graph.diff_sum``; ``in_range`` marks the neighbours N_i; ``abar`` is zero
+    outside them.
     """
-    wgt = np.where(in_range, 1.0 + abar, 0.0)
-    return -gain * graph.diff_sum(wgt, e_self, e_nb)
+    consensus = graph.diff_sum(np.where(in_range, 1.0, 0.0), e_self, e_nb)
+    bias = graph.diff_sum(abar, off_self, off_nb)
+    return gain * (bias - consensus)
 
 
 class ObstaclePairs(NamedTuple):

@@ -75,7 +75,8 @@ def law(prm: LawParams, p_self, p_nb, nu, z, w, nu_recv, usable, z_nb, w_nb, off
     gain = control.connectivity_gain(lam, prm.epsilon, prm.gain_cap, prm.below_epsilon)
     u_c = control.connectivity_control(p_self, p_nb, a_nu, nu, nu_recv, gain, prm.kappa, prm.s2, prm.uc_max)
     abar = control.bias_weights(lam, a_nu, nu, nu_recv, prm.kappa, prm.epsilon, prm.bias_k, prm.s2)
-    u_f = control.formation_control(p_self - off_self, p_nb - off_nb, in_range, abar, prm.formation_gain)
+    u_f = control.formation_control(p_self - off_self, p_nb - off_nb, off_self, off_nb, in_range, abar,
+                                    prm.formation_gain)
     u_obs = control.obstacle_avoidance(p_self, obstacles, prm.sensing_radius, prm.obstacle_gain)
     u_d = control.cap_norm(u_f + prm.v_ref + u_obs, prm.u_max)
     uf_next = control.lowpass_step(uf, u_c, prm.alpha) if prm.alpha < 1.0 else u_c

@@ -136,10 +136,10 @@ def simulate(cfg, seed):
                 pull[0] += a_nu * dnu * dnu * dx
                 pull[1] += a_nu * dnu * dnu * dy
                 abar = c.kappa * gbias * dnu * dnu * a_nu / s2
-                ex = dx - (off[i][0] - off[j][0])
-                ey = dy - (off[i][1] - off[j][1])
-                uform[0] -= cfg.formation.gain * (1.0 + abar) * ex
-                uform[1] -= cfg.formation.gain * (1.0 + abar) * ey
+                # u^d = -L* p + b, b_i = sum (1 + abar)(pbar_i - pbar_j): seed eqs. 15-16 as written
+                bx, by = off[i][0] - off[j][0], off[i][1] - off[j][1]
+                uform[0] += cfg.formation.gain * (-dx + (1.0 + abar) * bx)
+                uform[1] += cfg.formation.gain * (-dy + (1.0 + abar) * by)
             xg = lam - c.epsilon
             gain = min(_csch2(xg), c.gain_cap)
             if c.below_epsilon == "saturate" and xg <= x_cap:
