@@ -12,5 +12,19 @@ def team_law(cfg, p, nu, z, w, offsets, nu_recv=None, usable=None, obstacles=Non
     recv = np.broadcast_to(nu[None, :], (n, n)) if nu_recv is None else nu_recv
     use = np.ones((n, n), bool) if usable is None else usable
     obst = np.zeros((0, 2)) if obstacles is None else obstacles
-    return controller.law(prm, p, p, nu, z, w, recv, use, z, w, offsets, offsets, obst,
-                          np.zeros((n, 2)) if uf is None else uf)
+    return controller.law(
+        prm,
+        p,
+        p,
+        nu,
+        z,
+        w,
+        recv,
+        use,
+        z,
+        w,
+        offsets,
+        offsets,
+        obst,
+        np.zeros((n, 2)) if uf is None else uf,
+    )

@@ -9,9 +9,25 @@ import time
 def start_mission(tmp_path, *args, robots="3", duration="60"):
     """``conn-maint run`` in the background; returns (process, the MCAP path)."""
     out = tmp_path / "run.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", robots, "--duration",
-                             duration, "--out", str(out), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.cli.main",
+            "run",
+            "--robots",
+            robots,
+            "--duration",
+            duration,
+            "--out",
+            str(out),
+            *args,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     return proc, out
 
 

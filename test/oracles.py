@@ -21,6 +21,7 @@ def lambda2_gradient_fd(p, radio_range, s2, h=1e-6):
 def write_foreign_mcap(path):
     """A valid MCAP file that is not a conn_maint recording (no metadata of ours)."""
     from mcap.writer import Writer
+
     with open(path, "wb") as fh:
         w = Writer(fh)
         w.start()

@@ -18,7 +18,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
-from conn_maint.ros import graph_topics as gt, messages, qos
+from conn_maint.ros import graph_topics as gt
+from conn_maint.ros import messages, qos
 
 NAN, INF = math.nan, math.inf
 
@@ -40,11 +41,16 @@ class Rogue(Node):
             "/diagnostics": pub(DiagnosticArray, "/diagnostics", qos.CONTROL),
         }
         for i in range(n):
-            for kind, typ, profile in [("cmd_vel", TwistStamped, qos.CONTROL), ("pose", PoseStamped, qos.CONTROL),
-                                       ("obstacles", PoseArray, qos.CONTROL), ("packet", JointState, qos.RADIO),
-                                       ("inbox", JointState, qos.RADIO), ("u_c", Vector3Stamped, qos.CONTROL),
-                                       ("u_c_filtered", Vector3Stamped, qos.CONTROL),
-                                       ("lambda2_estimate", Float64, qos.CONTROL)]:
+            for kind, typ, profile in [
+                ("cmd_vel", TwistStamped, qos.CONTROL),
+                ("pose", PoseStamped, qos.CONTROL),
+                ("obstacles", PoseArray, qos.CONTROL),
+                ("packet", JointState, qos.RADIO),
+                ("inbox", JointState, qos.RADIO),
+                ("u_c", Vector3Stamped, qos.CONTROL),
+                ("u_c_filtered", Vector3Stamped, qos.CONTROL),
+                ("lambda2_estimate", Float64, qos.CONTROL),
+            ]:
                 self.pubs[gt.robot(i, kind)] = pub(typ, gt.robot(i, kind), profile)
 
     def _on_clock(self, msg):
@@ -55,7 +61,11 @@ class Rogue(Node):
         k = self.k
         off = messages.step_time(k, self.dt_ns)
         off.nanosec += 1
-        return [messages.step_time(max(k - 3, 0), self.dt_ns), messages.step_time(k + 1000, self.dt_ns), off]
+        return [
+            messages.step_time(max(k - 3, 0), self.dt_ns),
+            messages.step_time(k + 1000, self.dt_ns),
+            off,
+        ]
 
     def _send(self, topic, msg):
         self.pubs[topic].publish(msg)
@@ -90,9 +100,15 @@ class Rogue(Node):
             self._send(gt.robot(i, "lambda2_estimate"), Float64(data=NAN))
             self._send(gt.robot(i, "lambda2_estimate"), Float64(data=-INF))
             # radio: another run, an unknown robot, wrong lengths, NaN, seq that disagrees with the stamp
-            self._send(gt.robot(i, "packet"), messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"))
+            self._send(
+                gt.robot(i, "packet"),
+                messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"),
+            )
             self._send(gt.robot(i, "packet"), messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0]))
-            self._send(gt.robot(i, "packet"), messages.packet(99, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"))
+            self._send(
+                gt.robot(i, "packet"),
+                messages.packet(99, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"),
+            )
             bad = messages.packet(i, k, dt_ns, NAN, [0, 0], [0, 0], "run-bogus")
             self._send(gt.robot(i, "packet"), bad)
             short = messages.packet(i, k, dt_ns, 1.0, [0, 0], [0, 0])
@@ -100,7 +116,9 @@ class Rogue(Node):
             self._send(gt.robot(i, "packet"), short)
             j = (i + 1) % n
             rows = [[float(k), 5.0, 1.0, 0, 0, 0, 0, 0.0, 0.0]]
-            self._send(gt.robot(i, "inbox"), messages.inbox(k, dt_ns, [j], np.array(rows), "run-bogus"))
+            self._send(
+                gt.robot(i, "inbox"), messages.inbox(k, dt_ns, [j], np.array(rows), "run-bogus")
+            )
             self._send(gt.robot(i, "inbox"), messages.inbox(k, dt_ns, [j], np.array(rows)))
             unknown = messages.inbox(k, dt_ns, [j], np.array(rows))
             unknown.name = [nm.replace(f"robot_{j}", "robot_99") for nm in unknown.name]
@@ -110,28 +128,51 @@ class Rogue(Node):
             self._send(gt.robot(i, "inbox"), wrong)
             nan = messages.inbox(k, dt_ns, [j], np.array([[float(k), NAN, 1.0, 0, 0, 0, 0, 0, 0]]))
             self._send(gt.robot(i, "inbox"), nan)
-        self._send("/world/poses", messages.pose_array(k, dt_ns, [[0.0, 0.0]] * (n - 1)))  # wrong length
+        self._send(
+            "/world/poses", messages.pose_array(k, dt_ns, [[0.0, 0.0]] * (n - 1))
+        )  # wrong length
         self._send("/world/poses", messages.pose_array(k, dt_ns, [[NAN, 0.0]] * n))
-        prog = JointState(name=["step", "steps", "lambda2", "failures"], position=[k + 10_000.0, 1.0, 1.0, 0.0])
+        prog = JointState(
+            name=["step", "steps", "lambda2", "failures"], position=[k + 10_000.0, 1.0, 1.0, 0.0]
+        )
         self._send(gt.PROGRESS, prog)
-        self._send(gt.PROGRESS, JointState(name=["step", "steps", "lambda2", "failures"], position=[NAN] * 4))
+        self._send(
+            gt.PROGRESS,
+            JointState(name=["step", "steps", "lambda2", "failures"], position=[NAN] * 4),
+        )
         self._send(gt.PROGRESS, JointState(name=["x"], position=[1.0]))
         self._send(gt.START, String(data="start run=run-bogus"))
         self._send(gt.READY, String(data="/world run=run-bogus"))
         # another run declaring every robot failed; a status of the wrong size
         status = DiagnosticArray()
         status.header.stamp = now
-        status.status = [DiagnosticStatus(name=f"robot_{i}", level=DiagnosticStatus.ERROR, message="rogue",
-                                          values=[KeyValue(key="run_id", value="run-bogus"),
-                                                  KeyValue(key="left_graph_at_step", value="0")]) for i in range(n)]
+        status.status = [
+            DiagnosticStatus(
+                name=f"robot_{i}",
+                level=DiagnosticStatus.ERROR,
+                message="rogue",
+                values=[
+                    KeyValue(key="run_id", value="run-bogus"),
+                    KeyValue(key="left_graph_at_step", value="0"),
+                ],
+            )
+            for i in range(n)
+        ]
         self._send("/world/robot_status", status)
         status = DiagnosticArray()
         status.status = [DiagnosticStatus(name="robot_0")]
         self._send("/world/robot_status", status)
         diag = DiagnosticArray()
         diag.header.stamp = now
-        diag.status = [DiagnosticStatus(name="robot_99", values=[KeyValue(key="run_id", value="run-bogus"),
-                                                                 KeyValue(key="step", value=str(k))])]
+        diag.status = [
+            DiagnosticStatus(
+                name="robot_99",
+                values=[
+                    KeyValue(key="run_id", value="run-bogus"),
+                    KeyValue(key="step", value=str(k)),
+                ],
+            )
+        ]
         self._send("/diagnostics", diag)
 
 

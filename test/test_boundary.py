@@ -3,13 +3,18 @@
 import subprocess
 import sys
 
+
 def non_ros_modules():
     """Every module of the package outside conn_maint.ros (found by walking it, so new ones are covered)."""
     import pkgutil
 
     import conn_maint
-    return [m.name for m in pkgutil.walk_packages(conn_maint.__path__, "conn_maint.")
-            if not (m.name == "conn_maint.ros" or m.name.startswith("conn_maint.ros."))]
+
+    return [
+        m.name
+        for m in pkgutil.walk_packages(conn_maint.__path__, "conn_maint.")
+        if not (m.name == "conn_maint.ros" or m.name.startswith("conn_maint.ros."))
+    ]
 
 
 BLOCKER = """

@@ -1,23 +1,33 @@
 """The recorder's direct reads of CDR bytes agree with rclpy's deserialisation, for any values."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
 from conn_maint.recording import cdr
 from conn_maint.ros import messages
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
-frames = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=20)  # ROS strings: no NUL
+frames = st.text(
+    st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=20
+)  # ROS strings: no NUL
 
 
 @settings(max_examples=60, deadline=None)
-@given(k=st.integers(0, 10**9), frame=frames, xy=st.lists(floats, min_size=2, max_size=2),
-       pts=st.lists(st.lists(floats, min_size=2, max_size=2), max_size=7))
+@given(
+    k=st.integers(0, 10**9),
+    frame=frames,
+    xy=st.lists(floats, min_size=2, max_size=2),
+    pts=st.lists(st.lists(floats, min_size=2, max_size=2), max_size=7),
+)
 def test_direct_reads_equal_deserialisation(k, frame, xy, pts):
     dt_ns = 1_000_000
-    for msg, count in [(messages.vector(k, dt_ns, xy), 3), (messages.twist(k, dt_ns, xy), 6),
-                       (messages.pose_stamped(k, dt_ns, xy), 7)]:
+    for msg, count in [
+        (messages.vector(k, dt_ns, xy), 3),
+        (messages.twist(k, dt_ns, xy), 6),
+        (messages.pose_stamped(k, dt_ns, xy), 7),
+    ]:
         msg.header.frame_id = frame
         data = serialize_message(msg)
         assert cdr.stamp_ns(data) == k * dt_ns and cdr.frame_id(data) == frame
@@ -30,7 +40,9 @@ def test_direct_reads_equal_deserialisation(k, frame, xy, pts):
     got = cdr.pose_array(data)
     assert got.shape == (len(pts), 7)
     back = deserialize_message(data, type(arr))
-    np.testing.assert_array_equal(got[:, :2], np.array([[q.position.x, q.position.y] for q in back.poses]).reshape(-1, 2))
+    np.testing.assert_array_equal(
+        got[:, :2], np.array([[q.position.x, q.position.y] for q in back.poses]).reshape(-1, 2)
+    )
     x = xy[0]
     np.testing.assert_array_equal(cdr.float64(serialize_message(messages.scalar(x))), x)
 
@@ -42,8 +54,15 @@ def messages_numbers(m):
         t = m.twist
         return [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z]
     p = m.pose
-    return [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
-            p.orientation.w]
+    return [
+        p.position.x,
+        p.position.y,
+        p.position.z,
+        p.orientation.x,
+        p.orientation.y,
+        p.orientation.z,
+        p.orientation.w,
+    ]
 
 
 def test_short_bytes_are_a_bad_layout():

@@ -8,10 +8,15 @@ from conn_maint.core import channel
 from conn_maint.sim import reference
 
 # Random123 kat_vectors, philox4x32 10: counter, key -> output
-KAT = [((0, 0, 0, 0), (0, 0), (0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8)),
-       ((0xFFFFFFFF,) * 4, (0xFFFFFFFF,) * 2, (0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD)),
-       ((0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344), (0xA4093822, 0x299F31D0),
-        (0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1))]
+KAT = [
+    ((0, 0, 0, 0), (0, 0), (0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8)),
+    ((0xFFFFFFFF,) * 4, (0xFFFFFFFF,) * 2, (0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD)),
+    (
+        (0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344),
+        (0xA4093822, 0x299F31D0),
+        (0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1),
+    ),
+]
 
 
 @pytest.mark.parametrize("ctr,key,want", KAT)
@@ -26,14 +31,23 @@ def test_draws_do_not_depend_on_evaluation_order():
     steps = np.arange(100)
     senders = np.arange(7)
     u, g = channel.draws(key, steps[:, None], senders[None, :], channel.SENDER_SCOPE)
-    perm_s, perm_j = np.random.default_rng(0).permutation(100), np.random.default_rng(1).permutation(7)
-    u2, g2 = channel.draws(key, steps[perm_s][:, None], senders[perm_j][None, :], channel.SENDER_SCOPE)
-    assert np.array_equal(u[np.ix_(perm_s, perm_j)], u2) and np.array_equal(g[np.ix_(perm_s, perm_j)], g2)
+    perm_s, perm_j = (
+        np.random.default_rng(0).permutation(100),
+        np.random.default_rng(1).permutation(7),
+    )
+    u2, g2 = channel.draws(
+        key, steps[perm_s][:, None], senders[perm_j][None, :], channel.SENDER_SCOPE
+    )
+    assert np.array_equal(u[np.ix_(perm_s, perm_j)], u2) and np.array_equal(
+        g[np.ix_(perm_s, perm_j)], g2
+    )
     # one at a time, as a relay handling packets in arrival order would
     for k, j in [(5, 3), (99, 0), (17, 6)]:
         uk, gk = channel.draws(key, k, j, channel.SENDER_SCOPE)
         assert uk == u[k, j] and gk == g[k, j]
-        assert reference.draw((int(key[0]), int(key[1])), k, j, channel.SENDER_SCOPE) == pytest.approx((u[k, j], g[k, j]), abs=0)
+        assert reference.draw(
+            (int(key[0]), int(key[1])), k, j, channel.SENDER_SCOPE
+        ) == pytest.approx((u[k, j], g[k, j]), abs=0)
 
 
 def test_failure_rate_inside_binomial_interval():

@@ -5,14 +5,16 @@ import os
 import sys
 import time
 
+import pytest
+
 from conn_maint.launch.children import ProcessGroup
 from conn_maint.ros.supervisor import DomainLease, SupervisorError
 
-import pytest
-
 IGNORE_INT = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); print('up', flush=True); time.sleep(60)"
-IGNORE_BOTH = ("import signal, time; [signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)]; "
-               "print('up', flush=True); time.sleep(60)")
+IGNORE_BOTH = (
+    "import signal, time; [signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)]; "
+    "print('up', flush=True); time.sleep(60)"
+)
 POLITE = "import time\ntry:\n    print('up', flush=True); time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n"
 
 
@@ -54,9 +56,9 @@ def test_graded_shutdown_leaves_nothing_behind():
     assert time.monotonic() - t < 8
     assert polite.returncode == 0 and "bye" in polite.lines
     assert stubborn.returncode == -15  # SIGTERM
-    assert deaf.returncode == -9       # SIGKILL
+    assert deaf.returncode == -9  # SIGKILL
     assert all(gone(c.pid) for c in g.children)
-    assert g.worst_exit() == 137        # having to SIGKILL is a failure (128 + 9)
+    assert g.worst_exit() == 137  # having to SIGKILL is a failure (128 + 9)
 
 
 def test_domain_leases_are_exclusive():

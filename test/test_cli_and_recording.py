@@ -6,19 +6,34 @@ import sys
 
 import numpy as np
 import pytest
+from oracles import write_foreign_mcap
 
 from conn_maint.core import config, graph
 from conn_maint.recording import bag
-from oracles import write_foreign_mcap
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "conn_maint.cli.main", *args], capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_sim_json_summary():
-    out = cli("sim", "--duration", "0.2", "--seeds", "3", "--p-fail", "0.3", "--noise-var", "0.5", "--json")
+    out = cli(
+        "sim",
+        "--duration",
+        "0.2",
+        "--seeds",
+        "3",
+        "--p-fail",
+        "0.3",
+        "--noise-var",
+        "0.5",
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     s = json.loads(out.stdout)
     assert [r["seed"] for r in s["runs"]] == [0, 1, 2]
@@ -26,17 +41,20 @@ def test_sim_json_summary():
     assert s["config"]["channel"]["p_fail"] == 0.3
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["--p-fail", "1.5"], "channel.p_fail = 1.5: must be [0.0, 1.0]"),
-    (["--set", "radio.rnage=3"], "radio.rnage: unknown key"),
-    (["--set", "channel.noise_var=-1"], "channel.noise_var = -1.0: must be >= 0.0"),
-    (["--scenario", "/nonexistent/s.yaml"], "cannot be read"),
-    (["--robots", "1"], "robots = 1: must be [2, 1000]"),
-    (["--set", "init.spread=200"], "no connected initial placement"),
-    (["--out", "/nonexistent-dir/x.mcap"], "does not exist"),
-    (["--seeds", "0"], "must be >= 1"),
-    (["--dt", "abc"], "invalid float value"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["--p-fail", "1.5"], "channel.p_fail = 1.5: must be [0.0, 1.0]"),
+        (["--set", "radio.rnage=3"], "radio.rnage: unknown key"),
+        (["--set", "channel.noise_var=-1"], "channel.noise_var = -1.0: must be >= 0.0"),
+        (["--scenario", "/nonexistent/s.yaml"], "cannot be read"),
+        (["--robots", "1"], "robots = 1: must be [2, 1000]"),
+        (["--set", "init.spread=200"], "no connected initial placement"),
+        (["--out", "/nonexistent-dir/x.mcap"], "does not exist"),
+        (["--seeds", "0"], "must be >= 1"),
+        (["--dt", "abc"], "invalid float value"),
+    ],
+)
 def test_bad_input_exits_2_with_a_named_problem(args, fragment):
     out = cli("sim", "--duration", "0.05", *args)
     assert out.returncode == 2
@@ -46,8 +64,20 @@ def test_bad_input_exits_2_with_a_named_problem(args, fragment):
 
 def test_mcap_round_trip(tmp_path):
     path = tmp_path / "run.mcap"
-    out = cli("sim", "--duration", "0.3", "--p-fail", "0.2", "--seed", "4", "--record-every", "5",
-              "--out", str(path), "--json")
+    out = cli(
+        "sim",
+        "--duration",
+        "0.3",
+        "--p-fail",
+        "0.2",
+        "--seed",
+        "4",
+        "--record-every",
+        "5",
+        "--out",
+        str(path),
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
     info = bag.read_run_info(path)
@@ -60,21 +90,28 @@ def test_mcap_round_trip(tmp_path):
         by_topic.setdefault(topic, []).append((t_ns, msg))
     n_steps = 300 // 5 + 1  # steps 0, 5, ..., 300: the final state is recorded too
     for topic in ["/clock", "/world/poses", "/monitor/lambda2"] + [
-            f"/robot_{i}/{k}" for i in range(5) for k in ("lambda2_estimate", "u_c", "u_c_filtered")]:
+        f"/robot_{i}/{k}" for i in range(5) for k in ("lambda2_estimate", "u_c", "u_c_filtered")
+    ]:
         assert len(by_topic[topic]) == n_steps, topic
     # the recorded lambda2 is the lambda2 of the recorded poses, at every recorded step
     for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
-        assert t1 == t2 == poses.header.stamp.sec * 10 ** 9 + poses.header.stamp.nanosec
+        assert t1 == t2 == poses.header.stamp.sec * 10**9 + poses.header.stamp.nanosec
         p = np.array([[q.position.x, q.position.y] for q in poses.poses])
-        assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(l2.data, abs=1e-12)
+        assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(
+            l2.data, abs=1e-12
+        )
     # the summary's minimum covers every step, the record only every 5th
-    assert summary["runs"][0]["min_lambda2"] <= min(m.data for _, m in by_topic["/monitor/lambda2"]) + 1e-12
+    assert (
+        summary["runs"][0]["min_lambda2"]
+        <= min(m.data for _, m in by_topic["/monitor/lambda2"]) + 1e-12
+    )
     uc = by_topic["/robot_2/u_c"][3][1]
     assert uc.header.frame_id == "map" and uc.vector.z == 0.0
 
 
 def test_mcap_channels_are_ros2_profile(tmp_path):
     from mcap.reader import make_reader
+
     path = tmp_path / "r.mcap"
     assert cli("sim", "--duration", "0.02", "--robots", "3", "--out", str(path)).returncode == 0
     with open(path, "rb") as fh:
@@ -85,7 +122,11 @@ def test_mcap_channels_are_ros2_profile(tmp_path):
         assert "reliability: reliable" in ch.metadata["offered_qos_profiles"]
         assert summary.schemas[ch.schema_id].encoding == "ros2msg"
     names = {s.name for s in summary.schemas.values()}
-    assert {"geometry_msgs/msg/PoseArray", "std_msgs/msg/Float64", "geometry_msgs/msg/Vector3Stamped"} <= names
+    assert {
+        "geometry_msgs/msg/PoseArray",
+        "std_msgs/msg/Float64",
+        "geometry_msgs/msg/Vector3Stamped",
+    } <= names
 
 
 def test_not_a_conn_maint_bag(tmp_path):

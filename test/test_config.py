@@ -16,37 +16,46 @@ def test_overrides_and_dotted_replace():
     cfg = config.load(None, {"channel.p_fail": 0.3, "robots": 6, "control.lowpass": False})
     assert cfg.channel.p_fail == 0.3 and cfg.robots == 6 and cfg.control.lowpass is False
     assert cfg.replace(**{"channel.noise_var": 0.5}).channel.noise_var == 0.5
-    assert cfg.sigma2 == pytest.approx(16.0 ** 2 / (2 * math.log(5)))
+    assert cfg.sigma2 == pytest.approx(16.0**2 / (2 * math.log(5)))
 
 
-@pytest.mark.parametrize("overrides,fragment", [
-    ({"radio.range": -1.0}, "radio.range = -1.0: must be > 0.0"),
-    ({"radio.range": 0.0}, "radio.range = 0.0: must be > 0.0"),
-    ({"radio.delta": 1.0}, "radio.delta = 1.0: must be (0.0, 1.0)"),
-    ({"radio.delta": 0.0}, "radio.delta = 0.0: must be (0.0, 1.0)"),
-    ({"channel.p_fail": 1.5}, "channel.p_fail = 1.5: must be [0.0, 1.0]"),
-    ({"channel.p_fail": -0.1}, "channel.p_fail = -0.1"),
-    ({"channel.noise_var": -0.5}, "channel.noise_var = -0.5: must be >= 0.0"),
-    ({"channel.scope": "broadcast"}, "channel.scope = 'broadcast': must be one of sender, link"),
-    ({"channel.policy": "retry"}, "channel.policy = 'retry': must be one of default, hold, drop"),
-    ({"robots": 1}, "robots = 1: must be [2, 1000]"),
-    ({"robots": 2.5}, "robots = 2.5: must be an integer"),
-    ({"robots": True}, "robots = True: must be an integer"),
-    ({"dt": 0.0}, "dt = 0.0: must be (0.0, 1.0]"),
-    ({"dt": 0.01}, "dt = 0.01: too large for the estimator gains"),
-    ({"duration": -5.0}, "duration = -5.0: must be > 0.0"),
-    ({"obstacles.count": -3}, "obstacles.count = -3: must be >= 0"),
-    ({"channel.p_fail": float("nan")}, "channel.p_fail = nan: must be a finite number"),
-    ({"duration": float("inf")}, "duration = inf: must be a finite number"),
-    ({"channel.p_fail": "high"}, "channel.p_fail = 'high': must be a number"),
-    ({"control.lowpass": "yes"}, "control.lowpass = 'yes': must be true or false"),
-    ({"radio.power": 3}, "radio.power: unknown key"),
-    ({"nonsense": 3}, "nonsense: unknown key"),
-    ({"radio": 3}, "radio: is a group"),
-    ({"robots.x": 3}, "robots.x: unknown key"),
-    ({"robots": 30}, "estimator.k3 = 60.0: must exceed estimator.k2 * robots = 120.0"),
-    ({"obstacles.x_max": 0.0}, "x_max must exceed x_min"),
-])
+@pytest.mark.parametrize(
+    "overrides,fragment",
+    [
+        ({"radio.range": -1.0}, "radio.range = -1.0: must be > 0.0"),
+        ({"radio.range": 0.0}, "radio.range = 0.0: must be > 0.0"),
+        ({"radio.delta": 1.0}, "radio.delta = 1.0: must be (0.0, 1.0)"),
+        ({"radio.delta": 0.0}, "radio.delta = 0.0: must be (0.0, 1.0)"),
+        ({"channel.p_fail": 1.5}, "channel.p_fail = 1.5: must be [0.0, 1.0]"),
+        ({"channel.p_fail": -0.1}, "channel.p_fail = -0.1"),
+        ({"channel.noise_var": -0.5}, "channel.noise_var = -0.5: must be >= 0.0"),
+        (
+            {"channel.scope": "broadcast"},
+            "channel.scope = 'broadcast': must be one of sender, link",
+        ),
+        (
+            {"channel.policy": "retry"},
+            "channel.policy = 'retry': must be one of default, hold, drop",
+        ),
+        ({"robots": 1}, "robots = 1: must be [2, 1000]"),
+        ({"robots": 2.5}, "robots = 2.5: must be an integer"),
+        ({"robots": True}, "robots = True: must be an integer"),
+        ({"dt": 0.0}, "dt = 0.0: must be (0.0, 1.0]"),
+        ({"dt": 0.01}, "dt = 0.01: too large for the estimator gains"),
+        ({"duration": -5.0}, "duration = -5.0: must be > 0.0"),
+        ({"obstacles.count": -3}, "obstacles.count = -3: must be >= 0"),
+        ({"channel.p_fail": float("nan")}, "channel.p_fail = nan: must be a finite number"),
+        ({"duration": float("inf")}, "duration = inf: must be a finite number"),
+        ({"channel.p_fail": "high"}, "channel.p_fail = 'high': must be a number"),
+        ({"control.lowpass": "yes"}, "control.lowpass = 'yes': must be true or false"),
+        ({"radio.power": 3}, "radio.power: unknown key"),
+        ({"nonsense": 3}, "nonsense: unknown key"),
+        ({"radio": 3}, "radio: is a group"),
+        ({"robots.x": 3}, "robots.x: unknown key"),
+        ({"robots": 30}, "estimator.k3 = 60.0: must exceed estimator.k2 * robots = 120.0"),
+        ({"obstacles.x_max": 0.0}, "x_max must exceed x_min"),
+    ],
+)
 def test_bad_values_are_named(overrides, fragment):
     with pytest.raises(ConfigError) as exc:
         config.load(None, overrides)
@@ -82,7 +91,9 @@ def test_parse_set():
         config.parse_set("channel.p_fail")
 
 
-@pytest.mark.parametrize("text, value", [("1e12", 1e12), ("5E-4", 5e-4), ("-2.5e+3", -2500.0), (".5e1", 5.0)])
+@pytest.mark.parametrize(
+    "text, value", [("1e12", 1e12), ("5E-4", 5e-4), ("-2.5e+3", -2500.0), (".5e1", 5.0)]
+)
 def test_exponents_without_a_dot_are_numbers(tmp_path, text, value):
     """YAML 1.1 (PyYAML) reads 1e12 as a string; on the command line and in scenario files it is a number."""
     assert config.parse_set(f"control.gain_cap={text}") == ("control.gain_cap", value)

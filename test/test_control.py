@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from oracles import lambda2_gradient_fd
 
 from conn_maint.core import control, graph
-from oracles import lambda2_gradient_fd
 
 S2 = graph.sigma2(16.0, 0.2)
 
@@ -16,8 +16,9 @@ def test_connectivity_control_is_kappa_gain_times_lambda2_gradient():
     p = rng.uniform(-6, 6, (5, 2))
     a = graph.weights(p, 16.0, S2)
     l2, v = graph.fiedler(a)
-    u = control.connectivity_control(p, p, a, v, np.broadcast_to(v[None, :], (5, 5)), np.full(5, 2.0), 0.5,
-                                     S2, uc_max=1e9)
+    u = control.connectivity_control(
+        p, p, a, v, np.broadcast_to(v[None, :], (5, 5)), np.full(5, 2.0), 0.5, S2, uc_max=1e9
+    )
     assert u == pytest.approx(0.5 * 2.0 * lambda2_gradient_fd(p, 16.0, S2), rel=1e-5, abs=1e-9)
 
 
@@ -29,19 +30,29 @@ def test_gain_is_finite_at_epsilon_and_follows_csch2_elsewhere():
     assert g[0] == cap and g[1] == cap
     assert g[2] == pytest.approx(1 / math.sinh(0.5) ** 2)
     assert g[3] == pytest.approx(1 / math.sinh(3.0) ** 2)
-    assert g[4] == pytest.approx(g[2]) and g[5] == pytest.approx(g[3])  # even: weakens below epsilon
+    assert g[4] == pytest.approx(g[2]) and g[5] == pytest.approx(
+        g[3]
+    )  # even: weakens below epsilon
     s = control.connectivity_gain(lam, eps, cap, "saturate")
     assert s[4] == cap and s[5] == cap and s[2] == pytest.approx(g[2])
     # continuous where the cap takes over
     x_cap = math.asinh(1 / math.sqrt(cap))
-    near = control.connectivity_gain(np.array([eps + x_cap - 1e-9, eps + x_cap + 1e-9]), eps, cap, "saturate")
+    near = control.connectivity_gain(
+        np.array([eps + x_cap - 1e-9, eps + x_cap + 1e-9]), eps, cap, "saturate"
+    )
     assert near[0] == pytest.approx(near[1], rel=1e-6)
-    assert control.connectivity_gain(np.array([1e6, -1e6]), eps, cap, "even") == pytest.approx([0.0, 0.0])
+    assert control.connectivity_gain(np.array([1e6, -1e6]), eps, cap, "even") == pytest.approx(
+        [0.0, 0.0]
+    )
 
 
 def test_uc_norm_is_capped_direction_kept():
     u = control.cap_norm(np.array([[30.0, 40.0], [0.3, 0.4], [0.0, 0.0]]), 5.0)
-    assert u[0] == pytest.approx([3.0, 4.0]) and u[1] == pytest.approx([0.3, 0.4]) and np.all(u[2] == 0)
+    assert (
+        u[0] == pytest.approx([3.0, 4.0])
+        and u[1] == pytest.approx([0.3, 0.4])
+        and np.all(u[2] == 0)
+    )
 
 
 def test_lowpass_step_response_is_exact():
@@ -52,14 +63,18 @@ def test_lowpass_step_response_is_exact():
         y = control.lowpass_step(y, np.array([1.0, -2.0]), alpha)
         if k in (1, 100, 2000):
             t = k * dt
-            assert y == pytest.approx([1 - math.exp(-b * t), -2 * (1 - math.exp(-b * t))], abs=1e-12)
+            assert y == pytest.approx(
+                [1 - math.exp(-b * t), -2 * (1 - math.exp(-b * t))], abs=1e-12
+            )
 
 
 def test_obstacle_repulsion_bounded_and_local():
     p = np.array([[0.0, 0.0]])
     obs = np.array([[0.5, 0.0], [0.0, -1.0], [5.0, 5.0], [0.0, 0.0]])
     u = control.obstacle_avoidance(p, obs, 2.0, 10.0)
-    expect = 10.0 * (1 - 0.25) ** 2 * np.array([-1.0, 0.0]) + 10.0 * (1 - 0.5) ** 2 * np.array([0.0, 1.0])
+    expect = 10.0 * (1 - 0.25) ** 2 * np.array([-1.0, 0.0]) + 10.0 * (1 - 0.5) ** 2 * np.array(
+        [0.0, 1.0]
+    )
     assert u[0] == pytest.approx(expect)
     for d in np.linspace(1e-6, 3.0, 50):
         un = control.obstacle_avoidance(p, np.array([[d, 0.0]]), 2.0, 10.0)
@@ -91,6 +106,13 @@ def test_obstacle_pairs_without_obstacles():
 def test_formation_term_vanishes_in_formation():
     off = np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
     p = off + np.array([3.0, -2.0])
-    u = control.formation_control(p - off, p - off, off, off, np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
-                                  np.zeros((3, 3)), 1.0)
+    u = control.formation_control(
+        p - off,
+        p - off,
+        off,
+        off,
+        np.ones((3, 3), bool) & ~np.eye(3, dtype=bool),
+        np.zeros((3, 3)),
+        1.0,
+    )
     assert u == pytest.approx(np.zeros((3, 2)), abs=1e-12)

@@ -13,22 +13,44 @@ def test_row_call_equals_full_team_call(lowpass):
     sc = scenario.generate(cfg, 3)
     rng = np.random.default_rng(0)
     p = sc.positions * 1.6 + [9.0, 0.0]  # some links out of range, some obstacles near
-    nu, z, w = rng.normal(size=5), rng.normal(size=(5, 2)) * 0.3 + [0, 0.8], rng.normal(size=(5, 2))
+    nu, z, w = (
+        rng.normal(size=5),
+        rng.normal(size=(5, 2)) * 0.3 + [0, 0.8],
+        rng.normal(size=(5, 2)),
+    )
     recv = np.broadcast_to(nu[None, :], (5, 5)) + rng.normal(size=(5, 5)) * 0.2
     usable = rng.uniform(size=(5, 5)) > 0.2
     uf = rng.normal(size=(5, 2))
-    full = controller.law(prm, p, p, nu, z, w, recv, usable, z, w, sc.offsets, sc.offsets, sc.obstacles, uf)
+    full = controller.law(
+        prm, p, p, nu, z, w, recv, usable, z, w, sc.offsets, sc.offsets, sc.obstacles, uf
+    )
     a = graph.weights(p, cfg.radio.range, cfg.sigma2)
     assert not a.all()  # the case has missing links
     for i in range(5):
         nb = np.nonzero(a[i])[0]
-        sensed = control.obstacle_candidates(p[i:i + 1], sc.obstacles, cfg.obstacles.sensing_radius)
-        row = controller.law(prm, p[i:i + 1], p[nb][None], nu[i:i + 1], z[i:i + 1], w[i:i + 1],
-                             recv[i:i + 1, nb], usable[i:i + 1, nb], z[nb][None], w[nb][None],
-                             sc.offsets[i:i + 1], sc.offsets[nb][None], sensed, uf[i:i + 1])
+        sensed = control.obstacle_candidates(
+            p[i : i + 1], sc.obstacles, cfg.obstacles.sensing_radius
+        )
+        row = controller.law(
+            prm,
+            p[i : i + 1],
+            p[nb][None],
+            nu[i : i + 1],
+            z[i : i + 1],
+            w[i : i + 1],
+            recv[i : i + 1, nb],
+            usable[i : i + 1, nb],
+            z[nb][None],
+            w[nb][None],
+            sc.offsets[i : i + 1],
+            sc.offsets[nb][None],
+            sensed,
+            uf[i : i + 1],
+        )
         for name in ("lam_est", "nu_dot", "z_dot", "w_dot", "u_c", "uf", "u_d", "velocity"):
-            np.testing.assert_allclose(getattr(row, name)[0], getattr(full, name)[i], rtol=0, atol=1e-12,
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                getattr(row, name)[0], getattr(full, name)[i], rtol=0, atol=1e-12, err_msg=name
+            )
 
 
 def test_estimator_full_and_neighbour_forms_agree():

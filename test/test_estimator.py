@@ -12,14 +12,24 @@ GAINS = estimator.EstimatorGains.from_config(config.Config().estimator)
 def run_fixed(a, nu0, seconds, dt=1e-4, g=GAINS):
     nu, z, w = estimator.initial_state(nu0)
     for _ in range(int(seconds / dt)):
-        nd, zd, wd = estimator.rates(nu, z, w, a, a, np.broadcast_to(nu[None, :], a.shape), z, w, g)
+        nd, zd, wd = estimator.rates(
+            nu, z, w, a, a, np.broadcast_to(nu[None, :], a.shape), z, w, g
+        )
         nu, z, w = nu + dt * nd, z + dt * zd, w + dt * wd
     return nu, z, w
 
 
 GRAPHS = {
     # weighted path, ring with a chord and a random geometric graph: lambda2 simple in each
-    "path": np.array([[0, .8, 0, 0, 0], [.8, 0, .5, 0, 0], [0, .5, 0, .9, 0], [0, 0, .9, 0, .6], [0, 0, 0, .6, 0]]),
+    "path": np.array(
+        [
+            [0, 0.8, 0, 0, 0],
+            [0.8, 0, 0.5, 0, 0],
+            [0, 0.5, 0, 0.9, 0],
+            [0, 0, 0.9, 0, 0.6],
+            [0, 0, 0, 0.6, 0],
+        ]
+    ),
     "ring_chord": None,
     "geometric": None,
 }
@@ -35,10 +45,14 @@ geo = np.where((d2 > 0) & (d2 <= 256), np.exp(-d2 / (2 * 79.53)), 0.0)
 GRAPHS["geometric"] = geo
 
 
-WEAK = pytest.mark.xfail(strict=True, reason=(
-    "known limit of the default gains: on this path graph (lambda2 = 0.25) the PI consensus disagreement "
-    "decays at ~0.7/s, slower than nu's normalisation mode (~2*k3), so the timescale separation the "
-    "estimator needs fails and it does not settle (docs/PARAMETERS.md)"))
+WEAK = pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "known limit of the default gains: on this path graph (lambda2 = 0.25) the PI consensus disagreement "
+        "decays at ~0.7/s, slower than nu's normalisation mode (~2*k3), so the timescale separation the "
+        "estimator needs fails and it does not settle (docs/PARAMETERS.md)"
+    ),
+)
 
 
 @pytest.mark.parametrize("name", [pytest.param("path", marks=WEAK), "ring_chord", "geometric"])
@@ -57,7 +71,7 @@ def test_converges_to_true_lambda2_and_fiedler_direction(name):
     cos = abs(nu @ v2) / np.linalg.norm(nu)
     assert cos > 0.999
     # equilibrium amplitude: Ave(nu^2) = 1 - k2 lambda2 / k3
-    assert np.mean(nu ** 2) == pytest.approx(1 - GAINS.k2 * l2 / GAINS.k3, rel=1e-3)
+    assert np.mean(nu**2) == pytest.approx(1 - GAINS.k2 * l2 / GAINS.k3, rel=1e-3)
 
 
 def test_pi_consensus_tracks_the_average_of_constant_inputs():
@@ -80,7 +94,7 @@ def test_pi_consensus_tracks_the_average_of_constant_inputs():
         zz, ww = zz + dt * zd, ww + dt * wd
     assert z[:, 0] == pytest.approx(np.full(6, s.mean()), abs=1e-6)
     assert zz[:, 0] == pytest.approx(np.full(6, nu.mean()), abs=1e-6)
-    assert zz[:, 1] == pytest.approx(np.full(6, np.mean(nu ** 2)), abs=1e-6)
+    assert zz[:, 1] == pytest.approx(np.full(6, np.mean(nu**2)), abs=1e-6)
 
 
 def test_one_row_call_equals_full_team_call():
@@ -92,7 +106,16 @@ def test_one_row_call_equals_full_team_call():
     full = estimator.rates(nu, z, w, a, a, recv, z, w, GAINS)
     for i in range(5):
         nb = np.nonzero(a[i])[0]
-        row = estimator.rates(nu[i:i + 1], z[i:i + 1], w[i:i + 1], a[i:i + 1, nb], a[i:i + 1, nb],
-                              recv[i:i + 1, nb], z[nb][None], w[nb][None], GAINS)
+        row = estimator.rates(
+            nu[i : i + 1],
+            z[i : i + 1],
+            w[i : i + 1],
+            a[i : i + 1, nb],
+            a[i : i + 1, nb],
+            recv[i : i + 1, nb],
+            z[nb][None],
+            w[nb][None],
+            GAINS,
+        )
         for f, rr in zip(full, row):
             assert rr[0] == pytest.approx(f[i], abs=1e-12)

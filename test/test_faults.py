@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 import pytest
+from missions import alive, read_until, start_mission
 
 from conn_maint.core import config, graph
 from conn_maint.recording import bag, summary
-from missions import alive, read_until, start_mission
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -37,10 +37,13 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, relia
     assert not any(alive(p) for p in pids.values())
     info = bag.read_run_info(out)
     assert info["status"]["complete"] is True  # the monitor finalised the file on its way out
-    reliability(f"{victim} killed with SIGKILL mid-mission", "the supervisor stops the mission within seconds, "
-                "says why, exits non-zero; the MCAP is complete up to that point",
-                f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no process left; "
-                "MCAP finalised")
+    reliability(
+        f"{victim} killed with SIGKILL mid-mission",
+        "the supervisor stops the mission within seconds, "
+        "says why, exits non-zero; the MCAP is complete up to that point",
+        f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no process left; "
+        "MCAP finalised",
+    )
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
@@ -51,12 +54,17 @@ def test_signal_during_startup_leaves_no_process(tmp_path, sig, code, reliabilit
     _, rest = proc.communicate(timeout=60)
     assert proc.returncode == code, "".join(lines) + rest
     assert len(pids) == 6 and not any(alive(p) for p in pids.values())
-    reliability(f"{signal.Signals(sig).name} to the supervisor during start-up", f"every child gone, exit {code}",
-                f"exit {proc.returncode}; all 6 children gone (checked by PID)")
+    reliability(
+        f"{signal.Signals(sig).name} to the supervisor during start-up",
+        f"every child gone, exit {code}",
+        f"exit {proc.returncode}; all 6 children gone (checked by PID)",
+    )
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_mid_mission_stops_every_process_and_finalises_the_record(tmp_path, sig, code, reliability):
+def test_signal_mid_mission_stops_every_process_and_finalises_the_record(
+    tmp_path, sig, code, reliability
+):
     proc, out = start_mission(tmp_path)
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
@@ -67,16 +75,24 @@ def test_signal_mid_mission_stops_every_process_and_finalises_the_record(tmp_pat
     assert len(pids) == 6 and not any(alive(p) for p in pids.values())
     assert f"{signal.Signals(sig).name} received" in err
     info = bag.read_run_info(out)
-    assert info["status"]["complete"] is True and info["config"]["robots"] == 3  # the record is finalised
-    reliability(f"{signal.Signals(sig).name} to the supervisor mid-mission",
-                f"every child gone within 10 s, MCAP finalised, exit {code}",
-                f"exit {proc.returncode}; no process left (checked by PID); MCAP complete")
+    assert (
+        info["status"]["complete"] is True and info["config"]["robots"] == 3
+    )  # the record is finalised
+    reliability(
+        f"{signal.Signals(sig).name} to the supervisor mid-mission",
+        f"every child gone within 10 s, MCAP finalised, exit {code}",
+        f"exit {proc.returncode}; no process left (checked by PID); MCAP complete",
+    )
 
 
 @pytest.mark.parametrize("allow", [False, True], ids=["default", "allow-robot-failures"])
-def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(tmp_path, allow, reliability):
+def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(
+    tmp_path, allow, reliability
+):
     flags = ["--allow-robot-failures"] if allow else []
-    proc, out = start_mission(tmp_path, "--json", "--set", "ros.robot_timeout=2.0", *flags, robots="4", duration="2")
+    proc, out = start_mission(
+        tmp_path, "--json", "--set", "ros.robot_timeout=2.0", *flags, robots="4", duration="2"
+    )
     lines, pids = read_until(proc, "starting")
     time.sleep(2.0)
     os.kill(pids["robot_2"], signal.SIGKILL)
@@ -84,16 +100,26 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(tmp_path
     err = "".join(lines) + rest
     assert proc.returncode == (0 if allow else 4), err[-3000:]
     assert not any(alive(p) for p in pids.values())
-    assert f"robot_2 (pid {pids['robot_2']}) exit -9 mid-mission" in err and "robot_2 declared failed" in err
+    assert (
+        f"robot_2 (pid {pids['robot_2']}) exit -9 mid-mission" in err
+        and "robot_2 declared failed" in err
+    )
     s = json.loads(stdout)
     assert [f["robot"] for f in s["robot_failures"]] == [2] and s["complete"]
-    assert s["steps_recorded"] == s["steps_expected"] == 2001  # the others ran the mission to its end
+    assert (
+        s["steps_recorded"] == s["steps_expected"] == 2001
+    )  # the others ran the mission to its end
     k = s["robot_failures"][0]["step"]  # first step robot_2 is out of the graph
     ser = summary.series(out, 4)
     p = ser["positions"]
-    assert 1 < k < 2000 and np.all(p[k - 1:, 2] == p[k - 1, 2])  # stands still from its last missed command
+    assert 1 < k < 2000 and np.all(
+        p[k - 1 :, 2] == p[k - 1, 2]
+    )  # stands still from its last missed command
     assert all(np.ptp(p[k:, i, 0]) > 0 for i in (0, 1, 3))
-    assert np.isnan(ser["estimates"][k:, 2]).all() and np.isfinite(ser["estimates"][:, [0, 1, 3]]).all()
+    assert (
+        np.isnan(ser["estimates"][k:, 2]).all()
+        and np.isfinite(ser["estimates"][:, [0, 1, 3]]).all()
+    )
     cfg = config.from_dict(bag.read_run_info(out)["config"])
     live = [0, 1, 3]
     for step in (k - 1, k, 2000):  # the true lambda2 is the live robots' from step k on
@@ -101,21 +127,27 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(tmp_path
         want = graph.lambda2(graph.weights(p[step, team], cfg.radio.range, cfg.sigma2))
         assert ser["lambda2"][step] == pytest.approx(want, abs=1e-12)
     events = [m for topic, _, m in bag.read_messages(out, topics=["/world/robot_status"])]
-    assert events[-1].status[2].level == 2 and "no cmd_vel" in events[-1].status[2].message  # ERROR, recorded
+    assert (
+        events[-1].status[2].level == 2 and "no cmd_vel" in events[-1].status[2].message
+    )  # ERROR, recorded
     t = s["robot_failures"][0]["t"]
-    reliability(f"robot process SIGKILLed mid-mission ({'with' if allow else 'without'} --allow-robot-failures)",
-                "within ros.robot_timeout the world declares it failed: it stops, leaves the graph, the others "
-                "go on; event in the MCAP and summary; exit non-zero unless --allow-robot-failures",
-                f"exit {proc.returncode}; robot_2 out of the graph from t = {t:.3f} s (/world/robot_status, "
-                f"summary `robot_failures`), frozen after; the 3 others ran all 2000 steps; recorded lambda2 = "
-                "the live robots' (1e-12); no process left")
+    reliability(
+        f"robot process SIGKILLed mid-mission ({'with' if allow else 'without'} --allow-robot-failures)",
+        "within ros.robot_timeout the world declares it failed: it stops, leaves the graph, the others "
+        "go on; event in the MCAP and summary; exit non-zero unless --allow-robot-failures",
+        f"exit {proc.returncode}; robot_2 out of the graph from t = {t:.3f} s (/world/robot_status, "
+        f"summary `robot_failures`), frozen after; the 3 others ran all 2000 steps; recorded lambda2 = "
+        "the live robots' (1e-12); no process left",
+    )
 
 
 def _small_disk(tmp_path, mib):
     """A tmpfs of ``mib`` MiB (root only; skipped where mounting is not allowed)."""
     mnt = tmp_path / "disk"
     mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={mib}m", "tmpfs", str(mnt)], capture_output=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={mib}m", "tmpfs", str(mnt)], capture_output=True
+    )
     if r.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.decode().strip()}")
     return mnt
@@ -124,26 +156,54 @@ def _small_disk(tmp_path, mib):
 def test_a_disk_too_small_is_refused_before_any_process_starts(tmp_path, reliability):
     mnt = _small_disk(tmp_path, 2)
     try:
-        r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(mnt / "run.mcap")],
-                           capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(mnt / "run.mcap")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         subprocess.run(["umount", str(mnt)])
-    assert r.returncode == 2 and "MiB are free on that file system" in r.stderr and "started" not in r.stderr
-    reliability("output on a disk too small for the run", "a clear error before the mission starts",
-                f"exit 2, `{r.stderr.strip().splitlines()[-1].replace(str(tmp_path), '<tmp>')}`, no process started")
+    assert (
+        r.returncode == 2
+        and "MiB are free on that file system" in r.stderr
+        and "started" not in r.stderr
+    )
+    reliability(
+        "output on a disk too small for the run",
+        "a clear error before the mission starts",
+        f"exit 2, `{r.stderr.strip().splitlines()[-1].replace(str(tmp_path), '<tmp>')}`, no process started",
+    )
 
 
 def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_path, reliability):
     mnt = _small_disk(tmp_path, 24)
     try:
         out = mnt / "run.mcap"
-        proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "3", "--duration",
-                                 "10", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                cwd=tmp_path)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "conn_maint.cli.main",
+                "run",
+                "--robots",
+                "3",
+                "--duration",
+                "10",
+                "--out",
+                str(out),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=tmp_path,
+        )
         lines, pids = read_until(proc, "starting")
         end = time.monotonic() + 120
         while time.monotonic() < end and (not out.exists() or out.stat().st_size < 1 << 20):
-            time.sleep(0.1)  # until more than a second of sim time is synced (about 350 kB a second)
+            time.sleep(
+                0.1
+            )  # until more than a second of sim time is synced (about 350 kB a second)
         free = shutil.disk_usage(mnt).free
         with open(mnt / "filler", "wb") as fh:  # leave less than one chunk of room
             fh.write(b"\0" * max(free - 64 * 1024, 0))
@@ -153,88 +213,187 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
         assert "monitor" in err.split("supervisor: error:")[-1]
         assert not any(alive(p) for p in pids.values())
         (mnt / "filler").unlink()
-        rep = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "report", str(out), "--out",
-                              str(tmp_path / "rep")], capture_output=True, text=True, timeout=120)
+        rep = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "conn_maint.cli.main",
+                "report",
+                str(out),
+                "--out",
+                str(tmp_path / "rep"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
         summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
         assert summ["complete"] is False and summ["steps_recorded"] >= 1000
     finally:
         subprocess.run(["umount", str(mnt)])
-    reliability("the disk fills up mid-mission", "the mission stops with a clear error; the record keeps what was "
-                "synced", f"exit {proc.returncode}, the monitor says `No space left on device`; `report` recovers "
-                f"{summ['steps_recorded']} steps and says it was cut short; no process left")
+    reliability(
+        "the disk fills up mid-mission",
+        "the mission stops with a clear error; the record keeps what was synced",
+        f"exit {proc.returncode}, the monitor says `No space left on device`; `report` recovers "
+        f"{summ['steps_recorded']} steps and says it was cut short; no process left",
+    )
 
 
 def test_unwritable_output_fails_before_any_process_starts(tmp_path, reliability):
-    r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", "/nonexistent-dir/run.mcap"],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "run", "--out", "/nonexistent-dir/run.mcap"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "does not exist" in r.stderr and "started" not in r.stderr
-    reliability("output path in a missing directory", "a clear error before the mission starts",
-                f"exit 2, `{r.stderr.strip().splitlines()[-1]}`, no process started")
+    reliability(
+        "output path in a missing directory",
+        "a clear error before the mission starts",
+        f"exit 2, `{r.stderr.strip().splitlines()[-1]}`, no process started",
+    )
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
     if os.access(ro, os.W_OK):
-        pytest.skip("running as a user who can write anywhere; the read-only case cannot be made here")
-    r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(ro / "x.mcap")],
-                       capture_output=True, text=True, timeout=60)
+        pytest.skip(
+            "running as a user who can write anywhere; the read-only case cannot be made here"
+        )
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(ro / "x.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "not writable" in r.stderr
 
 
-BAD = [("--robots", "1"), ("--p-fail", "1.5"), ("--noise-var", "-1"), ("--dt", "0"), ("--duration", "-1"),
-       ("--obstacles", "-3"), ("--set", "radio.range=0"), ("--set", "radio.delta=1.0"), ("--set", "channel.scope=x"),
-       ("--set", "radio.rnage=3"), ("--set", "dt=nan"), ("--set", "duration=inf"), ("--set", "robots=2.5"),
-       ("--set", "init.spread=500"), ("--scenario", "/nonexistent.yaml"), ("--set", "control.lowpass=maybe"),
-       ("--set", "estimator.k3=1"), ("--set", "channel.policy=retry"), ("--set", "obstacles.x_max=-100"),
-       ("--set", "radio.delta=-0.5"), ("--set", "ros.robot_timeout=20")]
+BAD = [
+    ("--robots", "1"),
+    ("--p-fail", "1.5"),
+    ("--noise-var", "-1"),
+    ("--dt", "0"),
+    ("--duration", "-1"),
+    ("--obstacles", "-3"),
+    ("--set", "radio.range=0"),
+    ("--set", "radio.delta=1.0"),
+    ("--set", "channel.scope=x"),
+    ("--set", "radio.rnage=3"),
+    ("--set", "dt=nan"),
+    ("--set", "duration=inf"),
+    ("--set", "robots=2.5"),
+    ("--set", "init.spread=500"),
+    ("--scenario", "/nonexistent.yaml"),
+    ("--set", "control.lowpass=maybe"),
+    ("--set", "estimator.k3=1"),
+    ("--set", "channel.policy=retry"),
+    ("--set", "obstacles.x_max=-100"),
+    ("--set", "radio.delta=-0.5"),
+    ("--set", "ros.robot_timeout=20"),
+]
 
 
 @pytest.mark.parametrize("verb", ["sim", "run", "sweep"])
 def test_bad_configurations_exit_2_before_any_process_starts(verb, reliability):
     extra = ["--grid", "seed=0"] if verb == "sweep" else []
     for args in BAD:
-        r = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", verb, *extra, *args], capture_output=True,
-                           text=True, timeout=60)
+        r = subprocess.run(
+            [sys.executable, "-m", "conn_maint.cli.main", verb, *extra, *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert r.returncode == 2, (verb, args, r.stderr)
         lines = [line for line in r.stderr.splitlines() if line.strip()]
-        assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in r.stderr, (verb, args, r.stderr)
+        assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in r.stderr, (
+            verb,
+            args,
+            r.stderr,
+        )
         assert "started" not in r.stderr
-    reliability(f"{len(BAD)} bad configurations (`conn-maint {verb}`)", "exit 2 and one line naming the key, the "
-                "value and what is allowed, before any process starts", f"all {len(BAD)}: exit 2, one line each")
+    reliability(
+        f"{len(BAD)} bad configurations (`conn-maint {verb}`)",
+        "exit 2 and one line naming the key, the "
+        "value and what is allowed, before any process starts",
+        f"all {len(BAD)}: exit 2, one line each",
+    )
 
 
 def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliability):
     scen = tmp_path / "s.yaml"
     scen.write_text("robots: 3\n")
     from conn_maint.ros.supervisor import DomainLease
+
     lease = DomainLease()  # its own domain, like every test that starts a node
     try:
-        r = subprocess.run([sys.executable, "-m", "conn_maint.ros.robot_node", "--ros-args", "-r", "__ns:=/robot_7",
-                            "-p", f"scenario_file:={scen}", "-p", "robot_id:=7"], capture_output=True, text=True,
-                           timeout=60, env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
-                                                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "conn_maint.ros.robot_node",
+                "--ros-args",
+                "-r",
+                "__ns:=/robot_7",
+                "-p",
+                f"scenario_file:={scen}",
+                "-p",
+                "robot_id:=7",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=dict(
+                os.environ,
+                ROS_DOMAIN_ID=str(lease.domain_id),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            ),
+        )
     finally:
         lease.release()
     assert r.returncode == 2
     assert "robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)" in r.stderr
-    reliability("robot_node started with an id outside the scenario's team", "refuses to start with a clear "
-                "message", "exit 2: `robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)`")
+    reliability(
+        "robot_node started with an id outside the scenario's team",
+        "refuses to start with a clear message",
+        "exit 2: `robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)`",
+    )
 
 
 def test_node_with_parameters_contradicting_the_scenario_refuses_to_start(tmp_path, reliability):
     scen = tmp_path / "s.yaml"
     scen.write_text("robots: 3\n")
     from conn_maint.ros.supervisor import DomainLease
+
     lease = DomainLease()
     try:
-        r = subprocess.run([sys.executable, "-m", "conn_maint.ros.world_node", "--ros-args", "-p",
-                            f"scenario_file:={scen}", "-p", "robots:=7"], capture_output=True, text=True, timeout=60,
-                           env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
-                                    ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "conn_maint.ros.world_node",
+                "--ros-args",
+                "-p",
+                f"scenario_file:={scen}",
+                "-p",
+                "robots:=7",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=dict(
+                os.environ,
+                ROS_DOMAIN_ID=str(lease.domain_id),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            ),
+        )
     finally:
         lease.release()
     assert r.returncode == 2, r.stderr
     line = r.stderr.strip().splitlines()[-1]
     assert "robots = 7 contradicts the scenario file" in line and "robots = 3" in line
-    reliability("a node started with a robot count that contradicts the scenario", "refuses to start with a clear "
-                "message", f"exit 2: `{line.split(': ', 2)[-1].replace(str(tmp_path), '<tmp>')}`")
+    reliability(
+        "a node started with a robot count that contradicts the scenario",
+        "refuses to start with a clear message",
+        f"exit 2: `{line.split(': ', 2)[-1].replace(str(tmp_path), '<tmp>')}`",
+    )

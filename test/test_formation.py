@@ -9,12 +9,19 @@ import math
 
 import numpy as np
 import pytest
-
-from conn_maint.core import config, scenario
 from law_api import team_law
 
-AT_REST = {"migration.vx": 0.0, "migration.vy": 0.0, "obstacles.count": 0, "control.lowpass": False,
-           "control.uc_max": 1e9, "control.u_max": 1e9, "formation.radius": 6.0}
+from conn_maint.core import config, scenario
+
+AT_REST = {
+    "migration.vx": 0.0,
+    "migration.vy": 0.0,
+    "obstacles.count": 0,
+    "control.lowpass": False,
+    "control.uc_max": 1e9,
+    "control.u_max": 1e9,
+    "formation.radius": 6.0,
+}
 
 
 def formation_team(n, rng):
@@ -37,7 +44,7 @@ def abar_expected(cfg, p, nu, lam_hat):
     """a_bar_ij(lam_hat_i) = kappa csch^2(lam_hat_i - eps) (nu_i - nu_j)^2 a_ij / sigma^2, in range."""
     c, s2 = cfg.control, cfg.sigma2
     d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
-    a = np.where((d2 > 0) & (d2 <= cfg.radio.range ** 2), np.exp(-d2 / (2 * s2)), 0.0)
+    a = np.where((d2 > 0) & (d2 <= cfg.radio.range**2), np.exp(-d2 / (2 * s2)), 0.0)
     gain = 1.0 / np.sinh(np.asarray(lam_hat) - c.epsilon) ** 2
     return c.kappa * gain[:, None] * (nu[:, None] - nu[None, :]) ** 2 * a / s2, a > 0
 
@@ -69,7 +76,11 @@ def test_bias_freezes_at_k_epsilon_below_it(n):
     results = []
     for lam_low in (0.3 * k_eps, 0.9 * k_eps, -2.0):  # every estimate at or below k*epsilon
         lam = np.full(n, lam_low)
-        nu_l, z_l, w_l = nu, np.column_stack([z[:, 0], 1.0 - lam * cfg.estimator.k2 / cfg.estimator.k3]), w
+        nu_l, z_l, w_l = (
+            nu,
+            np.column_stack([z[:, 0], 1.0 - lam * cfg.estimator.k2 / cfg.estimator.k3]),
+            w,
+        )
         out = team_law(cfg, p, nu_l, z_l, w_l, offsets)
         abar, nbr = abar_expected(cfg, p, nu, np.full(n, k_eps))
         consensus = np.einsum("ij,ijk->ik", nbr.astype(float), e[:, None, :] - e[None, :, :])

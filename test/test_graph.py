@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from oracles import lambda2_gradient_fd
 
 from conn_maint.core import graph
-from oracles import lambda2_gradient_fd
 
 
 def sym_weights(n, draw_vals, mask):
@@ -100,7 +101,9 @@ def test_lambda2_matches_scipy_on_random_batches():
     a = graph.weights(p, 16.0, graph.sigma2(16.0, 0.2))
     for k in range(50):
         lap = np.diag(a[k].sum(1)) - a[k]
-        assert graph.lambda2(a)[k] == pytest.approx(scipy.linalg.eigh(lap, eigvals_only=True)[1], abs=1e-12)
+        assert graph.lambda2(a)[k] == pytest.approx(
+            scipy.linalg.eigh(lap, eigvals_only=True)[1], abs=1e-12
+        )
 
 
 @pytest.mark.parametrize("n", [2, 3, 6])

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from missions import alive, child_pids, read_until, start_mission
 
 from conn_maint.core import config
 from conn_maint.recording import summary
 from conn_maint.sim import batch
-from missions import alive, child_pids, read_until, start_mission
 
 pytestmark = pytest.mark.timeout(600)
 ROGUE = Path(__file__).with_name("rogue.py")
@@ -38,10 +38,19 @@ def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliab
     proc, out = start_mission(tmp_path, "--json", robots="3", duration="3")
     lines, pids = read_until(proc, "nodes ready")
     domain = re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1)
-    env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]))
-    rogue = subprocess.Popen([sys.executable, str(ROGUE), "3", "0.001"], env=env, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True)
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=domain,
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]),
+    )
+    rogue = subprocess.Popen(
+        [sys.executable, str(ROGUE), "3", "0.001"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         stdout, rest = proc.communicate(timeout=400)
     finally:
@@ -52,21 +61,36 @@ def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliab
     assert not any(alive(p) for p in pids.values())
     sent = int(re.findall(r"rogue: sent (\d+)", rogue_out)[-1])
     s = json.loads(stdout)
-    assert s["complete"] and s["robot_failures"] == []  # another run's "everyone failed" was not believed
+    assert (
+        s["complete"] and s["robot_failures"] == []
+    )  # another run's "everyone failed" was not believed
     rejected = s["rejected"]  # read back from the /diagnostics recorded in the MCAP
     assert set(rejected) == ALL_NODES, rejected
     reasons = {r for per_node in rejected.values() for r in per_node}
-    assert {"non_finite", "malformed", "unknown_robot", "foreign_run", "off_grid_stamp", "stale",
-            "future"} <= reasons, reasons
-    if s["radio"]["dds_lost"] == 0 and "inboxes lost in transport" not in err.replace(" 0 inboxes lost", ""):
-        assert_equals_batch(out, 3, 3.0)  # nothing the rogue sent reached a computation or the record
+    assert {
+        "non_finite",
+        "malformed",
+        "unknown_robot",
+        "foreign_run",
+        "off_grid_stamp",
+        "stale",
+        "future",
+    } <= reasons, reasons
+    if s["radio"]["dds_lost"] == 0 and "inboxes lost in transport" not in err.replace(
+        " 0 inboxes lost", ""
+    ):
+        assert_equals_batch(
+            out, 3, 3.0
+        )  # nothing the rogue sent reached a computation or the record
     total = sum(v for per_node in rejected.values() for v in per_node.values())
-    reliability("a rogue node in the mission's domain publishes NaN/inf, wrong lengths, unknown robot ids, "
-                "another run's id, stale, future and off-grid stamps on every subscribed topic",
-                "every node drops and counts them (MCAP and summary), never crashes, no non-finite value "
-                "reaches the estimator or controller; inboxes only from this run's relay",
-                f"rogue sent {sent} messages; {total} rejections counted by all 6 nodes under "
-                f"{len(reasons)} reasons; exit 0; trajectory equal to the batch simulator (1e-9)")
+    reliability(
+        "a rogue node in the mission's domain publishes NaN/inf, wrong lengths, unknown robot ids, "
+        "another run's id, stale, future and off-grid stamps on every subscribed topic",
+        "every node drops and counts them (MCAP and summary), never crashes, no non-finite value "
+        "reaches the estimator or controller; inboxes only from this run's relay",
+        f"rogue sent {sent} messages; {total} rejections counted by all 6 nodes under "
+        f"{len(reasons)} reasons; exit 0; trajectory equal to the batch simulator (1e-9)",
+    )
 
 
 def test_two_missions_at_once_never_see_each_other(tmp_path, reliability):
@@ -85,7 +109,9 @@ def test_two_missions_at_once_never_see_each_other(tmp_path, reliability):
         assert s["rejected"] == {}, s["rejected"]  # not even a foreign message to drop
         assert_equals_batch(out, 3, 1.0, seed)  # each file holds its own run, step by step
     assert domains[0] != domains[1]
-    reliability("two missions started at once (automatic domain selection)",
-                "neither sees the other's messages; each MCAP holds only its own run",
-                f"domains {domains[0]} and {domains[1]}; no message rejected in either; each recording equals "
-                "the batch simulator of its own seed (1e-9)")
+    reliability(
+        "two missions started at once (automatic domain selection)",
+        "neither sees the other's messages; each MCAP holds only its own run",
+        f"domains {domains[0]} and {domains[1]}; no message rejected in either; each recording equals "
+        "the batch simulator of its own seed (1e-9)",
+    )

@@ -20,10 +20,23 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
     from rclpy.node import Node
 
     lease = DomainLease()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.ros.world_node", "--ros-args", "-p",
-                             "channel.p_fail:=0.25"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    env = dict(
+        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.ros.world_node",
+            "--ros-args",
+            "-p",
+            "channel.p_fail:=0.25",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         rclpy.init(domain_id=lease.domain_id)
         node = Node("param_client")
@@ -41,7 +54,11 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
         while not future.done() and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.1)
         d = future.result().descriptors[0]
-        assert d.read_only and d.additional_constraints == "(0.0, 1.0)" and "edge weight at the range edge" in d.description
+        assert (
+            d.read_only
+            and d.additional_constraints == "(0.0, 1.0)"
+            and "edge weight at the range edge" in d.description
+        )
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

@@ -47,7 +47,10 @@ def test_inbox_round_trip_and_each_rejection():
     unknown = messages.inbox(4, DT_NS, [0, 5], rows, RUN)
     assert reason(messages.parse_inbox, unknown, 3, RUN) == "unknown_robot"
     rows[1, 1] = math.inf
-    assert reason(messages.parse_inbox, messages.inbox(4, DT_NS, [0, 2], rows, RUN), 3, RUN) == "non_finite"
+    assert (
+        reason(messages.parse_inbox, messages.inbox(4, DT_NS, [0, 2], rows, RUN), 3, RUN)
+        == "non_finite"
+    )
 
 
 def test_step_checks():
@@ -64,13 +67,17 @@ def test_step_checks():
     assert reason(messages.raw_points, one[:-8], DT_NS) == "malformed"
     nan = serialize_message(messages.pose_array(3, DT_NS, [[0.0, math.nan]]))
     assert reason(messages.raw_points, nan, DT_NS) == "non_finite"
-    k, v = messages.raw_stamped_xy(serialize_message(messages.twist(9, DT_NS, [1.5, -2.0])), 6, DT_NS)
+    k, v = messages.raw_stamped_xy(
+        serialize_message(messages.twist(9, DT_NS, [1.5, -2.0])), 6, DT_NS
+    )
     assert k == 9 and v.tolist() == [1.5, -2.0]
     assert reason(messages.finite_xy, 0.0, math.nan) == "non_finite"
 
 
 def test_health_messages_round_trip_and_are_bound_to_their_run():
-    d = diagnostics.counters("relay", 1000, DT_NS, {"delivered": 12, "rejected_stale": 3}, RUN, warn=True)
+    d = diagnostics.counters(
+        "relay", 1000, DT_NS, {"delivered": 12, "rejected_stale": 3}, RUN, warn=True
+    )
     assert health.counters_of(d, RUN) == ("relay", 1000, {"delivered": 12, "rejected_stale": 3})
     assert health.counters_of(d, None)[0] == "relay"  # as read back from a recording
     with pytest.raises(health.BadHealth):

@@ -11,19 +11,24 @@ import sys
 
 import numpy as np
 import pytest
+from missions import alive, child_pids, read_until, start_mission
 
 from conn_maint.core import config, graph
 from conn_maint.recording import bag, summary
 from conn_maint.sim import batch
-from missions import alive, child_pids, read_until, start_mission
 
 pytestmark = pytest.mark.timeout(600)
 
 
 def run_mission(tmp_path, *args):
     out = tmp_path / "run.mcap"
-    proc = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(out), "--json", *args],
-                          capture_output=True, text=True, timeout=500, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "run", "--out", str(out), "--json", *args],
+        capture_output=True,
+        text=True,
+        timeout=500,
+        cwd=tmp_path,
+    )
     return proc, out
 
 
@@ -45,12 +50,15 @@ def test_three_robot_mission(tmp_path):
     info = bag.read_run_info(out)
     assert config.from_dict(info["config"]).robots == 3
     reliable = ["/clock", "/world/poses", "/monitor/lambda2"] + [
-        f"/robot_{i}/{k}" for i in range(3) for k in ("pose", "obstacles", "cmd_vel", "lambda2_estimate", "u_c",
-                                                     "u_c_filtered")]
+        f"/robot_{i}/{k}"
+        for i in range(3)
+        for k in ("pose", "obstacles", "cmd_vel", "lambda2_estimate", "u_c", "u_c_filtered")
+    ]
     for topic in reliable:
         assert counts.get(topic) == steps + 1, topic
     # radio topics are best effort: whatever did not reach the recorder is counted in the bag, never silent
     from mcap.reader import make_reader
+
     with open(out, "rb") as fh:
         meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
     lost = json.loads(meta["record_counts"]["lost_best_effort"])
@@ -62,12 +70,16 @@ def test_three_robot_mission(tmp_path):
     assert counts.get("/viz/markers", 0) >= 2
     # rosbags opens the same file as a ROS 2 bag, with every channel and its QoS
     from pathlib import Path
+
     from rosbags.highlevel import AnyReader
+
     with AnyReader([Path(out)]) as reader:
         conns = [c for c in reader.connections if c.topic == "/world/poses"]
         assert conns and conns[0].msgtype == "geometry_msgs/msg/PoseArray"
         q = conns[0].ext.offered_qos_profiles[0]  # rosbags parsed the QoS YAML as rosbag2 does
-        assert q.reliability.name == "RELIABLE" and q.history.name == "KEEP_LAST" and q.depth == 1000
+        assert (
+            q.reliability.name == "RELIABLE" and q.history.name == "KEEP_LAST" and q.depth == 1000
+        )
         radio = next(c for c in reader.connections if c.topic == "/robot_0/packet")
         assert radio.ext.offered_qos_profiles[0].reliability.name == "BEST_EFFORT"
         msgs = list(reader.messages(connections=conns))
@@ -79,7 +91,9 @@ def test_three_robot_mission(tmp_path):
     for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
         assert t1 == t2
         p = np.array([[q.position.x, q.position.y] for q in poses.poses])
-        assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(l2.data, abs=1e-12)
+        assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(
+            l2.data, abs=1e-12
+        )
 
 
 @pytest.mark.parametrize("disturbed", [False, True], ids=["undisturbed", "p_fail=0.3,eta=0.5"])
@@ -87,9 +101,18 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
     sets = ["--set", "channel.p_fail=0.3", "--set", "channel.noise_var=0.5"] if disturbed else []
     proc, out = run_mission(tmp_path, "--robots", "5", "--duration", "1.0", "--dt", "0.001", *sets)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "dds_lost': 0" in proc.stderr, "a radio message was lost in transport: the run cannot equal the batch"
-    cfg = config.load(None, {"robots": 5, "duration": 1.0, "dt": 0.001,
-                             **({"channel.p_fail": 0.3, "channel.noise_var": 0.5} if disturbed else {})})
+    assert "dds_lost': 0" in proc.stderr, (
+        "a radio message was lost in transport: the run cannot equal the batch"
+    )
+    cfg = config.load(
+        None,
+        {
+            "robots": 5,
+            "duration": 1.0,
+            "dt": 0.001,
+            **({"channel.p_fail": 0.3, "channel.noise_var": 0.5} if disturbed else {}),
+        },
+    )
     ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
     ros = summary.series(out, 5)
     n = len(ref["t"])  # steps 0..steps, the final state included, in both
@@ -101,6 +124,7 @@ def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
 def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     import signal
     import time
+
     proc, out = start_mission(tmp_path)
     lines, pids = read_until(proc, "starting")
     monitor_pid = pids["monitor"]
@@ -110,12 +134,29 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     err = "".join(lines) + rest
     assert proc.returncode != 0 and "monitor" in err.split("supervisor: error:")[-1], err[-2000:]
     assert not any(alive(p) for p in child_pids(err))
-    rep = subprocess.run([sys.executable, "-m", "conn_maint.cli.main", "report", str(out), "--out",
-                          str(tmp_path / "rep")], capture_output=True, text=True, timeout=120)
+    rep = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.cli.main",
+            "report",
+            str(out),
+            "--out",
+            str(tmp_path / "rep"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
     summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
-    assert summ["complete"] is False and summ["steps_recorded"] >= 1000  # at least the first full second
-    reliability("monitor killed with SIGKILL", "the MCAP so far is recoverable up to at most the last second of "
-                "sim time; `conn-maint report` reads it and says it was cut short",
-                f"supervisor exit {proc.returncode} naming the monitor; report recovered {summ['steps_recorded']} "
-                "steps and says `was cut short`")
+    assert (
+        summ["complete"] is False and summ["steps_recorded"] >= 1000
+    )  # at least the first full second
+    reliability(
+        "monitor killed with SIGKILL",
+        "the MCAP so far is recoverable up to at most the last second of "
+        "sim time; `conn-maint report` reads it and says it was cut short",
+        f"supervisor exit {proc.returncode} naming the monitor; report recovered {summ['steps_recorded']} "
+        "steps and says `was cut short`",
+    )

@@ -9,8 +9,18 @@ from conn_maint.sim import batch, reference
 CASES = [
     {},
     {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
-    {"channel.p_fail": 0.4, "channel.scope": "link", "channel.policy": "hold", "channel.noise_var": 0.1},
-    {"channel.p_fail": 0.5, "channel.policy": "drop", "control.lowpass": False, "control.below_epsilon": "saturate"},
+    {
+        "channel.p_fail": 0.4,
+        "channel.scope": "link",
+        "channel.policy": "hold",
+        "channel.noise_var": 0.1,
+    },
+    {
+        "channel.p_fail": 0.5,
+        "channel.policy": "drop",
+        "control.lowpass": False,
+        "control.below_epsilon": "saturate",
+    },
     {"robots": 4, "channel.p_fail": 0.2, "channel.noise_var": 1.0, "obstacles.count": 400},
     {"obstacles.count": 0},
     # obstacles from the start and long enough for the robots to outrun their candidate lists several times
@@ -30,8 +40,14 @@ def test_batch_equals_reference(overrides):
         assert len(tr["t"]) == len(ref["lambda2"]) + 1  # the batch also records the final state
         for key in ("positions", "lambda2", "estimates", "u_c", "u_c_filtered"):
             np.testing.assert_allclose(tr[key][:-1, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
-        for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio",
-                    "estimate_spread_mean"):
+        for key in (
+            "min_lambda2",
+            "lambda2_final",
+            "estimate_final",
+            "formation_error_final",
+            "hf_power_ratio",
+            "estimate_spread_mean",
+        ):
             assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key
         assert summary[r]["connected"] == ref_metrics["connected"]
 
@@ -49,7 +65,10 @@ def test_same_seed_same_result_whatever_the_batch():
 def test_streaming_spectrum_equals_fft():
     rng = np.random.default_rng(0)
     steps, dt = 1234, 1e-3
-    u = rng.normal(size=(steps, 3, 4, 2)) + np.sin(2 * np.pi * 3 * np.arange(steps) * dt)[:, None, None, None]
+    u = (
+        rng.normal(size=(steps, 3, 4, 2))
+        + np.sin(2 * np.pi * 3 * np.arange(steps) * dt)[:, None, None, None]
+    )
     hf = metrics.StreamingHF(steps, dt, (3, 4, 2), block=100)
     for k in range(steps):
         hf.add(u[k])
@@ -61,16 +80,28 @@ def test_streaming_spectrum_equals_fft():
 def test_hf_ratio_of_pure_tones():
     dt, n = 1e-3, 5000
     t = np.arange(n) * dt
-    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 2 * t)[:, None], dt) == pytest.approx(0.0, abs=1e-9)
-    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 50 * t)[:, None], dt) == pytest.approx(1.0, abs=1e-9)
+    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 2 * t)[:, None], dt) == pytest.approx(
+        0.0, abs=1e-9
+    )
+    assert metrics.hf_ratio_from_fft(np.sin(2 * np.pi * 50 * t)[:, None], dt) == pytest.approx(
+        1.0, abs=1e-9
+    )
 
 
 def test_summary_fields_and_wilson_interval():
     cfg = config.load(None, {"duration": 0.05})
     s = batch.simulate(cfg, [0, 1, 2]).summary()
-    assert set(s["runs"][0]) == {"seed", "connected", "min_lambda2", "t_disconnect", "lambda2_final",
-                                 "estimate_final", "formation_error_final", "hf_power_ratio",
-                                 "estimate_spread_mean"}
+    assert set(s["runs"][0]) == {
+        "seed",
+        "connected",
+        "min_lambda2",
+        "t_disconnect",
+        "lambda2_final",
+        "estimate_final",
+        "formation_error_final",
+        "hf_power_ratio",
+        "estimate_spread_mean",
+    }
     assert s["p_disconnect"]["runs"] == 3
     lo, hi = metrics.wilson_interval(0, 3)
     assert lo == 0.0 and hi == pytest.approx(0.5614970317550454)
@@ -86,21 +117,38 @@ def test_mixed_channel_batch_equals_separate_runs():
     seeds = [1, 2] * len(cells)
     mixed = batch.simulate(cfg, seeds, p_fail=pf, noise_var=nv).summary()["runs"]
     for i, (p, eta) in enumerate(cells):
-        alone = batch.simulate(cfg.replace(**{"channel.p_fail": p, "channel.noise_var": eta}), [1, 2]).summary()["runs"]
+        alone = batch.simulate(
+            cfg.replace(**{"channel.p_fail": p, "channel.noise_var": eta}), [1, 2]
+        ).summary()["runs"]
         for j in range(2):
-            for key in ("min_lambda2", "lambda2_final", "estimate_final", "formation_error_final", "hf_power_ratio"):
-                assert mixed[2 * i + j][key] == pytest.approx(alone[j][key], abs=1e-9), (p, eta, key)
+            for key in (
+                "min_lambda2",
+                "lambda2_final",
+                "estimate_final",
+                "formation_error_final",
+                "hf_power_ratio",
+            ):
+                assert mixed[2 * i + j][key] == pytest.approx(alone[j][key], abs=1e-9), (
+                    p,
+                    eta,
+                    key,
+                )
 
 
 def test_lambda2_monitor_equals_solving_every_step():
     rng = np.random.default_rng(8)
     from conn_maint.core import graph
+
     p = rng.uniform(-6, 6, (20, 5, 2))
     mon = batch.Lambda2Monitor(20, 0.1)
     brute_min = np.full(20, np.inf)
     first = np.full(20, np.nan)
     for k in range(300):
-        p = p + rng.normal(scale=0.3, size=p.shape) + np.where(np.arange(5) == 0, 0.05, 0.0)[None, :, None]
+        p = (
+            p
+            + rng.normal(scale=0.3, size=p.shape)
+            + np.where(np.arange(5) == 0, 0.05, 0.0)[None, :, None]
+        )
         a = graph.weights(p, 16.0, graph.sigma2(16.0, 0.2))
         mon.observe(k, a)
         l2 = graph.lambda2(a)
@@ -110,7 +158,9 @@ def test_lambda2_monitor_equals_solving_every_step():
     np.testing.assert_allclose(mon.min, brute_min, rtol=0, atol=1e-13)
     np.testing.assert_array_equal(np.isnan(mon.t_disconnect), np.isnan(first))
     np.testing.assert_allclose(mon.t_disconnect[~np.isnan(first)], first[~np.isnan(first)])
-    assert np.any(~np.isnan(first)) and mon.solves < 20 * 300  # the test exercises disconnection and skipping
+    assert (
+        np.any(~np.isnan(first)) and mon.solves < 20 * 300
+    )  # the test exercises disconnection and skipping
 
 
 @pytest.mark.parametrize("n, seed", [(2, 1), (3, 2), (5, 3), (5, 4), (8, 5)])
@@ -119,6 +169,7 @@ def test_lambda2_monitor_is_exact_under_smooth_motion(n, seed):
     and the result still equals solving every step; forced runs get their exact value at once. The runs
     start as regular polygons (lambda2 = lambda3), where Temple's bound is void and Weyl's must serve."""
     from conn_maint.core import graph
+
     rng = np.random.default_rng(seed)
     runs, steps = 12, 400
     ang = 2 * np.pi * np.arange(n) / n
@@ -148,7 +199,13 @@ def test_negative_before_split_matches_the_recorded_estimates():
     """batch.negative_before_split, kept on the fly, equals what the full trace shows: some robot's estimate
     below zero within NEGATIVE_WINDOW before (and including) the step at which lambda2 reached zero."""
     cfg = config.load(None, {"formation.gain": 0.0, "obstacles.gain": 30.0})
-    seeds = [10, 19, 27, 28, 43]  # 10, 19: split without a negative estimate; 28, 43: after one; 27 holds
+    seeds = [
+        10,
+        19,
+        27,
+        28,
+        43,
+    ]  # 10, 19: split without a negative estimate; 28, 43: after one; 27 holds
     r = batch.simulate(cfg, seeds, record_runs=range(len(seeds)), record_every=1)
     tr = r.trace.arrays()
     assert list(r.connected) == [False, False, True, False, False]

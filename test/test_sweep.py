@@ -13,12 +13,19 @@ pytestmark = pytest.mark.timeout(300)
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "conn_maint.cli.main", *args], capture_output=True, text=True,
-                          timeout=280, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=280,
+        cwd=cwd,
+    )
 
 
 def test_parse_grid():
-    assert sweep.parse_grid("channel.p_fail=0:0.7:0.05")[1] == pytest.approx([round(0.05 * i, 12) for i in range(15)])
+    assert sweep.parse_grid("channel.p_fail=0:0.7:0.05")[1] == pytest.approx(
+        [round(0.05 * i, 12) for i in range(15)]
+    )
     assert sweep.parse_grid("robots=3:10") == ("robots", [3, 4, 5, 6, 7, 8, 9, 10])
     assert sweep.parse_grid("channel.noise_var=0,0.1,5") == ("channel.noise_var", [0, 0.1, 5])
     assert sweep.parse_grid("channel.scope=sender,link")[1] == ["sender", "link"]
@@ -40,14 +47,28 @@ def test_sweep_rows_equal_sim_and_resume_skips_finished_cells(tmp_path):
     first = rows(out)
     assert len(first) == 4 * 3
     # the same cell through sim gives the same numbers
-    sim = json.loads(cli("sim", "--duration", "0.2", "--seeds", "3", "--p-fail", "0.3", "--robots", "4",
-                         "--json").stdout)
+    sim = json.loads(
+        cli(
+            "sim",
+            "--duration",
+            "0.2",
+            "--seeds",
+            "3",
+            "--p-fail",
+            "0.3",
+            "--robots",
+            "4",
+            "--json",
+        ).stdout
+    )
     cell = [r for r in first if r["channel.p_fail"] == "0.3" and r["robots"] == "4"]
     for r, s in zip(sorted(cell, key=lambda r: int(r["seed"])), sim["runs"]):
         assert float(r["min_lambda2"]) == pytest.approx(s["min_lambda2"], abs=1e-9)
         assert float(r["estimate_final"]) == pytest.approx(s["estimate_final"], abs=1e-9)
     # a wider grid over the same keys runs only the new cells
-    r2 = cli("sweep", "--grid", "channel.p_fail=0,0.3,0.6", "--grid", "robots=3,4", *common, "--summary")
+    r2 = cli(
+        "sweep", "--grid", "channel.p_fail=0,0.3,0.6", "--grid", "robots=3,4", *common, "--summary"
+    )
     assert r2.returncode == 0, r2.stderr
     assert "4 already in" in r2.stderr
     assert len(rows(out)) == 6 * 3
@@ -58,19 +79,40 @@ def test_sweep_rows_equal_sim_and_resume_skips_finished_cells(tmp_path):
 
 def test_dask_executor_on_a_local_cluster(tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as c:
-        r = cli("sweep", "--grid", "channel.p_fail=0,0.3", "--seeds", "2", "--duration", "0.1", "--out",
-                str(tmp_path / "d.csv"), "--executor", "dask", "--scheduler", c.scheduler_address)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as c:
+        r = cli(
+            "sweep",
+            "--grid",
+            "channel.p_fail=0,0.3",
+            "--seeds",
+            "2",
+            "--duration",
+            "0.1",
+            "--out",
+            str(tmp_path / "d.csv"),
+            "--executor",
+            "dask",
+            "--scheduler",
+            c.scheduler_address,
+        )
     assert r.returncode == 0, r.stderr
     assert len(rows(tmp_path / "d.csv")) == 4
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["--grid", "channel.p_fail=0,1.5"], "grid cell {'channel.p_fail': 1.5}: channel.p_fail = 1.5: must be [0.0, 1.0]"),
-    (["--grid", "radio.rnage=1,2"], "radio.rnage: unknown key"),
-    ([], "--grid: give at least one swept key"),
-    (["--grid", "robots=3", "--executor", "dask"], "--executor dask needs --scheduler"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (
+            ["--grid", "channel.p_fail=0,1.5"],
+            "grid cell {'channel.p_fail': 1.5}: channel.p_fail = 1.5: must be [0.0, 1.0]",
+        ),
+        (["--grid", "radio.rnage=1,2"], "radio.rnage: unknown key"),
+        ([], "--grid: give at least one swept key"),
+        (["--grid", "robots=3", "--executor", "dask"], "--executor dask needs --scheduler"),
+    ],
+)
 def test_bad_sweeps_exit_2(tmp_path, args, fragment):
     r = cli("sweep", "--duration", "0.05", "--out", str(tmp_path / "x.csv"), *args)
     assert r.returncode == 2 and fragment in r.stderr, r.stderr
@@ -78,18 +120,53 @@ def test_bad_sweeps_exit_2(tmp_path, args, fragment):
 
 def test_other_columns_in_the_results_file_are_refused(tmp_path):
     out = tmp_path / "s.csv"
-    assert cli("sweep", "--grid", "robots=3", "--seeds", "1", "--duration", "0.05", "--out", str(out)).returncode == 0
-    r = cli("sweep", "--grid", "channel.p_fail=0", "--seeds", "1", "--duration", "0.05", "--out", str(out))
+    assert (
+        cli(
+            "sweep", "--grid", "robots=3", "--seeds", "1", "--duration", "0.05", "--out", str(out)
+        ).returncode
+        == 0
+    )
+    r = cli(
+        "sweep",
+        "--grid",
+        "channel.p_fail=0",
+        "--seeds",
+        "1",
+        "--duration",
+        "0.05",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 2 and "are not this sweep's" in r.stderr
 
 
 def test_interrupt_loses_only_batches_in_flight(tmp_path):
     import signal
     import time
+
     out = tmp_path / "i.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "conn_maint.cli.main", "sweep", "--grid", "robots=3:10",
-                             "--grid", "channel.p_fail=0,0.2", "--seeds", "50", "--duration", "1.0", "--workers", "2",
-                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.cli.main",
+            "sweep",
+            "--grid",
+            "robots=3:10",
+            "--grid",
+            "channel.p_fail=0,0.2",
+            "--seeds",
+            "50",
+            "--duration",
+            "1.0",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     end = time.monotonic() + 120
     while time.monotonic() < end and len(rows(out) if out.exists() else []) < 100:
         time.sleep(0.2)
@@ -102,7 +179,20 @@ def test_interrupt_loses_only_batches_in_flight(tmp_path):
     for r in done:
         counts[r["config_hash"]] = counts.get(r["config_hash"], 0) + 1
     assert counts and set(counts.values()) == {50}  # whole cells only
-    r = cli("sweep", "--grid", "robots=3:10", "--grid", "channel.p_fail=0,0.2", "--seeds", "50", "--duration", "1.0",
-            "--workers", "2", "--out", str(out))
+    r = cli(
+        "sweep",
+        "--grid",
+        "robots=3:10",
+        "--grid",
+        "channel.p_fail=0,0.2",
+        "--seeds",
+        "50",
+        "--duration",
+        "1.0",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 0 and f"{len(counts)} already in" in r.stderr
     assert len(rows(out)) == 16 * 50

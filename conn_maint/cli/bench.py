@@ -14,38 +14,66 @@ import numpy as np
 
 HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
 
-GRID_P_FAIL = 15   # 0, 0.05, ..., 0.70
-GRID_NOISE = 6     # 0, 0.1, 0.3, 0.5, 1.0, 5.0
+GRID_P_FAIL = 15  # 0, 0.05, ..., 0.70
+GRID_NOISE = 6  # 0, 0.1, 0.3, 0.5, 1.0, 5.0
 GRID_ROBOTS = range(3, 11)
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("target", choices=["sim", "ros", "memory"], help="what to benchmark: the batch simulator, "
-                        "the distributed system's speed, or its memory over a long lockstep run")
-    parser.add_argument("--ros-duration", type=float, default=1.0, help="mission length of the ros lockstep "
-                        "measurements [s]")
-    parser.add_argument("--memory-steps", type=int, default=100_000, help="lockstep steps of the memory run")
+    parser.add_argument(
+        "target",
+        choices=["sim", "ros", "memory"],
+        help="what to benchmark: the batch simulator, "
+        "the distributed system's speed, or its memory over a long lockstep run",
+    )
+    parser.add_argument(
+        "--ros-duration",
+        type=float,
+        default=1.0,
+        help="mission length of the ros lockstep measurements [s]",
+    )
+    parser.add_argument(
+        "--memory-steps", type=int, default=100_000, help="lockstep steps of the memory run"
+    )
     parser.add_argument("--memory-robots", type=int, default=5, help="robots in the memory run")
     parser.add_argument("--runs", type=int, default=256, help="runs in the batch measurement")
     parser.add_argument("--steps", type=int, default=1000, help="steps of the batch measurement")
-    parser.add_argument("--ref-steps", type=int, default=1000, help="steps of the reference measurement (the "
-                        "default covers the same part of the mission as the batch measurement)")
-    parser.add_argument("--seeds-per-cell", type=int, default=100, help="seeds per grid cell (projection)")
-    parser.add_argument("--grid-steps", type=int, default=None, help="steps of each grid probe (default: the "
-                        "whole mission, so the projection sees the mission's mix of quiet and busy phases)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel processes assumed "
-                        "and measured for the grid projection")
+    parser.add_argument(
+        "--ref-steps",
+        type=int,
+        default=1000,
+        help="steps of the reference measurement (the "
+        "default covers the same part of the mission as the batch measurement)",
+    )
+    parser.add_argument(
+        "--seeds-per-cell", type=int, default=100, help="seeds per grid cell (projection)"
+    )
+    parser.add_argument(
+        "--grid-steps",
+        type=int,
+        default=None,
+        help="steps of each grid probe (default: the "
+        "whole mission, so the projection sees the mission's mix of quiet and busy phases)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel processes assumed and measured for the grid projection",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _cfg(robots=5, steps=200, **sets):
     from ..core import config
+
     base = config.Config()
     return config.load(None, {"robots": robots, "duration": steps * base.dt, **sets})
 
 
 def _rate_batch(cfg, runs: int) -> float:
     from ..sim import batch
+
     t = time.perf_counter()
     batch.simulate(cfg, range(runs))
     return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
@@ -53,7 +81,10 @@ def _rate_batch(cfg, runs: int) -> float:
 
 def _rate_reference(cfg) -> float:
     from ..sim import reference
-    reference.simulate(cfg.replace(duration=10 * cfg.dt), 0)  # warm-up: a first short call ran up to 2x slow
+
+    reference.simulate(
+        cfg.replace(duration=10 * cfg.dt), 0
+    )  # warm-up: a first short call ran up to 2x slow
     t = time.perf_counter()
     reference.simulate(cfg, 0)
     return cfg.robots * cfg.steps / (time.perf_counter() - t)
@@ -65,6 +96,7 @@ GRID_ETA = (0.0, 0.1, 0.3, 0.5, 1.0, 5.0)
 def _grid_probe(args):
     """One batch as a sweep runs it: the six eta cells of one p_fail value, seeds_per_cell each."""
     from ..sim import batch
+
     robots, seeds_per_cell, steps = args
     cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3})
     eta = np.repeat(GRID_ETA, seeds_per_cell)
@@ -84,8 +116,10 @@ def main(args) -> int:
         return main_ros(args)
     if args.target == "memory":
         from . import bench_memory
+
         return bench_memory.main(args)
     from ..core import config
+
     full = config.Config()
     cfg = _cfg(5, args.steps)
     batch_rate = _rate_batch(cfg, args.runs)
@@ -101,30 +135,45 @@ def main(args) -> int:
             rates = pool.map(_grid_probe, [jobs[n - GRID_ROBOTS.start]] * args.workers)
             per_worker[n] = sum(r for _, r in rates) / len(rates)
     cells = GRID_P_FAIL * GRID_NOISE
-    grid_seconds = sum(cells * args.seeds_per_cell * n * full.steps / per_worker[n] for n in GRID_ROBOTS)
+    grid_seconds = sum(
+        cells * args.seeds_per_cell * n * full.steps / per_worker[n] for n in GRID_ROBOTS
+    )
     grid_seconds /= args.workers
     with ctx.Pool(1) as pool:
         peak_mib = pool.map(_memory_probe, [(1024, 10, 20)])[0]
 
     out = dict(
-        batch_robot_steps_per_s=batch_rate, reference_robot_steps_per_s=ref_rate, ratio=batch_rate / ref_rate,
+        batch_robot_steps_per_s=batch_rate,
+        reference_robot_steps_per_s=ref_rate,
+        ratio=batch_rate / ref_rate,
         batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
         reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
-        grid_projection=dict(robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1], p_fail_values=GRID_P_FAIL,
-                             noise_values=GRID_NOISE, seeds_per_cell=args.seeds_per_cell,
-                             duration_s=full.duration, dt=full.dt, workers=args.workers,
-                             probe=f"per N: one batch of {len(GRID_ETA)} eta cells x {args.seeds_per_cell} seeds, "
-                                   f"p_fail 0.3, {grid_steps} steps, all workers at once",
-                             robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
-                             projected_minutes=grid_seconds / 60.0),
-        memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib))
+        grid_projection=dict(
+            robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1],
+            p_fail_values=GRID_P_FAIL,
+            noise_values=GRID_NOISE,
+            seeds_per_cell=args.seeds_per_cell,
+            duration_s=full.duration,
+            dt=full.dt,
+            workers=args.workers,
+            probe=f"per N: one batch of {len(GRID_ETA)} eta cells x {args.seeds_per_cell} seeds, "
+            f"p_fail 0.3, {grid_steps} steps, all workers at once",
+            robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
+            projected_minutes=grid_seconds / 60.0,
+        ),
+        memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib),
+    )
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, {cfg.obstacles.count} obstacles)")
+        print(
+            f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, {cfg.obstacles.count} obstacles)"
+        )
         print(f"reference: {ref_rate:12.0f} robot-steps/s   ratio {batch_rate / ref_rate:.0f}x")
-        print(f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {args.seeds_per_cell} seeds, "
-              f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: {grid_seconds / 60:.1f} min")
+        print(
+            f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {args.seeds_per_cell} seeds, "
+            f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: {grid_seconds / 60:.1f} min"
+        )
         print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
     return 0
 
@@ -135,14 +184,31 @@ def _pingpong_rate(hops: int, rounds: int) -> float:
 
     from ..launch.children import ProcessGroup
     from ..ros.supervisor import DomainLease
+
     lease = DomainLease()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(
+        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
+    )
     import io
+
     group = ProcessGroup(out=io.StringIO())
     try:
         for i in range(hops):
-            group.start(f"pp{i}", [_sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i), "--hops",
-                                   str(hops), "--rounds", str(rounds)], env=env)
+            group.start(
+                f"pp{i}",
+                [
+                    _sys.executable,
+                    "-m",
+                    "conn_maint.ros.pingpong",
+                    "--index",
+                    str(i),
+                    "--hops",
+                    str(hops),
+                    "--rounds",
+                    str(rounds),
+                ],
+                env=env,
+            )
         group.children[0].proc.wait(timeout=300)
     finally:
         group.shutdown()
@@ -159,6 +225,7 @@ def main_ros(args) -> int:
 
     from ..core import config
     from ..ros import supervisor
+
     limit = _pingpong_rate(3, 2000)
     out = {"loopback_limit_steps_per_s": limit, "hops_per_step": 3}
     with tempfile.TemporaryDirectory() as tmp:
@@ -168,21 +235,32 @@ def main_ros(args) -> int:
             if stock:
                 os.environ["CONN_MAINT_RCLPY_SPIN"] = "1"  # the children inherit it
             try:
-                res = supervisor.supervise(cfg, os.path.join(tmp, f"bench_{key}.mcap"), log=lambda s: None)
+                res = supervisor.supervise(
+                    cfg, os.path.join(tmp, f"bench_{key}.mcap"), log=lambda s: None
+                )
             finally:
                 os.environ.pop("CONN_MAINT_RCLPY_SPIN", None)
             if res.code != 0:
                 raise RuntimeError(f"bench mission {key} failed with exit code {res.code}")
-            out[key] = dict(lockstep_steps_per_s=res.lockstep_steps_per_s,
-                            share_of_limit=res.lockstep_steps_per_s / limit,
-                            real_time_factor=cfg.duration / res.wall_s, mission_wall_s=res.wall_s,
-                            startup_s=res.startup_s, dt=cfg.dt, steps=cfg.steps)
+            out[key] = dict(
+                lockstep_steps_per_s=res.lockstep_steps_per_s,
+                share_of_limit=res.lockstep_steps_per_s / limit,
+                real_time_factor=cfg.duration / res.wall_s,
+                mission_wall_s=res.wall_s,
+                startup_s=res.startup_s,
+                dt=cfg.dt,
+                steps=cfg.steps,
+            )
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"loopback limit ({out['hops_per_step']} sequential rclpy hops): {limit:.0f} steps/s")
+        print(
+            f"loopback limit ({out['hops_per_step']} sequential rclpy hops): {limit:.0f} steps/s"
+        )
         for key, label in (("N5", "N=5"), ("N10", "N=10"), ("N5_rclpy_spin", "N=5, rclpy.spin")):
             r = out[key]
-            print(f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of "
-                  f"the limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}")
+            print(
+                f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of "
+                f"the limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}"
+            )
     return 0

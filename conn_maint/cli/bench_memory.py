@@ -39,7 +39,9 @@ class Sampler:
         if now - self._last < SAMPLE_EVERY_S:
             return
         self._last = now
-        for name, pid in [("supervisor", os.getpid())] + [(c.name, c.pid) for c in children if c.alive()]:
+        for name, pid in [("supervisor", os.getpid())] + [
+            (c.name, c.pid) for c in children if c.alive()
+        ]:
             mib = rss_mib(pid)
             if mib is not None:
                 self.samples.setdefault(name, []).append((step, mib))
@@ -50,15 +52,29 @@ def growth(samples: list[tuple[int, float]], warm_step: int) -> dict:
     sample pools that have reached their high-water mark (bounded by the QoS depth) do not."""
     warm = [m for k, m in samples if k >= warm_step]
     if len(warm) < 3:
-        return dict(warm_mib=None, mid_mib=None, end_mib=None, peak_mib=None, growth=None, growth_second_half=None)
+        return dict(
+            warm_mib=None,
+            mid_mib=None,
+            end_mib=None,
+            peak_mib=None,
+            growth=None,
+            growth_second_half=None,
+        )
     mid = warm[len(warm) // 2]
-    return dict(warm_mib=warm[0], mid_mib=mid, end_mib=warm[-1], peak_mib=max(warm), growth=warm[-1] / warm[0] - 1.0,
-                growth_second_half=warm[-1] / mid - 1.0)
+    return dict(
+        warm_mib=warm[0],
+        mid_mib=mid,
+        end_mib=warm[-1],
+        peak_mib=max(warm),
+        growth=warm[-1] / warm[0] - 1.0,
+        growth_second_half=warm[-1] / mid - 1.0,
+    )
 
 
 def main(args) -> int:
     from ..core import config
     from ..ros import supervisor
+
     steps, robots = args.memory_steps, args.memory_robots
     base = config.Config()
     cfg = config.load(None, {"robots": robots, "duration": steps * base.dt})
@@ -71,18 +87,37 @@ def main(args) -> int:
         raise RuntimeError(f"memory mission failed with exit code {res.code}")
     warm_step = int(WARMUP * cfg.steps)
     per_process = {name: growth(s, warm_step) for name, s in sorted(sampler.samples.items())}
-    worst = max((g["growth"] for g in per_process.values() if g["growth"] is not None), default=None)
-    out = dict(steps=cfg.steps, robots=robots, dt=cfg.dt, wall_s=res.wall_s, warmup_steps=warm_step,
-               sample_every_s=SAMPLE_EVERY_S, record_mib=record_mib, worst_growth=worst, target_growth=0.10,
-               per_process=per_process)
+    worst = max(
+        (g["growth"] for g in per_process.values() if g["growth"] is not None), default=None
+    )
+    out = dict(
+        steps=cfg.steps,
+        robots=robots,
+        dt=cfg.dt,
+        wall_s=res.wall_s,
+        warmup_steps=warm_step,
+        sample_every_s=SAMPLE_EVERY_S,
+        record_mib=record_mib,
+        worst_growth=worst,
+        target_growth=0.10,
+        per_process=per_process,
+    )
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{cfg.steps} lockstep steps, N = {robots}, {res.wall_s:.0f} s; RSS after warm-up (step {warm_step}) "
-              f"-> midway -> end:")
+        print(
+            f"{cfg.steps} lockstep steps, N = {robots}, {res.wall_s:.0f} s; RSS after warm-up (step {warm_step}) "
+            f"-> midway -> end:"
+        )
         for name, g in per_process.items():
             if g["growth"] is not None:
-                print(f"  {name:10s} {g['warm_mib']:7.1f} -> {g['mid_mib']:7.1f} -> {g['end_mib']:7.1f} MiB "
-                      f"({100 * g['growth']:+.1f} %; second half {100 * g['growth_second_half']:+.1f} %)")
-        print(f"worst growth {100 * worst:+.1f} % (target <= +10 %)" if worst is not None else "too few samples")
+                print(
+                    f"  {name:10s} {g['warm_mib']:7.1f} -> {g['mid_mib']:7.1f} -> {g['end_mib']:7.1f} MiB "
+                    f"({100 * g['growth']:+.1f} %; second half {100 * g['growth_second_half']:+.1f} %)"
+                )
+        print(
+            f"worst growth {100 * worst:+.1f} % (target <= +10 %)"
+            if worst is not None
+            else "too few samples"
+        )
     return 0

@@ -19,10 +19,20 @@ class UsageError(Exception):
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("scenario")
-    g.add_argument("--scenario", metavar="FILE", help="YAML scenario (default: built-in reference scenario, "
-                   "identical to config/default.yaml)")
-    g.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a dotted key, e.g. --set channel.p_fail=0.3 (repeatable)")
+    g.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help="YAML scenario (default: built-in reference scenario, "
+        "identical to config/default.yaml)",
+    )
+    g.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a dotted key, e.g. --set channel.p_fail=0.3 (repeatable)",
+    )
     g.add_argument("--robots", type=int, help="= --set robots=N")
     g.add_argument("--p-fail", type=float, help="= --set channel.p_fail=P")
     g.add_argument("--noise-var", type=float, help="= --set channel.noise_var=ETA (a variance)")
@@ -33,8 +43,15 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--ideal", action="store_true", help="ideal agents: no low-pass filter on u^c")
 
 
-_FLAGS = {"robots": "robots", "p_fail": "channel.p_fail", "noise_var": "channel.noise_var",
-          "obstacles": "obstacles.count", "duration": "duration", "dt": "dt", "seed": "seed"}
+_FLAGS = {
+    "robots": "robots",
+    "p_fail": "channel.p_fail",
+    "noise_var": "channel.noise_var",
+    "obstacles": "obstacles.count",
+    "duration": "duration",
+    "dt": "dt",
+    "seed": "seed",
+}
 
 
 def resolve_config(args) -> tuple[config.Config, str | None]:
@@ -48,7 +65,9 @@ def resolve_config(args) -> tuple[config.Config, str | None]:
             overrides["control.lowpass"] = False
         text = config.read_scenario_text(args.scenario) if args.scenario else None
         cfg = config.load(args.scenario, overrides)
-        scenario.generate(cfg)  # a placement that cannot be drawn is bad input, found before any work
+        scenario.generate(
+            cfg
+        )  # a placement that cannot be drawn is bad input, found before any work
     except (config.ConfigError, scenario.ScenarioError) as exc:
         raise UsageError(str(exc)) from None
     return cfg, text
@@ -72,8 +91,10 @@ def check_space(path: Path, needed: int) -> None:
     parent = path.parent if str(path.parent) else Path(".")
     free = shutil.disk_usage(parent).free + (path.stat().st_size if path.is_file() else 0)
     if free < needed:
-        raise UsageError(f"output {str(path)!r}: the recording needs about {needed / 2**20:.1f} MiB and only "
-                         f"{free / 2**20:.1f} MiB are free on that file system")
+        raise UsageError(
+            f"output {str(path)!r}: the recording needs about {needed / 2**20:.1f} MiB and only "
+            f"{free / 2**20:.1f} MiB are free on that file system"
+        )
 
 
 def positive_int(text: str) -> int:
@@ -96,4 +117,5 @@ def progress_printer(label: str):
         if done == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
+
     return show

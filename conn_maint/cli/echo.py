@@ -16,6 +16,7 @@ def add_arguments(parser) -> None:
 
 def main(args) -> int:
     from ..recording import echo
+
     try:
         print(echo.echo(args.bag, args.topic, args.first, args.count))
     except (OSError, ValueError) as exc:

@@ -12,14 +12,21 @@ VERBS = ("sim", "run", "sweep", "reproduce", "report", "replay", "echo", "bench"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="conn-maint", description="Connectivity maintenance of a robot team "
-                                     "under communication failure and noise.",
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="conn-maint",
+        description="Connectivity maintenance of a robot team "
+        "under communication failure and noise.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
     for name in VERBS:
         mod = importlib.import_module(f"{__package__}.{name}")
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP,
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        p = sub.add_parser(
+            name,
+            help=mod.HELP,
+            description=mod.HELP,
+            formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        )
         mod.add_arguments(p)
         p.set_defaults(_main=mod.main)
     return parser

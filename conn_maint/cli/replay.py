@@ -12,15 +12,29 @@ HELP = "republish a recording onto its original topics with its timing and QoS"
 
 def add_arguments(parser) -> None:
     parser.add_argument("bag", help="an MCAP recorded by conn-maint run or sim --out")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed factor of sim time (0: as fast as possible)")
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="speed factor of sim time (0: as fast as possible)"
+    )
     parser.add_argument("--start", type=float, help="first sim time to replay [s]")
     parser.add_argument("--end", type=float, help="last sim time to replay [s]")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
-    parser.add_argument("--loop", action="store_true", help="start again at the end (until Ctrl-C)")
-    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                        help="wait up to S seconds for every replayed topic to have a subscriber")
-    parser.add_argument("--delay", type=float, default=0.5, metavar="S",
-                        help="settle this long after discovery before the first message")
+    parser.add_argument(
+        "--loop", action="store_true", help="start again at the end (until Ctrl-C)"
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="wait up to S seconds for every replayed topic to have a subscriber",
+    )
+    parser.add_argument(
+        "--delay",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="settle this long after discovery before the first message",
+    )
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
 
 
@@ -33,12 +47,22 @@ def main(args) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from ..ros import replay
+
     rclpy.init(domain_id=args.domain_id) if args.domain_id is not None else rclpy.init()
     node = rclpy.create_node("replay")
     try:
-        n = replay.replay(node, args.bag, rate=args.rate, start=args.start, end=args.end, topics=args.topics,
-                          loop=args.loop, wait_for_subscribers=args.wait_for_subscribers, delay=args.delay,
-                          spin=lambda: rclpy.spin_once(node, timeout_sec=0))
+        n = replay.replay(
+            node,
+            args.bag,
+            rate=args.rate,
+            start=args.start,
+            end=args.end,
+            topics=args.topics,
+            loop=args.loop,
+            wait_for_subscribers=args.wait_for_subscribers,
+            delay=args.delay,
+            spin=lambda: rclpy.spin_once(node, timeout_sec=0),
+        )
         print(f"replay: published {n} messages from {args.bag}", file=sys.stderr)
         return 0
     except ValueError as exc:

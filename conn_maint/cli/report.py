@@ -12,12 +12,18 @@ HELP = "make figures, an HTML/Markdown page and summary.json from a recording (M
 def add_arguments(parser) -> None:
     parser.add_argument("bag", help="an MCAP recorded by conn-maint run or sim --out")
     parser.add_argument("--out", default="report", metavar="DIR", help="output directory")
-    parser.add_argument("--at", type=float, action="append", metavar="T",
-                        help="instants [s] of the trajectory snapshots (repeatable; default: four evenly spaced)")
+    parser.add_argument(
+        "--at",
+        type=float,
+        action="append",
+        metavar="T",
+        help="instants [s] of the trajectory snapshots (repeatable; default: four evenly spaced)",
+    )
 
 
 def main(args) -> int:
     from ..studies import report
+
     try:
         summ = report.build(args.bag, args.out, instants=args.at)
     except OSError as exc:
@@ -25,7 +31,10 @@ def main(args) -> int:
     except ValueError as exc:
         raise common.UsageError(str(exc)) from None
     if not summ["complete"]:
-        print(f"conn-maint report: warning: {args.bag} was cut short ({summ['status']['error']}); reported "
-              f"{summ['steps_recorded']} of {summ['steps_expected']} steps", file=sys.stderr)
+        print(
+            f"conn-maint report: warning: {args.bag} was cut short ({summ['status']['error']}); reported "
+            f"{summ['steps_recorded']} of {summ['steps_expected']} steps",
+            file=sys.stderr,
+        )
     print(f"report: {args.out}/index.html, {args.out}/report.md, {args.out}/summary.json")
     return 0

@@ -7,17 +7,22 @@ import sys
 
 from . import common
 
-HELP = "run the paper's study: findings with verdicts, its figures, P(disconnect) grids (resumable)"
+HELP = (
+    "run the paper's study: findings with verdicts, its figures, P(disconnect) grids (resumable)"
+)
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="reproduction", metavar="DIR")
-    parser.add_argument("--quick", action="store_true", help="a reduced study (few seeds, a small grid): minutes")
+    parser.add_argument(
+        "--quick", action="store_true", help="a reduced study (few seeds, a small grid): minutes"
+    )
     parser.add_argument("--workers", type=common.positive_int, default=os.cpu_count() or 1)
 
 
 def main(args) -> int:
     from ..studies import reproduce
+
     try:
         os.makedirs(args.out, exist_ok=True)
     except OSError as exc:
@@ -25,8 +30,12 @@ def main(args) -> int:
     if not os.access(args.out, os.W_OK):
         raise common.UsageError(f"--out {args.out!r}: not writable")
     try:
-        path = reproduce.reproduce(args.out, quick=args.quick, workers=args.workers,
-                                   log=lambda s: print(s, file=sys.stderr, flush=True))
+        path = reproduce.reproduce(
+            args.out,
+            quick=args.quick,
+            workers=args.workers,
+            log=lambda s: print(s, file=sys.stderr, flush=True),
+        )
     except KeyboardInterrupt:
         print("conn-maint reproduce: interrupted; rerun to resume the grids", file=sys.stderr)
         return 130

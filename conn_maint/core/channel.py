@@ -23,19 +23,26 @@ _MASK = np.uint64(0xFFFFFFFF)
 _SHIFT = np.uint64(32)
 SENDER_SCOPE = 0xFFFFFFFF  # receiver word used when one draw serves every receiver
 CHANNEL_STREAM = 0x636F6E6E  # separates the channel's key from the scenario's random stream
-_TWO_M32 = 2.0 ** -32
+_TWO_M32 = 2.0**-32
 
 
 def philox4x32(c0, c1, c2, c3, k0, k1, rounds: int = 10):
     """Philox4x32 on broadcastable integer arrays (values < 2^32); returns four uint64 arrays of words."""
-    c0, c1, c2, c3, k0, k1 = (np.asarray(x, dtype=np.uint64) & _MASK for x in (c0, c1, c2, c3, k0, k1))
+    c0, c1, c2, c3, k0, k1 = (
+        np.asarray(x, dtype=np.uint64) & _MASK for x in (c0, c1, c2, c3, k0, k1)
+    )
     for r in range(rounds):
         if r:
             k0 = (k0 + _W0) & _MASK
             k1 = (k1 + _W1) & _MASK
         p0 = _M0 * c0  # exact: both factors < 2^32
         p1 = _M1 * c2
-        c0, c1, c2, c3 = ((p1 >> _SHIFT) ^ c1 ^ k0, p1 & _MASK, (p0 >> _SHIFT) ^ c3 ^ k1, p0 & _MASK)
+        c0, c1, c2, c3 = (
+            (p1 >> _SHIFT) ^ c1 ^ k0,
+            p1 & _MASK,
+            (p0 >> _SHIFT) ^ c3 ^ k1,
+            p0 & _MASK,
+        )
     return c0, c1, c2, c3
 
 
@@ -51,7 +58,9 @@ def draws(key: np.ndarray, step, sender, receiver):
     """
     key = np.asarray(key, dtype=np.uint64)
     step = np.asarray(step, dtype=np.uint64)
-    w0, w1, w2, _ = philox4x32(step & _MASK, step >> _SHIFT, sender, receiver, key[..., 0], key[..., 1])
+    w0, w1, w2, _ = philox4x32(
+        step & _MASK, step >> _SHIFT, sender, receiver, key[..., 0], key[..., 1]
+    )
     u_fail = w0.astype(np.float64) * _TWO_M32
     u_a = (w1.astype(np.float64) + 0.5) * _TWO_M32
     u_b = w2.astype(np.float64) * _TWO_M32

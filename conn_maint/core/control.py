@@ -13,7 +13,9 @@ import numpy as np
 
 from . import graph
 
-_X_LIMIT = 300.0  # |x| beyond which csch^2(x) underflows to 0 anyway; clipping avoids sinh overflow
+_X_LIMIT = (
+    300.0  # |x| beyond which csch^2(x) underflows to 0 anyway; clipping avoids sinh overflow
+)
 
 
 def csch2(x: np.ndarray) -> np.ndarray:
@@ -23,7 +25,9 @@ def csch2(x: np.ndarray) -> np.ndarray:
         return 1.0 / (s * s)
 
 
-def connectivity_gain(lam_est: np.ndarray, epsilon: float, gain_cap: float, below: str) -> np.ndarray:
+def connectivity_gain(
+    lam_est: np.ndarray, epsilon: float, gain_cap: float, below: str
+) -> np.ndarray:
     """The scalar gain csch^2(lambda2_i - epsilon) of the connectivity law, kept finite.
 
     The potential coth(lambda2 - eps) is singular at lambda2_i = eps, so the gain is capped at
@@ -49,14 +53,18 @@ def cap_norm(u: np.ndarray, limit: float) -> np.ndarray:
     return u * scale[..., None]
 
 
-def connectivity_control(p_self, p_nb, a_nu, nu, nu_recv, gain, kappa: float, s2: float, uc_max: float):
+def connectivity_control(
+    p_self, p_nb, a_nu, nu, nu_recv, gain, kappa: float, s2: float, uc_max: float
+):
     """u^c_i = -(kappa/sigma^2) g_i sum_j a_ij (nu_i - nu'_j)^2 (p_i - p_j), norm capped at uc_max."""
     wgt = a_nu * (nu[..., :, None] - nu_recv) ** 2
     pull = graph.diff_sum(wgt, p_self, p_nb)
     return cap_norm(-(kappa / s2) * gain[..., None] * pull, uc_max)
 
 
-def bias_weights(lam_est, a_nu, nu, nu_recv, kappa: float, epsilon: float, bias_k: float, s2: float):
+def bias_weights(
+    lam_est, a_nu, nu, nu_recv, kappa: float, epsilon: float, bias_k: float, s2: float
+):
     """a_bar_ij = kappa csch^2(lambda_hat_i - eps) (nu_i - nu'_j)^2 a_ij / sigma^2 with
     lambda_hat_i = max(lambda2_i, k*eps): bounded by csch^2((k-1) eps) whatever the estimate does."""
     lam_hat = np.maximum(lam_est, bias_k * epsilon)
@@ -84,6 +92,7 @@ class ObstaclePairs(NamedTuple):
     ``row`` indexes the rows of the positions flattened to ``(rows, 2)``; ``xy (P, 2)`` is each pair's
     obstacle. Pairs are sorted by row and, within a row, by obstacle index.
     """
+
     row: np.ndarray
     xy: np.ndarray
 
@@ -108,8 +117,13 @@ def obstacle_avoidance(p, obstacles, radius: float, gain: float):
         dx, dy = px - obstacles.xy[:, 0], py - obstacles.xy[:, 1]
         mag = _repulsion(dx, dy, radius, gain)
         rows = p.size // 2
-        u = np.stack([np.bincount(obstacles.row, mag * dx, rows), np.bincount(obstacles.row, mag * dy, rows)],
-                     axis=-1)
+        u = np.stack(
+            [
+                np.bincount(obstacles.row, mag * dx, rows),
+                np.bincount(obstacles.row, mag * dy, rows),
+            ],
+            axis=-1,
+        )
         return u.reshape(p.shape)
     if obstacles.ndim == p.ndim:
         obstacles = obstacles[..., None, :, :]
@@ -153,7 +167,10 @@ def obstacle_pairs(p, obstacles, radius: float) -> ObstaclePairs:
     ``p (..., n, 2)``, ``obstacles (..., K, 2)`` with the same leading axes as ``p``.
     """
     near = _near(p, obstacles, radius)
-    rows, per_row = p.size // 2, p.shape[-2]  # explicit sizes: -1 cannot be inferred with zero obstacles
+    rows, per_row = (
+        p.size // 2,
+        p.shape[-2],
+    )  # explicit sizes: -1 cannot be inferred with zero obstacles
     row, k = np.nonzero(near.reshape(rows, near.shape[-1]))
     per_set = obstacles.reshape(rows // per_row, *obstacles.shape[-2:])
     return ObstaclePairs(row, per_set[row // per_row, k])

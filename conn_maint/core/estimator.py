@@ -32,7 +32,7 @@ class EstimatorGains:
     ki: float
 
     @classmethod
-    def from_config(cls, est) -> "EstimatorGains":
+    def from_config(cls, est) -> EstimatorGains:
         return cls(est.k1, est.k2, est.k3, est.gamma, est.kp, est.ki)
 
 

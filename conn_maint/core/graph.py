@@ -12,7 +12,7 @@ import numpy as np
 
 def sigma2(radio_range: float, delta: float) -> float:
     """sigma^2 = R^2 / (2 ln(1/Delta)), chosen so that a weight at distance R equals Delta."""
-    return radio_range ** 2 / (2.0 * math.log(1.0 / delta))
+    return radio_range**2 / (2.0 * math.log(1.0 / delta))
 
 
 def pair_offsets(p_self: np.ndarray, p_nb: np.ndarray) -> np.ndarray:
@@ -35,7 +35,9 @@ def diff_sum(w: np.ndarray, x_self: np.ndarray, x_nb: np.ndarray) -> np.ndarray:
 
 def pair_sq_distances(p_self: np.ndarray, p_nb: np.ndarray) -> np.ndarray:
     """|p_i - p_j|^2 ``(..., n, m)``, neighbours as for ``pair_offsets``."""
-    if p_nb.ndim == p_self.ndim:  # full team: one contiguous (n, m) block per coordinate is ~2x faster
+    if (
+        p_nb.ndim == p_self.ndim
+    ):  # full team: one contiguous (n, m) block per coordinate is ~2x faster
         s = np.ascontiguousarray(np.moveaxis(p_self, -1, -2))
         t = s if p_nb is p_self else np.ascontiguousarray(np.moveaxis(p_nb, -1, -2))
         d = s[..., :, :, None] - t[..., :, None, :]
@@ -50,7 +52,7 @@ def weights_from_sq_distances(d2: np.ndarray, radio_range: float, s2: float) -> 
     Zero distances (a robot with itself) get weight 0, so the diagonal of a full matrix is 0.
     """
     a = np.exp(-d2 / (2.0 * s2))
-    return np.where((d2 <= radio_range ** 2) & (d2 > 0.0), a, 0.0)
+    return np.where((d2 <= radio_range**2) & (d2 > 0.0), a, 0.0)
 
 
 def weights(p: np.ndarray, radio_range: float, s2: float) -> np.ndarray:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 CONNECTED_TOL = 1e-9  # lambda2 above this counts as connected
-HF_CUTOFF_HZ = 10.0   # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's 10 Hz mark
+HF_CUTOFF_HZ = 10.0  # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's 10 Hz mark
 
 
 def finite_or_none(x) -> float | None:
@@ -55,7 +55,7 @@ def hf_ratio_from_fft(u: np.ndarray, dt: float, cutoff: float = HF_CUTOFF_HZ) ->
     n = u.shape[0]
     _, spec = power_spectrum(u, dt)
     k = low_bins(n, dt, cutoff)
-    low = spec[0] + 2.0 * spec[1:k + 1].sum()
+    low = spec[0] + 2.0 * spec[1 : k + 1].sum()
     if k == n // 2 and n % 2 == 0 and k > 0:
         low -= spec[k]  # the Nyquist bin has no mirror
     total = n * float(np.sum(u * u))
@@ -66,7 +66,9 @@ class StreamingHF:
     """The same ratio as ``hf_ratio_from_fft``, accumulated block by block without storing the series:
     only the DFT bins at or below the cutoff are needed (Parseval gives the total)."""
 
-    def __init__(self, steps: int, dt: float, shape: tuple, block: int = 256, cutoff: float = HF_CUTOFF_HZ):
+    def __init__(
+        self, steps: int, dt: float, shape: tuple, block: int = 256, cutoff: float = HF_CUTOFF_HZ
+    ):
         self.n = steps
         self.k = low_bins(steps, dt, cutoff)
         self.block = block
@@ -89,7 +91,7 @@ class StreamingHF:
             return
         t = self.t0 + np.arange(self.fill)
         ang = 2.0 * np.pi * np.outer(t, np.arange(self.k + 1)) / self.n
-        chunk = self.buf[:self.fill]
+        chunk = self.buf[: self.fill]
         self.re += chunk.T @ np.cos(ang)
         self.im -= chunk.T @ np.sin(ang)
         self.energy += np.einsum("ti,ti->i", chunk, chunk)
@@ -99,7 +101,7 @@ class StreamingHF:
     def ratio(self, axes_per_run: int) -> np.ndarray:
         """Ratio per leading group of ``axes_per_run`` channels (e.g. N robots x 2 axes per run)."""
         self._flush()
-        power = self.re ** 2 + self.im ** 2
+        power = self.re**2 + self.im**2
         low = power[:, 0] + 2.0 * power[:, 1:].sum(axis=1)
         if self.k == self.n // 2 and self.n % 2 == 0 and self.k > 0:
             low -= power[:, self.k]

@@ -47,8 +47,16 @@ class ProcessGroup:
     def start(self, name: str, argv: list[str], env: dict | None = None) -> Child:
         env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
         child = Child(name, list(argv), env)
-        child.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
+        child.proc = subprocess.Popen(
+            argv,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            text=True,
+            bufsize=1,
+        )
         child._reader = threading.Thread(target=self._pump, args=(child,), daemon=True)
         child._reader.start()
         self.children.append(child)
@@ -58,7 +66,7 @@ class ProcessGroup:
         for line in child.proc.stdout:
             line = line.rstrip("\n")
             child.lines.append(line)
-            del child.lines[:-self.keep]
+            del child.lines[: -self.keep]
             self.write(f"[{child.name}] {line}")
 
     def write(self, text: str) -> None:
@@ -101,7 +109,9 @@ class ProcessGroup:
             if self.wait_all(grace):
                 break
             stuck = [f"{c.name} (pid {c.pid})" for c in self.children if c.alive()]
-            self.write(f"supervisor: still running {grace:g} s after {signal.Signals(sig).name}: {', '.join(stuck)}")
+            self.write(
+                f"supervisor: still running {grace:g} s after {signal.Signals(sig).name}: {', '.join(stuck)}"
+            )
         if any(c.alive() for c in self.children):
             self.signal_all(signal.SIGKILL)
             self.wait_all(5.0)

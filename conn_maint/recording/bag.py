@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
@@ -29,11 +30,13 @@ _INFINITE = "    sec: 9223372036\n    nsec: 854775807\n"
 
 def qos_yaml(reliable: bool, depth: int = 10, transient_local: bool = False) -> str:
     """The ``offered_qos_profiles`` string rosbag2 (Jazzy) stores per channel."""
-    return (f"- history: keep_last\n  depth: {depth}\n"
-            f"  reliability: {'reliable' if reliable else 'best_effort'}\n"
-            f"  durability: {'transient_local' if transient_local else 'volatile'}\n"
-            f"  deadline:\n{_INFINITE}  lifespan:\n{_INFINITE}  liveliness: automatic\n"
-            f"  liveliness_lease_duration:\n{_INFINITE}  avoid_ros_namespace_conventions: false\n")
+    return (
+        f"- history: keep_last\n  depth: {depth}\n"
+        f"  reliability: {'reliable' if reliable else 'best_effort'}\n"
+        f"  durability: {'transient_local' if transient_local else 'volatile'}\n"
+        f"  deadline:\n{_INFINITE}  lifespan:\n{_INFINITE}  liveliness: automatic\n"
+        f"  liveliness_lease_duration:\n{_INFINITE}  avoid_ros_namespace_conventions: false\n"
+    )
 
 
 def msg(typename: str, **fields: Any):
@@ -42,7 +45,11 @@ def msg(typename: str, **fields: Any):
 
 
 def stamp(t_ns: int):
-    return msg("builtin_interfaces/msg/Time", sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+    return msg(
+        "builtin_interfaces/msg/Time",
+        sec=int(t_ns // 1_000_000_000),
+        nanosec=int(t_ns % 1_000_000_000),
+    )
 
 
 def header(t_ns: int, frame_id: str = "map"):
@@ -66,9 +73,14 @@ class BagWriter:
         if typename not in self._schemas:
             text, _ = TYPESTORE.generate_msgdef(typename, ros_version=2)
             self._schemas[typename] = self._w.register_schema(
-                name=typename, encoding="ros2msg", data=text.encode())
-        cid = self._w.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename],
-                                       metadata={"offered_qos_profiles": qos_yaml(reliable, depth)})
+                name=typename, encoding="ros2msg", data=text.encode()
+            )
+        cid = self._w.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self._schemas[typename],
+            metadata={"offered_qos_profiles": qos_yaml(reliable, depth)},
+        )
         self._channels[topic] = (cid, typename)
         self._seq[topic] = 0
         self.counts[topic] = 0
@@ -76,16 +88,26 @@ class BagWriter:
     def write(self, topic: str, message, t_ns: int) -> None:
         cid, typename = self._channels[topic]
         data = TYPESTORE.serialize_cdr(message, typename)
-        self._w.add_message(channel_id=cid, log_time=int(t_ns), publish_time=int(t_ns), data=bytes(data),
-                            sequence=self._seq[topic])
+        self._w.add_message(
+            channel_id=cid,
+            log_time=int(t_ns),
+            publish_time=int(t_ns),
+            data=bytes(data),
+            sequence=self._seq[topic],
+        )
         self._seq[topic] += 1
         self.counts[topic] += 1
 
     def write_raw(self, topic: str, data: bytes, t_ns: int) -> None:
         """Write an already CDR-serialised message (what an rclpy raw subscription delivers)."""
         cid, _ = self._channels[topic]
-        self._w.add_message(channel_id=cid, log_time=int(t_ns), publish_time=int(t_ns), data=data,
-                            sequence=self._seq[topic])
+        self._w.add_message(
+            channel_id=cid,
+            log_time=int(t_ns),
+            publish_time=int(t_ns),
+            data=data,
+            sequence=self._seq[topic],
+        )
         self._seq[topic] += 1
         self.counts[topic] += 1
 
@@ -100,8 +122,13 @@ class BagWriter:
 
     def add_run_info(self, config_json: str, scenario_text: str, **extra: str) -> None:
         self._w.add_metadata(METADATA_NAME, {"config_json": config_json, **extra})
-        self._w.add_attachment(create_time=0, log_time=0, name=SCENARIO_ATTACHMENT, media_type="application/yaml",
-                               data=scenario_text.encode())
+        self._w.add_attachment(
+            create_time=0,
+            log_time=0,
+            name=SCENARIO_ATTACHMENT,
+            media_type="application/yaml",
+            data=scenario_text.encode(),
+        )
 
     def close(self) -> None:
         self._w.finish()
@@ -192,7 +219,14 @@ def read_run_info(path: str | Path) -> dict:
         raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
     info = meta.get(METADATA_NAME)
     if info is None:
-        raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record: not a conn_maint recording"
-                         + ("" if status["complete"] else f" (or cut before it: {status['error']})"))
-    return dict(config=json.loads(info["config_json"]), metadata=info, all_metadata=meta,
-                scenario=attachments.get(SCENARIO_ATTACHMENT), status=status)
+        raise ValueError(
+            f"{path}: no '{METADATA_NAME}' metadata record: not a conn_maint recording"
+            + ("" if status["complete"] else f" (or cut before it: {status['error']})")
+        )
+    return dict(
+        config=json.loads(info["config_json"]),
+        metadata=info,
+        all_metadata=meta,
+        scenario=attachments.get(SCENARIO_ATTACHMENT),
+        status=status,
+    )

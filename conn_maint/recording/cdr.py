@@ -36,11 +36,15 @@ def _header_end(data: bytes) -> int:
 
 
 def frame_id(data: bytes) -> str:
-    return bytes(data[_ORIGIN + 12:max(_header_end(data) - 1, _ORIGIN + 12)]).decode()  # without the NUL
+    return bytes(
+        data[_ORIGIN + 12 : max(_header_end(data) - 1, _ORIGIN + 12)]
+    ).decode()  # without the NUL
 
 
 def _doubles(data: bytes, off: int, count: int) -> np.ndarray:
-    if count and off + 8 * count > len(data):  # an empty sequence has no padding to reach 8-byte alignment
+    if count and off + 8 * count > len(
+        data
+    ):  # an empty sequence has no padding to reach 8-byte alignment
         raise BadLayout(f"{len(data)} bytes, the layout needs {off + 8 * count}")
     return np.frombuffer(data, dtype="<f8", count=count, offset=off) if count else np.zeros(0)
 

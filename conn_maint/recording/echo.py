@@ -16,17 +16,21 @@ def to_yaml(msg, indent: int = 0) -> str:
     pad = "  " * indent
     lines = []
     for f in dataclasses.fields(msg):
-        if f.name.startswith("__") or f.name.isupper():  # ROS fields are lower case; constants are upper
+        if (
+            f.name.startswith("__") or f.name.isupper()
+        ):  # ROS fields are lower case; constants are upper
             continue
         v = getattr(msg, f.name)
         if dataclasses.is_dataclass(v):
             lines.append(f"{pad}{f.name}:")
             lines.append(to_yaml(v, indent + 1))
-        elif isinstance(v, (list, tuple, np.ndarray)) and len(v) and dataclasses.is_dataclass(v[0]):
+        elif (
+            isinstance(v, (list, tuple, np.ndarray)) and len(v) and dataclasses.is_dataclass(v[0])
+        ):
             lines.append(f"{pad}{f.name}:")
             for item in v:
                 body = to_yaml(item, indent + 1)  # every line starts with pad + two spaces
-                lines.append(f"{pad}- {body[len(pad) + 2:]}")
+                lines.append(f"{pad}- {body[len(pad) + 2 :]}")
         elif isinstance(v, (list, tuple, np.ndarray)):
             if len(v) == 0:
                 lines.append(f"{pad}{f.name}: []")

@@ -55,12 +55,16 @@ def counters_of(msg, run_id: str | None) -> tuple[str, int, dict[str, int]]:
 def failures_of(msg, n_robots: int, run_id: str | None) -> dict[int, Failure]:
     """The failed robots a /world/robot_status message of this run declares."""
     if [s.name for s in msg.status] != [f"robot_{i}" for i in range(n_robots)]:
-        raise BadHealth(f"statuses {[s.name for s in msg.status]} are not robot_0 .. robot_{n_robots - 1}")
+        raise BadHealth(
+            f"statuses {[s.name for s in msg.status]} are not robot_0 .. robot_{n_robots - 1}"
+        )
     out = {}
     for i, status in enumerate(msg.status):
         vals = _values(status)
         if vals.get("run_id") != run_id and run_id is not None:
             raise BadHealth("not from this run")
         if "left_graph_at_step" in vals:
-            out[i] = Failure(i, _int(vals["left_graph_at_step"], "left_graph_at_step"), status.message)
+            out[i] = Failure(
+                i, _int(vals["left_graph_at_step"], "left_graph_at_step"), status.message
+            )
     return out

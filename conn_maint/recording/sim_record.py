@@ -9,7 +9,9 @@ import yaml
 from . import bag, topics
 
 
-def write_run(path: str | Path, result, index: int, scenario_text: str | None = None) -> dict[str, int]:
+def write_run(
+    path: str | Path, result, index: int, scenario_text: str | None = None
+) -> dict[str, int]:
     """Record run ``index`` of ``result.trace`` (a recorded run) to ``path``; returns messages per topic."""
     tr = result.trace.arrays()
     r = result.trace.runs.index(index)
@@ -19,16 +21,29 @@ def write_run(path: str | Path, result, index: int, scenario_text: str | None = 
         for topic, typename, reliable in topics.layout(n):
             w.add_topic(topic, typename, reliable, topics.QUEUE_DEPTH)
         resolved = yaml.safe_dump(cfg.to_dict(), sort_keys=False)
-        w.add_run_info(cfg.to_json(), resolved, source="conn-maint sim",
-                       **({"scenario_source": scenario_text} if scenario_text else {}))
+        w.add_run_info(
+            cfg.to_json(),
+            resolved,
+            source="conn-maint sim",
+            **({"scenario_source": scenario_text} if scenario_text else {}),
+        )
         for k, t in enumerate(tr["t"]):
             t_ns = int(round(t * 1e9))
             w.write(topics.CLOCK, topics.clock_msg(t_ns), t_ns)
             w.write(topics.POSES, topics.poses_msg(t_ns, tr["positions"][k, r]), t_ns)
             w.write(topics.LAMBDA2, topics.float_msg(tr["lambda2"][k, r]), t_ns)
             for i in range(n):
-                w.write(topics.robot_topic(i, "lambda2_estimate"), topics.float_msg(tr["estimates"][k, r, i]), t_ns)
-                w.write(topics.robot_topic(i, "u_c"), topics.vector_msg(t_ns, tr["u_c"][k, r, i]), t_ns)
-                w.write(topics.robot_topic(i, "u_c_filtered"),
-                        topics.vector_msg(t_ns, tr["u_c_filtered"][k, r, i]), t_ns)
+                w.write(
+                    topics.robot_topic(i, "lambda2_estimate"),
+                    topics.float_msg(tr["estimates"][k, r, i]),
+                    t_ns,
+                )
+                w.write(
+                    topics.robot_topic(i, "u_c"), topics.vector_msg(t_ns, tr["u_c"][k, r, i]), t_ns
+                )
+                w.write(
+                    topics.robot_topic(i, "u_c_filtered"),
+                    topics.vector_msg(t_ns, tr["u_c_filtered"][k, r, i]),
+                    t_ns,
+                )
         return dict(w.counts)

@@ -29,8 +29,9 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
     times = []
     failures: dict[int, health.Failure] = {}
     counters: dict[str, dict[str, int]] = {}
-    for schema, topic, t_ns, raw in bag.scan_messages(path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS],
-                                                      status=status):
+    for schema, topic, t_ns, raw in bag.scan_messages(
+        path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
+    ):
         msg = bag.TYPESTORE.deserialize_cdr(raw, schema)
         if topic == health.ROBOT_STATUS:
             failures.update(health.failures_of(msg, n_robots, None))
@@ -57,10 +58,18 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
                 v = np.concatenate([v[:keep], np.full((steps - keep, *tail), np.nan)])
             cols.append(v)
         return np.stack(cols, 1)
-    return dict(t=np.asarray(times[:steps]) * 1e-9, positions=np.asarray(data["/world/poses"][:steps]),
-                lambda2=np.asarray(data["/monitor/lambda2"][:steps]), estimates=per_robot("lambda2_estimate"),
-                u_c=per_robot("u_c"), u_c_filtered=per_robot("u_c_filtered"),
-                counts={k: len(v) for k, v in data.items()}, failures=failures, counters=counters)
+
+    return dict(
+        t=np.asarray(times[:steps]) * 1e-9,
+        positions=np.asarray(data["/world/poses"][:steps]),
+        lambda2=np.asarray(data["/monitor/lambda2"][:steps]),
+        estimates=per_robot("lambda2_estimate"),
+        u_c=per_robot("u_c"),
+        u_c_filtered=per_robot("u_c_filtered"),
+        counts={k: len(v) for k, v in data.items()},
+        failures=failures,
+        counters=counters,
+    )
 
 
 def from_series(cfg, s: dict) -> dict:
@@ -70,25 +79,61 @@ def from_series(cfg, s: dict) -> dict:
     bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
     offsets = scenario.ngon_offsets(cfg.robots, cfg.formation.radius)
     failures = s.get("failures", {})
-    in_graph = np.array([i not in failures or failures[i].left_graph_at_step >= len(t) for i in range(cfg.robots)])
+    in_graph = np.array(
+        [i not in failures or failures[i].left_graph_at_step >= len(t) for i in range(cfg.robots)]
+    )
     never_failed = np.array([i not in failures for i in range(cfg.robots)])
-    run = dict(seed=cfg.seed, connected=len(bad) == 0, min_lambda2=float(l2.min()),
-               t_disconnect=float(t[bad[0]]) if len(bad) else None, lambda2_final=float(l2[-1]),
-               estimate_final=float(s["estimates"][-1, in_graph].mean()),
-               formation_error_final=float(metrics.formation_error(s["positions"][-1, in_graph], offsets[in_graph])),
-               hf_power_ratio=metrics.finite_or_none(metrics.hf_ratio_from_fft(s["u_c"][:-1, never_failed], step))
-               if len(t) > 2 else None,
-               estimate_spread_mean=float(np.mean(np.nanstd(s["estimates"][:-1], axis=1))) if len(t) > 1 else None)
+    run = dict(
+        seed=cfg.seed,
+        connected=len(bad) == 0,
+        min_lambda2=float(l2.min()),
+        t_disconnect=float(t[bad[0]]) if len(bad) else None,
+        lambda2_final=float(l2[-1]),
+        estimate_final=float(s["estimates"][-1, in_graph].mean()),
+        formation_error_final=float(
+            metrics.formation_error(s["positions"][-1, in_graph], offsets[in_graph])
+        ),
+        hf_power_ratio=metrics.finite_or_none(
+            metrics.hf_ratio_from_fft(s["u_c"][:-1, never_failed], step)
+        )
+        if len(t) > 2
+        else None,
+        estimate_spread_mean=float(np.mean(np.nanstd(s["estimates"][:-1], axis=1)))
+        if len(t) > 1
+        else None,
+    )
     k = int(not run["connected"])
     lo, hi = metrics.wilson_interval(k, 1)
-    rejected = {node: {key[len("rejected_"):]: v for key, v in values.items() if key.startswith("rejected_") and v}
-                for node, values in sorted(s.get("counters", {}).items())}
-    return dict(runs=[run], p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1),
-                steps_recorded=int(len(l2)), steps_expected=cfg.steps + 1, sample_interval_s=step,
-                robot_failures=[dict(robot=f.robot, step=f.left_graph_at_step, t=f.left_graph_at_step * cfg.dt,
-                                     reason=f.reason) for f in sorted(failures.values(), key=lambda f: f.robot)],
-                rejected={node: r for node, r in rejected.items() if r},
-                radio={k: v for k, v in s.get("counters", {}).get("relay", {}).items() if not k.startswith("rejected_")})
+    rejected = {
+        node: {
+            key[len("rejected_") :]: v
+            for key, v in values.items()
+            if key.startswith("rejected_") and v
+        }
+        for node, values in sorted(s.get("counters", {}).items())
+    }
+    return dict(
+        runs=[run],
+        p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1),
+        steps_recorded=int(len(l2)),
+        steps_expected=cfg.steps + 1,
+        sample_interval_s=step,
+        robot_failures=[
+            dict(
+                robot=f.robot,
+                step=f.left_graph_at_step,
+                t=f.left_graph_at_step * cfg.dt,
+                reason=f.reason,
+            )
+            for f in sorted(failures.values(), key=lambda f: f.robot)
+        ],
+        rejected={node: r for node, r in rejected.items() if r},
+        radio={
+            k: v
+            for k, v in s.get("counters", {}).get("relay", {}).items()
+            if not k.startswith("rejected_")
+        },
+    )
 
 
 def from_bag(path) -> dict:

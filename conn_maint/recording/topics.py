@@ -6,7 +6,9 @@ import numpy as np
 
 from . import bag
 
-QUEUE_DEPTH = 1000  # history depth of every run topic, batch recordings and distributed system alike
+QUEUE_DEPTH = (
+    1000  # history depth of every run topic, batch recordings and distributed system alike
+)
 # The monitor's zstd-compressed bag takes about 350 bytes per robot and step (measured: N = 3 and 4, 1 and
 # 4 MB for 500 and 2000 steps); this estimate, with a margin, is what a mission must find free on disk.
 RUN_BYTES_PER_ROBOT_STEP = 400
@@ -27,13 +29,17 @@ def robot_topic(i: int, name: str) -> str:
 
 def layout(n_robots: int) -> list[tuple[str, str, bool]]:
     """(topic, type, reliable) of everything a run records."""
-    out = [(CLOCK, "rosgraph_msgs/msg/Clock", True),
-           (POSES, "geometry_msgs/msg/PoseArray", True),
-           (LAMBDA2, "std_msgs/msg/Float64", True)]
+    out = [
+        (CLOCK, "rosgraph_msgs/msg/Clock", True),
+        (POSES, "geometry_msgs/msg/PoseArray", True),
+        (LAMBDA2, "std_msgs/msg/Float64", True),
+    ]
     for i in range(n_robots):
-        out += [(robot_topic(i, "lambda2_estimate"), "std_msgs/msg/Float64", True),
-                (robot_topic(i, "u_c"), "geometry_msgs/msg/Vector3Stamped", True),
-                (robot_topic(i, "u_c_filtered"), "geometry_msgs/msg/Vector3Stamped", True)]
+        out += [
+            (robot_topic(i, "lambda2_estimate"), "std_msgs/msg/Float64", True),
+            (robot_topic(i, "u_c"), "geometry_msgs/msg/Vector3Stamped", True),
+            (robot_topic(i, "u_c_filtered"), "geometry_msgs/msg/Vector3Stamped", True),
+        ]
     return out
 
 
@@ -46,14 +52,22 @@ def float_msg(x: float):
 
 
 def vector_msg(t_ns: int, v) -> object:
-    return bag.msg("geometry_msgs/msg/Vector3Stamped", header=bag.header(t_ns),
-                   vector=bag.msg("geometry_msgs/msg/Vector3", x=float(v[0]), y=float(v[1]), z=0.0))
+    return bag.msg(
+        "geometry_msgs/msg/Vector3Stamped",
+        header=bag.header(t_ns),
+        vector=bag.msg("geometry_msgs/msg/Vector3", x=float(v[0]), y=float(v[1]), z=0.0),
+    )
 
 
 def poses_msg(t_ns: int, positions: np.ndarray):
     """PoseArray in frame ``map``: pose i is robot i (planar, identity orientation)."""
     identity = bag.msg("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=0.0, w=1.0)
-    poses = [bag.msg("geometry_msgs/msg/Pose", position=bag.msg("geometry_msgs/msg/Point", x=float(p[0]),
-                                                                y=float(p[1]), z=0.0), orientation=identity)
-             for p in positions]
+    poses = [
+        bag.msg(
+            "geometry_msgs/msg/Pose",
+            position=bag.msg("geometry_msgs/msg/Point", x=float(p[0]), y=float(p[1]), z=0.0),
+            orientation=identity,
+        )
+        for p in positions
+    ]
     return bag.msg("geometry_msgs/msg/PoseArray", header=bag.header(t_ns), poses=poses)

@@ -47,23 +47,31 @@ def robot(i: int, name: str) -> str:
 
 
 def run_topics(n: int) -> list[Topic]:
-    out = [Topic("/clock", Clock, qos.CONTROL, "world", True),
-           Topic("/world/poses", PoseArray, qos.CONTROL, "world", True),
-           Topic(health.ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", True),
-           Topic(health.DIAGNOSTICS, DiagnosticArray, qos.CONTROL, "every node", True)]
+    out = [
+        Topic("/clock", Clock, qos.CONTROL, "world", True),
+        Topic("/world/poses", PoseArray, qos.CONTROL, "world", True),
+        Topic(health.ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", True),
+        Topic(health.DIAGNOSTICS, DiagnosticArray, qos.CONTROL, "every node", True),
+    ]
     for i in range(n):
-        out += [Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
-                Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),
-                Topic(robot(i, "packet"), JointState, qos.RADIO, f"robot_{i}", True),
-                Topic(robot(i, "inbox"), JointState, qos.RADIO, "relay", True),
-                Topic(robot(i, "cmd_vel"), TwistStamped, qos.CONTROL, f"robot_{i}", True),
-                Topic(robot(i, "lambda2_estimate"), Float64, qos.CONTROL, f"robot_{i}", False),
-                Topic(robot(i, "u_c"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True),
-                Topic(robot(i, "u_c_filtered"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True)]
+        out += [
+            Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
+            Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),
+            Topic(robot(i, "packet"), JointState, qos.RADIO, f"robot_{i}", True),
+            Topic(robot(i, "inbox"), JointState, qos.RADIO, "relay", True),
+            Topic(robot(i, "cmd_vel"), TwistStamped, qos.CONTROL, f"robot_{i}", True),
+            Topic(robot(i, "lambda2_estimate"), Float64, qos.CONTROL, f"robot_{i}", False),
+            Topic(robot(i, "u_c"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True),
+            Topic(robot(i, "u_c_filtered"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True),
+        ]
     return out
 
 
-MONITOR_TOPICS = [Topic("/monitor/lambda2", Float64, qos.CONTROL, "monitor", False),
-                  Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", True)]
-HANDSHAKE = [Topic(READY, String, qos.LATCHED, "every node", False),
-             Topic(START, String, qos.LATCHED, "supervisor", False)]
+MONITOR_TOPICS = [
+    Topic("/monitor/lambda2", Float64, qos.CONTROL, "monitor", False),
+    Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", True),
+]
+HANDSHAKE = [
+    Topic(READY, String, qos.LATCHED, "every node", False),
+    Topic(START, String, qos.LATCHED, "supervisor", False),
+]

@@ -31,6 +31,7 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
 
     def on_signal(signum, _frame) -> None:
         received["signum"] = signum
+
     for s in signals:
         signal.signal(s, on_signal)
     return lambda: received["signum"]
@@ -43,33 +44,52 @@ class QuietEndpoints:
     endpoints always match."""
 
     def create_publisher(self, *args, event_callbacks=None, **kwargs):
-        return super().create_publisher(*args, event_callbacks=event_callbacks or PublisherEventCallbacks(
-            use_default_callbacks=False), **kwargs)
+        return super().create_publisher(
+            *args,
+            event_callbacks=event_callbacks
+            or PublisherEventCallbacks(use_default_callbacks=False),
+            **kwargs,
+        )
 
     def create_subscription(self, *args, event_callbacks=None, **kwargs):
-        return super().create_subscription(*args, event_callbacks=event_callbacks or SubscriptionEventCallbacks(
-            use_default_callbacks=False), **kwargs)
+        return super().create_subscription(
+            *args,
+            event_callbacks=event_callbacks
+            or SubscriptionEventCallbacks(use_default_callbacks=False),
+            **kwargs,
+        )
 
 
 def spin(node, until=None) -> None:
     """Serve ``node`` until ``until()`` is true (then return) or its context shuts down (then raise
     ExternalShutdownException)."""
     if list(node.clients) or list(node.waitables):
-        raise ValueError(f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin")
+        raise ValueError(
+            f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin"
+        )
     ctx = node.context
     entities = wait_set = subs = timers = services = guards = None
     try:
         while ctx.ok():
             if until is not None and until():
                 return
-            now = (tuple(node.subscriptions), tuple(node.timers), tuple(node.services), tuple(node.guards))
+            now = (
+                tuple(node.subscriptions),
+                tuple(node.timers),
+                tuple(node.services),
+                tuple(node.guards),
+            )
             if now != entities:  # entities were added (or removed): a new wait set
                 entities = now
                 subs, timers, services, guards = now
                 for sub in subs:
                     if sub._callback_type is not Subscription.CallbackType.MessageOnly:
-                        raise ValueError(f"{sub.topic_name}: lean_spin calls message-only callbacks")
-                wait_set = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(services), 0, ctx.handle)
+                        raise ValueError(
+                            f"{sub.topic_name}: lean_spin calls message-only callbacks"
+                        )
+                wait_set = _rclpy.WaitSet(
+                    len(subs), len(guards), len(timers), 0, len(services), 0, ctx.handle
+                )
             wait_set.clear_entities()
             for sub in subs:
                 wait_set.add_subscription(sub.handle)

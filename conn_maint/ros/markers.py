@@ -40,6 +40,8 @@ def scene(header, p: np.ndarray, sc, cfg, in_graph: np.ndarray | None = None) ->
         links.colors += [shade, shade]
     obstacles = _marker(header, "obstacles", 0, Marker.SPHERE_LIST, 0.4, (0.5, 0.5, 0.5, 0.9))
     obstacles.points = _pts(sc.obstacles)
-    targets = _marker(header, "formation_targets", 0, Marker.SPHERE_LIST, 0.6, (0.9, 0.5, 0.1, 0.5))
+    targets = _marker(
+        header, "formation_targets", 0, Marker.SPHERE_LIST, 0.6, (0.9, 0.5, 0.1, 0.5)
+    )
     targets.points = _pts(p.mean(axis=0) - sc.offsets.mean(axis=0) + sc.offsets)
     return MarkerArray(markers=[robots, failed, links, obstacles, targets])

@@ -19,7 +19,15 @@ import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import (
+    Point,
+    Pose,
+    PoseArray,
+    PoseStamped,
+    Quaternion,
+    TwistStamped,
+    Vector3Stamped,
+)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -39,8 +47,17 @@ class BadMessage(ValueError):
 
 
 # Why a message was dropped; every node counts its rejections under these names (/diagnostics).
-REJECT_REASONS = ("malformed", "non_finite", "unknown_robot", "foreign_run", "off_grid_stamp", "stale", "future",
-                  "duplicate", "from_failed_robot")
+REJECT_REASONS = (
+    "malformed",
+    "non_finite",
+    "unknown_robot",
+    "foreign_run",
+    "off_grid_stamp",
+    "stale",
+    "future",
+    "duplicate",
+    "from_failed_robot",
+)
 
 
 def frame(sender: str, run_id: str) -> str:
@@ -82,6 +99,7 @@ def step_of_ns(t: int, dt_ns: int) -> int:
 
 # --- radio -------------------------------------------------------------------------------------------
 
+
 def packet(i: int, k: int, dt_ns: int, nu: float, z, w, run_id: str = "") -> JointState:
     m = JointState()
     m.header.stamp = step_time(k, dt_ns)
@@ -121,11 +139,16 @@ def parse_inbox(m: JointState, n_robots: int, run_id: str = ""):
     check_frame(m.header.frame_id, "relay", run_id)
     f = len(INBOX_FIELDS)
     if len(m.name) != len(m.position) or len(m.name) % f:
-        raise BadMessage("malformed", f"inbox holds {len(m.name)} names for {len(m.position)} values")
+        raise BadMessage(
+            "malformed", f"inbox holds {len(m.name)} names for {len(m.position)} values"
+        )
     senders = [_robot_id(name.split("/", 1)[0], n_robots) for name in m.name[::f]]
     expected = [f"robot_{j}/{field}" for j in senders for field in INBOX_FIELDS]
     if list(m.name) != expected or len(set(senders)) != len(senders):
-        raise BadMessage("malformed", "inbox names are not robot_<j>/<field> in INBOX_FIELDS order, once per robot")
+        raise BadMessage(
+            "malformed",
+            "inbox names are not robot_<j>/<field> in INBOX_FIELDS order, once per robot",
+        )
     rows = np.asarray(m.position, dtype=float).reshape(-1, f)
     if not np.all(np.isfinite(rows)):
         raise BadMessage("non_finite", "inbox")
@@ -139,6 +162,7 @@ def _robot_id(name: str, n_robots: int) -> int:
 
 
 # --- world -------------------------------------------------------------------------------------------
+
 
 def _pose(x: float, y: float) -> Pose:
     return Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=Quaternion(w=1.0))

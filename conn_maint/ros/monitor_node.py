@@ -32,11 +32,22 @@ from std_msgs.msg import Float64, Header
 
 from ..core import graph, scenario
 from ..recording import bag, cdr, health
-from . import graph_topics as gt, markers, messages, qos
+from . import graph_topics as gt
+from . import markers, messages, qos
 from .node_base import LockstepNode, run
 
-PER_STEP = ("/clock", "/world/poses", "pose", "obstacles", "packet", "inbox", "cmd_vel", "lambda2_estimate",
-            "u_c", "u_c_filtered")
+PER_STEP = (
+    "/clock",
+    "/world/poses",
+    "pose",
+    "obstacles",
+    "packet",
+    "inbox",
+    "cmd_vel",
+    "lambda2_estimate",
+    "u_c",
+    "u_c_filtered",
+)
 NEVER = np.iinfo(np.int64).max
 
 
@@ -62,12 +73,18 @@ class MonitorNode(LockstepNode):
         self.steps = cfg.steps
         self.sc = scenario.generate(cfg)
         self.writer = bag.BagWriter(path)
-        self.writer.add_run_info(cfg.to_json(), yaml.safe_dump(cfg.to_dict(), sort_keys=False), source="monitor_node",
-                                 run_id=self.run_id)
+        self.writer.add_run_info(
+            cfg.to_json(),
+            yaml.safe_dump(cfg.to_dict(), sort_keys=False),
+            source="monitor_node",
+            run_id=self.run_id,
+        )
         self.topics = gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS
         for t in self.topics:
             self.writer.add_topic(t.name, t.typename, qos.is_reliable(t.qos), qos.DEPTH)
-        per_step = [t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_STEP or t.name in PER_STEP]
+        per_step = [
+            t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_STEP or t.name in PER_STEP
+        ]
         # Completion waits for the reliable topics; best-effort (radio) ones may lose messages on the way to
         # the recorder, which is counted (record_counts in the bag's metadata), never waited for.
         self.expected = {t.name: self.steps + 1 for t in per_step if qos.is_reliable(t.qos)}
@@ -80,7 +97,9 @@ class MonitorNode(LockstepNode):
         self.failures: dict[int, health.Failure] = {}
         self.lambda2_pub = self.create_publisher(Float64, "/monitor/lambda2", qos.CONTROL)
         self.marker_pub = self.create_publisher(gt.MONITOR_TOPICS[1].type, gt.MARKERS, qos.CONTROL)
-        self.progress_pub = self.expect(self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2)
+        self.progress_pub = self.expect(
+            self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2
+        )
         for t in gt.run_topics(cfg.robots):
             self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
         self.last_lambda2 = float("nan")
@@ -108,7 +127,9 @@ class MonitorNode(LockstepNode):
                 else:
                     k = messages.step_of_ns(stamp_ns, self.dt_ns)
                 if name == "/world/poses" and values.shape != (self.n, 7):
-                    raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
+                    raise messages.BadMessage(
+                        "malformed", f"{len(values)} poses, expected {self.n}"
+                    )
                 if reliable_per_step:
                     messages.check_step(k, self.writer.counts[name])
                 elif radio:
@@ -124,8 +145,13 @@ class MonitorNode(LockstepNode):
                 elif name == health.DIAGNOSTICS:
                     self._on_diagnostics(msg, k)
             except (messages.BadMessage, health.BadHealth, cdr.BadLayout, struct.error) as exc:
-                self.reject(exc if isinstance(exc, messages.BadMessage) else messages.BadMessage(
-                    "foreign_run" if isinstance(exc, health.BadHealth) else "malformed"))
+                self.reject(
+                    exc
+                    if isinstance(exc, messages.BadMessage)
+                    else messages.BadMessage(
+                        "foreign_run" if isinstance(exc, health.BadHealth) else "malformed"
+                    )
+                )
                 return
             if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
                 return  # the monitor writes its own counters directly
@@ -134,6 +160,7 @@ class MonitorNode(LockstepNode):
             if name == "/world/poses":
                 self._on_poses(values[:, :2], k, t_ns)
             self._maybe_finish()
+
         return on_message
 
     @staticmethod
@@ -162,14 +189,20 @@ class MonitorNode(LockstepNode):
             for t in list(self.expected):
                 if t.startswith(f"/robot_{f.robot}/"):
                     del self.expected[t]
-            self.get_logger().warn(f"robot_{f.robot} left the graph at step {f.left_graph_at_step}: {f.reason}")
+            self.get_logger().warn(
+                f"robot_{f.robot} left the graph at step {f.left_graph_at_step}: {f.reason}"
+            )
         if new:
-            self._publish_progress(self.writer.counts["/world/poses"] - 1)  # acknowledge to the world
+            self._publish_progress(
+                self.writer.counts["/world/poses"] - 1
+            )  # acknowledge to the world
 
     def _on_diagnostics(self, msg, k: int) -> None:
         node, step, _ = health.counters_of(msg, self.run_id)
         if node not in self.nodes | {"monitor"} or step != k or k > self.steps:
-            raise messages.BadMessage("unknown_robot" if node not in self.nodes else "malformed", "diagnostics")
+            raise messages.BadMessage(
+                "unknown_robot" if node not in self.nodes else "malformed", "diagnostics"
+            )
         if k == self.steps:
             self.final_diagnostics.add(node)
 
@@ -182,15 +215,20 @@ class MonitorNode(LockstepNode):
                 self.writer.flush()
         except OSError as exc:
             self.write_error = exc
-            self.fail(f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was synced "
-                      f"(sim time up to t = {self.synced_ns * 1e-9:.3f} s); stopping the run")
+            self.fail(
+                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was synced "
+                f"(sim time up to t = {self.synced_ns * 1e-9:.3f} s); stopping the run"
+            )
         if flush:
             self.synced_ns = t_ns
 
     def _on_poses(self, p: np.ndarray, k: int, t_ns: int) -> None:
         in_graph = k < self.left_graph_at
-        l2 = float(graph.lambda2(graph.weights(p[in_graph], self.cfg.radio.range, self.cfg.sigma2))) \
-            if in_graph.sum() > 1 else 0.0
+        l2 = (
+            float(graph.lambda2(graph.weights(p[in_graph], self.cfg.radio.range, self.cfg.sigma2)))
+            if in_graph.sum() > 1
+            else 0.0
+        )
         self.last_lambda2 = l2
         out = messages.scalar(l2)
         self.lambda2_pub.publish(out)
@@ -202,7 +240,9 @@ class MonitorNode(LockstepNode):
             self._write(gt.MARKERS, serialize_message(arr), t_ns)
         if self.diagnostics_due(k):
             msg = self.publish_diagnostics(k)
-            if k % self.steps_per_second == 0:  # written here, flushed: a killed monitor's file reads up to here
+            if (
+                k % self.steps_per_second == 0
+            ):  # written here, flushed: a killed monitor's file reads up to here
                 self._write(health.DIAGNOSTICS, serialize_message(msg), t_ns, flush=True)
         if k % qos.PROGRESS_EVERY == 0 or k == self.steps:
             self._publish_progress(k)
@@ -211,12 +251,19 @@ class MonitorNode(LockstepNode):
         prog = JointState()
         prog.header.stamp = messages.step_time(max(k, 0), self.dt_ns)
         prog.name = ["step", "steps", "lambda2", "failures"]
-        prog.position = [float(max(k, 0)), float(self.steps), self.last_lambda2, float(len(self.failures))]
+        prog.position = [
+            float(max(k, 0)),
+            float(self.steps),
+            self.last_lambda2,
+            float(len(self.failures)),
+        ]
         self.progress_pub.publish(prog)
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
-        if self.nodes <= self.final_diagnostics and all(counts[name] >= n for name, n in self.expected.items()):
+        if self.nodes <= self.final_diagnostics and all(
+            counts[name] >= n for name, n in self.expected.items()
+        ):
             self.done()
 
     def finish(self) -> None:
@@ -225,32 +272,60 @@ class MonitorNode(LockstepNode):
         self.closed = True
         counts = self.writer.counts
         short = {n: (counts[n], want) for n, want in self.expected.items() if counts[n] < want}
-        lost = {n: want - counts[n] for n, want in self.best_effort.items()
-                if counts[n] < want and int(n.split("/")[1][6:]) not in self.failures}
+        lost = {
+            n: want - counts[n]
+            for n, want in self.best_effort.items()
+            if counts[n] < want and int(n.split("/")[1][6:]) not in self.failures
+        }
         if self.write_error is not None:
-            print(f"monitor: {self.writer.path} cut short by a write error "
-                  f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
-                  f"t = {self.synced_ns * 1e-9:.3f} s", flush=True)
+            print(
+                f"monitor: {self.writer.path} cut short by a write error "
+                f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
+                f"t = {self.synced_ns * 1e-9:.3f} s",
+                flush=True,
+            )
             return
         last = min(max(self.writer.counts["/world/poses"] - 1, 0), self.steps)
-        self._write(health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns)
-        self.writer.add_metadata("record_counts", {
-            "complete": str(not short).lower(), "expected_per_step": str(self.steps + 1),
-            "missing_reliable": json.dumps({n: want - got for n, (got, want) in short.items()}),
-            "lost_best_effort": json.dumps(lost)})
-        self.writer.add_metadata("robot_failures", {"failures": json.dumps([f.__dict__ for f in self.failures.values()])})
+        self._write(
+            health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns
+        )
+        self.writer.add_metadata(
+            "record_counts",
+            {
+                "complete": str(not short).lower(),
+                "expected_per_step": str(self.steps + 1),
+                "missing_reliable": json.dumps(
+                    {n: want - got for n, (got, want) in short.items()}
+                ),
+                "lost_best_effort": json.dumps(lost),
+            },
+        )
+        self.writer.add_metadata(
+            "robot_failures",
+            {"failures": json.dumps([f.__dict__ for f in self.failures.values()])},
+        )
         self.writer.add_metadata("monitor_rejected", {r: str(v) for r, v in self.rejected.items()})
         try:
             self.writer.close()
         except OSError as exc:
-            print(f"monitor: cannot finalise {self.writer.path}: {exc.strerror or exc}", flush=True)
+            print(
+                f"monitor: cannot finalise {self.writer.path}: {exc.strerror or exc}", flush=True
+            )
             return
         if short:
-            print(f"monitor: record incomplete (reliable topics, got/expected): {short}", flush=True)
+            print(
+                f"monitor: record incomplete (reliable topics, got/expected): {short}", flush=True
+            )
         if lost:
-            print(f"monitor: best-effort messages that never reached the recorder: {lost}", flush=True)
-        print(f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages); "
-              f"rejected {self.rejected_so_far()}", flush=True)
+            print(
+                f"monitor: best-effort messages that never reached the recorder: {lost}",
+                flush=True,
+            )
+        print(
+            f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages); "
+            f"rejected {self.rejected_so_far()}",
+            flush=True,
+        )
 
 
 def main(args=None) -> int:

@@ -11,9 +11,9 @@ import time
 from collections import Counter
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
@@ -35,10 +35,12 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self.dt_ns = int(round(self.cfg.dt * 1e9))
         self.steps_per_second = max(1, int(round(1.0 / self.cfg.dt)))
         self.exit_code = EXIT_OK
-        self.rejected: Counter[str] = Counter({r: 0 for r in messages.REJECT_REASONS})
+        self.rejected: Counter[str] = Counter(dict.fromkeys(messages.REJECT_REASONS, 0))
         self._expect: list[tuple[object, int]] = []
         self._ready_pub = self.create_publisher(String, graph_topics.READY, qos.LATCHED)
-        self._diag_pub = self.expect(self.create_publisher(DiagnosticArray, health.DIAGNOSTICS, qos.CONTROL), 1)
+        self._diag_pub = self.expect(
+            self.create_publisher(DiagnosticArray, health.DIAGNOSTICS, qos.CONTROL), 1
+        )
         self._started = False
         self.create_subscription(String, graph_topics.START, self._on_start, qos.LATCHED)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -52,8 +54,9 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
     def _check_ready(self) -> None:
         if all(p.get_subscription_count() >= n for p, n in self._expect):
             self._ready_timer.cancel()
-            self._ready_pub.publish(String(data=graph_topics.ready_data(self.get_fully_qualified_name(),
-                                                                        self.run_id)))
+            self._ready_pub.publish(
+                String(data=graph_topics.ready_data(self.get_fully_qualified_name(), self.run_id))
+            )
 
     def _on_start(self, msg) -> None:
         if msg.data != graph_topics.start_data(self.run_id):
@@ -70,8 +73,14 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         """This node's counters at step k: its rejections by reason and ``counts``."""
         warn = any(self.rejected.values())
         name = self.get_fully_qualified_name().lstrip("/").replace("/robot", "") or "node"
-        return diagnostics.counters(name, k, self.dt_ns, {**counts, **{
-            f"rejected_{r}": v for r, v in self.rejected.items()}}, self.run_id, warn)
+        return diagnostics.counters(
+            name,
+            k,
+            self.dt_ns,
+            {**counts, **{f"rejected_{r}": v for r, v in self.rejected.items()}},
+            self.run_id,
+            warn,
+        )
 
     def publish_diagnostics(self, k: int, **counts: int) -> DiagnosticArray:
         """Publish ``diagnostics_msg`` on /diagnostics; returns it."""
@@ -123,9 +132,12 @@ def run(node_class, args=None) -> int:
             return EXIT_BAD_PARAMS
         if os.environ.get("CONN_MAINT_PROFILE"):
             import cProfile
+
             profiler = cProfile.Profile(time.process_time)  # CPU time: waiting is not the cost
             profiler.enable()
-        if os.environ.get("CONN_MAINT_RCLPY_SPIN"):  # the stock executor, for comparison (bench ros)
+        if os.environ.get(
+            "CONN_MAINT_RCLPY_SPIN"
+        ):  # the stock executor, for comparison (bench ros)
             while not stopped() and node.context.ok():
                 rclpy.spin_once(node, timeout_sec=lean_spin.WAKE_NS * 1e-9)
         else:
@@ -156,10 +168,15 @@ def _exit_if_teardown_hangs(code: int) -> None:
     (deaf to SIGTERM) in about 1 of 30 concurrent missions while lean_spin's wait set still held the
     node's entities; since the wait set is released, 54 missions showed no hang. This stays as the safety
     net: rather than leave the supervisor to SIGKILL a node whose work is done, exit with its code."""
+
     def bail() -> None:
-        print(f"{sys.argv[0]}: DDS teardown still running after {TEARDOWN_S:g} s; exiting", file=sys.stderr,
-              flush=True)
+        print(
+            f"{sys.argv[0]}: DDS teardown still running after {TEARDOWN_S:g} s; exiting",
+            file=sys.stderr,
+            flush=True,
+        )
         os._exit(code)
+
     timer = threading.Timer(TEARDOWN_S, bail)
     timer.daemon = True
     timer.start()

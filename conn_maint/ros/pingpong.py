@@ -22,7 +22,11 @@ from sensor_msgs.msg import JointState
 
 from . import lean_spin, qos
 
-HOP_QOS = (qos.CONTROL, qos.RADIO, qos.CONTROL)  # poses to the relay, inbox to a robot, cmd_vel to the world
+HOP_QOS = (
+    qos.CONTROL,
+    qos.RADIO,
+    qos.CONTROL,
+)  # poses to the relay, inbox to a robot, cmd_vel to the world
 
 
 class Hop(lean_spin.QuietEndpoints, Node):
@@ -55,10 +59,13 @@ def main(argv=None) -> int:
     node.create_subscription(JointState, f"/pingpong/hop_{(i - 1) % hops}", on_msg, q_in)
 
     def resend_if_lost() -> None:
-        if state["running"] and time.monotonic() - state["last"] > 1.0:  # a best-effort hop lost it
+        if (
+            state["running"] and time.monotonic() - state["last"] > 1.0
+        ):  # a best-effort hop lost it
             state["lost"] += 1
             state["last"] = time.monotonic()
             pub.publish(msg)
+
     node.create_timer(0.25, resend_if_lost)
     try:
         lean_spin.spin(node, until=lambda: stopped() or pub.get_subscription_count() >= 1)
@@ -69,7 +76,10 @@ def main(argv=None) -> int:
             pub.publish(msg)
             lean_spin.spin(node, until=lambda: stopped() or state["rounds"] >= args.rounds)
             rate = args.rounds / (time.monotonic() - t0)
-            print(f"pingpong: {rate:.1f} round trips/s ({hops} hops, {state['lost']} resent)", flush=True)
+            print(
+                f"pingpong: {rate:.1f} round trips/s ({hops} hops, {state['lost']} resent)",
+                flush=True,
+            )
         else:
             lean_spin.spin(node, until=stopped)
     except ExternalShutdownException:

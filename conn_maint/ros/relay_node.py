@@ -18,7 +18,8 @@ from sensor_msgs.msg import JointState
 
 from ..core import channel, graph
 from ..recording import health
-from . import graph_topics as gt, messages, qos
+from . import graph_topics as gt
+from . import messages, qos
 from .node_base import LockstepNode, run
 
 NEVER = np.iinfo(np.int64).max
@@ -30,18 +31,26 @@ class RelayNode(LockstepNode):
         cfg, n = self.cfg, self.cfg.robots
         self.n = n
         self.key = channel.run_key(cfg.seed)
-        self.receivers = np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
+        self.receivers = (
+            np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
+        )
         self.held = np.full((n, n), cfg.channel.default_value)
         self.next = 0  # the step being gathered: lockstep never has two in flight at the relay
         self.poses: np.ndarray | None = None
         self.packets: dict[int, np.ndarray] = {}
         self.left_graph_at = np.full(n, NEVER)
-        self.inbox_pubs = [self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO), 2)
-                           for i in range(n)]
+        self.inbox_pubs = [
+            self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO), 2)
+            for i in range(n)
+        ]
         self.create_subscription(PoseArray, "/world/poses", self._on_poses, qos.CONTROL, raw=True)
-        self.create_subscription(DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED)
+        self.create_subscription(
+            DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
+        )
         for i in range(n):
-            self.create_subscription(JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO)
+            self.create_subscription(
+                JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO
+            )
         self.counts = dict(delivered=0, failed=0, dropped=0, dds_lost=0)
         self.waiting_since = None
         self.create_timer(0.1, self._radio_deadline, clock=self.steady)
@@ -74,7 +83,9 @@ class RelayNode(LockstepNode):
             try:
                 sender, k, vals = messages.parse_packet(msg, self.n, self.run_id)
                 if sender != i:
-                    raise messages.BadMessage("unknown_robot", f"robot_{sender}'s packet on robot_{i}'s topic")
+                    raise messages.BadMessage(
+                        "unknown_robot", f"robot_{sender}'s packet on robot_{i}'s topic"
+                    )
                 if messages.step_of(msg.header.stamp, self.dt_ns) != k:
                     raise messages.BadMessage("malformed", "seq and stamp disagree")
                 messages.check_step(k, self.next)
@@ -87,17 +98,22 @@ class RelayNode(LockstepNode):
                 return
             self.packets[i] = vals
             self._try_deliver()
+
         return on_packet
 
     def _radio_deadline(self) -> None:
         """A packet DDS lost (best effort) must not stall the lockstep: deliver without it, and count it."""
         if self.waiting_since is None:
             return
-        if (self.steady.now() - self.waiting_since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
+        if (
+            self.steady.now() - self.waiting_since
+        ).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
             missing = [j for j in self._in_graph() if j not in self.packets]
             self.counts["dds_lost"] += len(missing)
-            self.get_logger().warn(f"step {self.next}: packet(s) of robot(s) {missing} not received; "
-                                   "delivering without them")
+            self.get_logger().warn(
+                f"step {self.next}: packet(s) of robot(s) {missing} not received; "
+                "delivering without them"
+            )
             self._try_deliver(force=True)
 
     def _in_graph(self) -> list[int]:
@@ -111,15 +127,25 @@ class RelayNode(LockstepNode):
         p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
         self.next = k + 1
         present = np.array([j in got and j in members for j in range(self.n)])
-        vals = np.stack([got.get(j, np.zeros(5)) for j in range(self.n)])  # (n, [nu, z1, z2, w1, w2])
+        vals = np.stack(
+            [got.get(j, np.zeros(5)) for j in range(self.n)]
+        )  # (n, [nu, z1, z2, w1, w2])
         nu = vals[:, 0]
         ch = self.cfg.channel
         a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2)
         in_range = (a > 0.0) & present[None, :]  # a lost packet (or a failed robot) reaches nobody
         if ch.p_fail > 0.0 or ch.noise_var > 0.0:
             u, g = channel.draws(self.key, k, np.arange(self.n)[None, :], self.receivers)
-            recv, usable, held_next = channel.receive(np.broadcast_to(nu[None, :], (self.n, self.n)), u, g, self.held,
-                                                      ch.p_fail, ch.noise_var, ch.policy, ch.default_value)
+            recv, usable, held_next = channel.receive(
+                np.broadcast_to(nu[None, :], (self.n, self.n)),
+                u,
+                g,
+                self.held,
+                ch.p_fail,
+                ch.noise_var,
+                ch.policy,
+                ch.default_value,
+            )
             recv = np.broadcast_to(recv, (self.n, self.n))
             usable = np.broadcast_to(usable, (self.n, self.n))
             if ch.policy == "hold":
@@ -134,8 +160,15 @@ class RelayNode(LockstepNode):
             self.publish_diagnostics(k, **self.counts)
         for i in members:
             nb = np.nonzero(in_range[i])[0]
-            rows = np.column_stack([np.full(len(nb), float(k)), recv[i, nb], usable[i, nb].astype(float),
-                                    vals[nb, 1:5], p[nb]])
+            rows = np.column_stack(
+                [
+                    np.full(len(nb), float(k)),
+                    recv[i, nb],
+                    usable[i, nb].astype(float),
+                    vals[nb, 1:5],
+                    p[nb],
+                ]
+            )
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
 

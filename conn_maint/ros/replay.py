@@ -32,12 +32,24 @@ def qos_from_yaml(text: str) -> QoSProfile:
         if isinstance(value, int):
             return enum(value)
         return names.get(str(value).lower(), list(names.values())[0])
-    rel = pick(prof.get("reliability", "reliable"), ReliabilityPolicy,
-               {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT})
-    dur = pick(prof.get("durability", "volatile"), DurabilityPolicy,
-               {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL})
+
+    rel = pick(
+        prof.get("reliability", "reliable"),
+        ReliabilityPolicy,
+        {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT},
+    )
+    dur = pick(
+        prof.get("durability", "volatile"),
+        DurabilityPolicy,
+        {
+            "volatile": DurabilityPolicy.VOLATILE,
+            "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+        },
+    )
     depth = int(prof.get("depth", 10)) or 10
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel, durability=dur)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel, durability=dur
+    )
 
 
 def channels(path) -> dict[str, tuple[str, QoSProfile]]:
@@ -45,23 +57,45 @@ def channels(path) -> dict[str, tuple[str, QoSProfile]]:
     with open(path, "rb") as fh:
         summary = make_reader(fh).get_summary()
     if summary is None:
-        raise ValueError(f"{path}: no summary section (a truncated file?); replay needs a finished recording")
-    return {ch.topic: (summary.schemas[ch.schema_id].name, qos_from_yaml(ch.metadata.get("offered_qos_profiles", "")))
-            for ch in summary.channels.values()}
+        raise ValueError(
+            f"{path}: no summary section (a truncated file?); replay needs a finished recording"
+        )
+    return {
+        ch.topic: (
+            summary.schemas[ch.schema_id].name,
+            qos_from_yaml(ch.metadata.get("offered_qos_profiles", "")),
+        )
+        for ch in summary.channels.values()
+    }
 
 
-def replay(node, path, rate: float = 1.0, start: float | None = None, end: float | None = None, topics=None,
-           loop: bool = False, wait_for_subscribers: float = 0.0, delay: float = 0.5, spin=None) -> int:
+def replay(
+    node,
+    path,
+    rate: float = 1.0,
+    start: float | None = None,
+    end: float | None = None,
+    topics=None,
+    loop: bool = False,
+    wait_for_subscribers: float = 0.0,
+    delay: float = 0.5,
+    spin=None,
+) -> int:
     """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no pacing."""
     chans = channels(path)
     wanted = [t for t in chans if topics is None or t in topics]
     missing = sorted(set(topics or ()) - set(chans))
     if missing:
-        raise ValueError(f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})")
+        raise ValueError(
+            f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})"
+        )
     pubs = {t: node.create_publisher(message_class(chans[t][0]), t, chans[t][1]) for t in wanted}
     deadline = time.monotonic() + wait_for_subscribers
-    while wait_for_subscribers and time.monotonic() < deadline and any(
-            p.get_subscription_count() == 0 for p in pubs.values()):
+    while (
+        wait_for_subscribers
+        and time.monotonic() < deadline
+        and any(p.get_subscription_count() == 0 for p in pubs.values())
+    ):
         time.sleep(0.05)
         if spin:
             spin()

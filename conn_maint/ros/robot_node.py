@@ -29,7 +29,7 @@ class RobotNode(LockstepNode):
         sc = scenario.generate(cfg)
         self.offsets = sc.offsets  # the formation is common knowledge
         self.prm = controller.LawParams.from_config(cfg)
-        nu, z, w = estimator.initial_state(sc.nu0[self.i:self.i + 1])
+        nu, z, w = estimator.initial_state(sc.nu0[self.i : self.i + 1])
         self.nu, self.z, self.w = nu, z, w
         self.uf = np.zeros((1, 2))
         self.k = 0
@@ -42,22 +42,31 @@ class RobotNode(LockstepNode):
         # relative names: the supervisor starts each robot in namespace /robot_<i>
         self.packet_pub = self.expect(self.create_publisher(JointState, "packet", qos.RADIO), 2)
         self.cmd_pub = self.expect(self.create_publisher(TwistStamped, "cmd_vel", qos.CONTROL), 2)
-        self.est_pub = self.expect(self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1)
+        self.est_pub = self.expect(
+            self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1
+        )
         self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
-        self.ucf_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1)
+        self.ucf_pub = self.expect(
+            self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1
+        )
         self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
         self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
         self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
         if self.get_namespace() != f"/robot_{self.i}":
-            raise params.ParameterError(f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
-                                        f"expected /robot_{self.i}")
+            raise params.ParameterError(
+                f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
+                f"expected /robot_{self.i}"
+            )
 
     def on_start(self) -> None:
         self._send_packet()
 
     def _send_packet(self) -> None:
-        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0],
-                                                self.run_id))
+        self.packet_pub.publish(
+            messages.packet(
+                self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0], self.run_id
+            )
+        )
 
     def _current_step(self, k: int, store: dict) -> int:
         """The step of a (well-formed) message, which must be the one this robot is on and not yet seen."""
@@ -92,7 +101,9 @@ class RobotNode(LockstepNode):
             senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
             k = self._current_step(messages.step_of(msg.header.stamp, self.dt_ns), self.inbox)
             if np.any(rows[:, 0] != k) or np.any(senders == self.i):
-                raise messages.BadMessage("malformed", "inbox seq differs from its stamp, or lists the receiver")
+                raise messages.BadMessage(
+                    "malformed", "inbox seq differs from its stamp, or lists the receiver"
+                )
         except messages.BadMessage as exc:
             self.reject(exc)
             return
@@ -102,11 +113,18 @@ class RobotNode(LockstepNode):
     def _radio_deadline(self) -> None:
         """An inbox DDS lost (best effort): after ros.radio_timeout, step as a robot that heard nobody."""
         k = self.k
-        if self.pose_since is None or k not in self.pose or k not in self.sensed or k in self.inbox:
+        if (
+            self.pose_since is None
+            or k not in self.pose
+            or k not in self.sensed
+            or k in self.inbox
+        ):
             return
         if (self.steady.now() - self.pose_since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
             self.lost_inboxes += 1
-            self.get_logger().warn(f"step {k}: inbox lost in transport; stepping without neighbours")
+            self.get_logger().warn(
+                f"step {k}: inbox lost in transport; stepping without neighbours"
+            )
             self.inbox[k] = (np.zeros(0, dtype=int), np.zeros((0, len(messages.INBOX_FIELDS))))
             self._try_step()
 
@@ -124,8 +142,22 @@ class RobotNode(LockstepNode):
         z_nb = rows[:, [f["z1"], f["z2"]]][None]
         w_nb = rows[:, [f["w1"], f["w2"]]][None]
         p_nb = rows[:, [f["x"], f["y"]]][None]
-        out = controller.law(self.prm, p, p_nb, self.nu, self.z, self.w, nu_recv, usable, z_nb, w_nb,
-                             self.offsets[self.i:self.i + 1], self.offsets[senders][None], sensed, self.uf)
+        out = controller.law(
+            self.prm,
+            p,
+            p_nb,
+            self.nu,
+            self.z,
+            self.w,
+            nu_recv,
+            usable,
+            z_nb,
+            w_nb,
+            self.offsets[self.i : self.i + 1],
+            self.offsets[senders][None],
+            sensed,
+            self.uf,
+        )
         dt_ns = self.dt_ns
         if self.diagnostics_due(k):
             self.publish_diagnostics(k, lost_inboxes=self.lost_inboxes)
@@ -143,8 +175,11 @@ class RobotNode(LockstepNode):
             self._send_packet()
 
     def finish(self) -> None:
-        print(f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected_so_far()}, "
-              f"{self.lost_inboxes} inboxes lost in transport", flush=True)
+        print(
+            f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected_so_far()}, "
+            f"{self.lost_inboxes} inboxes lost in transport",
+            flush=True,
+        )
 
 
 def main(args=None) -> int:

@@ -24,7 +24,8 @@ from sensor_msgs.msg import JointState
 
 from ..core import control, scenario
 from ..recording import health
-from . import diagnostics, graph_topics as gt, messages, qos
+from . import diagnostics, messages, qos
+from . import graph_topics as gt
 from .node_base import LockstepNode, run
 
 
@@ -42,16 +43,28 @@ class WorldNode(LockstepNode):
         self._sensed_cache: dict[int, tuple[np.ndarray, PoseArray]] = {}
         self.failed: dict[int, health.Failure] = {}
         self.clock_pub = self.expect(self.create_publisher(Clock, "/clock", qos.CONTROL), 1)
-        self.poses_pub = self.expect(self.create_publisher(PoseArray, "/world/poses", qos.CONTROL), 2)
-        self.status_pub = self.expect(self.create_publisher(DiagnosticArray, health.ROBOT_STATUS, qos.LATCHED), 2)
+        self.poses_pub = self.expect(
+            self.create_publisher(PoseArray, "/world/poses", qos.CONTROL), 2
+        )
+        self.status_pub = self.expect(
+            self.create_publisher(DiagnosticArray, health.ROBOT_STATUS, qos.LATCHED), 2
+        )
         self.pose_pubs, self.obst_pubs = [], []
         for i in range(self.n):
             # each robot and the monitor subscribe
-            self.pose_pubs.append(self.expect(self.create_publisher(PoseStamped, gt.robot(i, "pose"), qos.CONTROL), 2))
-            self.obst_pubs.append(self.expect(
-                self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2))
-            self.create_subscription(TwistStamped, gt.robot(i, "cmd_vel"), self._cmd_callback(i), qos.CONTROL,
-                                     raw=True)
+            self.pose_pubs.append(
+                self.expect(
+                    self.create_publisher(PoseStamped, gt.robot(i, "pose"), qos.CONTROL), 2
+                )
+            )
+            self.obst_pubs.append(
+                self.expect(
+                    self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2
+                )
+            )
+            self.create_subscription(
+                TwistStamped, gt.robot(i, "cmd_vel"), self._cmd_callback(i), qos.CONTROL, raw=True
+            )
         self.create_subscription(JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL)
         self.monitor_k = 0
         self.monitor_failures = 0  # failures the monitor has acknowledged
@@ -66,7 +79,9 @@ class WorldNode(LockstepNode):
         self._publish_step()
 
     def _publish_status(self) -> None:
-        self.status_pub.publish(diagnostics.robot_status(self.k, self.dt_ns, self.n, self.failed, self.run_id))
+        self.status_pub.publish(
+            diagnostics.robot_status(self.k, self.dt_ns, self.n, self.failed, self.run_id)
+        )
 
     def _publish_step(self) -> None:
         k, dt_ns = self.k, self.dt_ns
@@ -74,7 +89,9 @@ class WorldNode(LockstepNode):
             self.publish_diagnostics(k, robots_alive=int(self.alive.sum()))
         self.clock_pub.publish(Clock(clock=messages.step_time(k, dt_ns)))
         self.poses_pub.publish(messages.pose_array(k, dt_ns, self.p))
-        sensed = control.obstacle_candidates(self.p, self.obstacles, self.cfg.obstacles.sensing_radius)
+        sensed = control.obstacle_candidates(
+            self.p, self.obstacles, self.cfg.obstacles.sensing_radius
+        )
         for i in np.nonzero(self.alive)[0]:
             self.pose_pubs[i].publish(messages.pose_stamped(k, dt_ns, self.p[i]))
             real = sensed[i][sensed[i, :, 0] < control.FAR_AWAY]
@@ -93,7 +110,9 @@ class WorldNode(LockstepNode):
     def _cmd_callback(self, i: int):
         def on_cmd(data: bytes) -> None:
             try:
-                k, v = messages.raw_stamped_xy(data, 6, self.dt_ns)  # linear x, y of the TwistStamped
+                k, v = messages.raw_stamped_xy(
+                    data, 6, self.dt_ns
+                )  # linear x, y of the TwistStamped
                 if k == self.k == self.cfg.steps:
                     return  # the last step's command is expected and never applied
                 if not self.alive[i]:
@@ -107,6 +126,7 @@ class WorldNode(LockstepNode):
                 return
             got[i] = v
             self._maybe_advance()
+
         return on_cmd
 
     def _maybe_advance(self) -> None:
@@ -114,14 +134,18 @@ class WorldNode(LockstepNode):
         if any(self.alive[i] and i not in got for i in range(self.n)):
             return
         self.cmds.pop(self.k, None)
-        v = np.stack([got.get(j, np.zeros(2)) for j in range(self.n)])  # a failed robot stands still
+        v = np.stack(
+            [got.get(j, np.zeros(2)) for j in range(self.n)]
+        )  # a failed robot stands still
         self.p = self.p + self.cfg.dt * v
         self.k += 1
         self._publish_or_hold()
 
     def _publish_or_hold(self) -> None:
         # Hold while the recorder is far behind (no silent drops), or has not yet seen a failure.
-        self.held_back = self.k - self.monitor_k > qos.BACKLOG or self.monitor_failures < len(self.failed)
+        self.held_back = self.k - self.monitor_k > qos.BACKLOG or self.monitor_failures < len(
+            self.failed
+        )
         if not self.held_back:
             self._publish_step()
 
@@ -131,8 +155,12 @@ class WorldNode(LockstepNode):
             return
         step, failures = msg.position[0], msg.position[3]
         # the monitor can be behind the world, never ahead; nor can it know more failures than were declared
-        if not (np.isfinite(step) and np.isfinite(failures) and 0 <= step <= self.k
-                and 0 <= failures <= len(self.failed)):
+        if not (
+            np.isfinite(step)
+            and np.isfinite(failures)
+            and 0 <= step <= self.k
+            and 0 <= failures <= len(self.failed)
+        ):
             self.reject(messages.BadMessage("future", "monitor progress"))
             return
         self.monitor_k = max(self.monitor_k, int(step))
@@ -149,24 +177,36 @@ class WorldNode(LockstepNode):
         missing = [i for i in range(self.n) if self.alive[i] and i not in got]
         if self.held_back:
             if waited > ros.step_timeout:
-                self.fail(f"step {self.k}: the monitor is {self.k - self.monitor_k} steps behind and has not "
-                          f"caught up for {waited:.1f} s; aborting the run")
+                self.fail(
+                    f"step {self.k}: the monitor is {self.k - self.monitor_k} steps behind and has not "
+                    f"caught up for {waited:.1f} s; aborting the run"
+                )
         elif got and missing and waited > ros.robot_timeout:
             self._declare_failed(missing, waited)
         elif waited > ros.step_timeout:
-            self.fail(f"step {self.k}: no cmd_vel from robot(s) {missing} for {waited:.1f} s "
-                      f"(ros.step_timeout = {ros.step_timeout} s); aborting the run")
+            self.fail(
+                f"step {self.k}: no cmd_vel from robot(s) {missing} for {waited:.1f} s "
+                f"(ros.step_timeout = {ros.step_timeout} s); aborting the run"
+            )
 
     def _declare_failed(self, robots: list[int], waited: float) -> None:
         k = self.k
         for i in robots:
             self.alive[i] = False
-            self.failed[i] = health.Failure(i, k + 1, f"no cmd_vel for step {k} within ros.robot_timeout = "
-                                                      f"{self.cfg.ros.robot_timeout} s")
-            self.get_logger().error(f"robot_{i} declared failed at step {k} (t = {k * self.cfg.dt:.3f} s) after "
-                                    f"{waited:.1f} s without its cmd_vel: it stands still and leaves the graph")
+            self.failed[i] = health.Failure(
+                i,
+                k + 1,
+                f"no cmd_vel for step {k} within ros.robot_timeout = "
+                f"{self.cfg.ros.robot_timeout} s",
+            )
+            self.get_logger().error(
+                f"robot_{i} declared failed at step {k} (t = {k * self.cfg.dt:.3f} s) after "
+                f"{waited:.1f} s without its cmd_vel: it stands still and leaves the graph"
+            )
         if self.alive.sum() < 2:
-            self.fail(f"step {k}: only {int(self.alive.sum())} robot(s) left; a team needs 2; aborting the run")
+            self.fail(
+                f"step {k}: only {int(self.alive.sum())} robot(s) left; a team needs 2; aborting the run"
+            )
         self._publish_status()
         self._maybe_advance()
 
@@ -175,8 +215,11 @@ class WorldNode(LockstepNode):
         if self._t_first is not None and self.k:
             wall = (self._last_progress - self._t_first).nanoseconds * 1e-9
             rate = f"; lockstep {self.k / max(wall, 1e-9):.0f} steps/s"
-        print(f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots {sorted(self.failed)}; "
-              f"rejected {self.rejected_so_far()}{rate}", flush=True)
+        print(
+            f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots {sorted(self.failed)}; "
+            f"rejected {self.rejected_so_far()}{rate}",
+            flush=True,
+        )
 
 
 def main(args=None) -> int:

@@ -17,7 +17,9 @@ import numpy as np
 
 from ..core import channel, control, controller, estimator, graph, metrics, scenario
 
-DRAW_BLOCK = 64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
+DRAW_BLOCK = (
+    64  # channel draws are computed for this many steps at once (fewer, larger numpy calls)
+)
 CANDIDATE_REACH = 1.0  # [m] margin of the per-robot obstacle candidate lists (see simulate)
 CANDIDATE_GUARD = 0.25  # [m] the most a robot may travel between two checks of that margin
 NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if some robot's estimate was < 0 this long before
@@ -26,17 +28,20 @@ NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if some robot
 @dataclass
 class Trace:
     """Decimated time series of the recorded runs (index r in ``runs``)."""
+
     runs: list[int]
-    t: list = field(default_factory=list)             # [s]
-    positions: list = field(default_factory=list)     # (r, N, 2)
-    lambda2: list = field(default_factory=list)       # (r,)
-    estimates: list = field(default_factory=list)     # (r, N)
-    u_c: list = field(default_factory=list)           # (r, N, 2) raw
+    t: list = field(default_factory=list)  # [s]
+    positions: list = field(default_factory=list)  # (r, N, 2)
+    lambda2: list = field(default_factory=list)  # (r,)
+    estimates: list = field(default_factory=list)  # (r, N)
+    u_c: list = field(default_factory=list)  # (r, N, 2) raw
     u_c_filtered: list = field(default_factory=list)  # (r, N, 2) applied
 
     def arrays(self) -> dict:
-        return {k: np.asarray(getattr(self, k)) for k in
-                ("t", "positions", "lambda2", "estimates", "u_c", "u_c_filtered")}
+        return {
+            k: np.asarray(getattr(self, k))
+            for k in ("t", "positions", "lambda2", "estimates", "u_c", "u_c_filtered")
+        }
 
 
 @dataclass
@@ -52,7 +57,9 @@ class BatchResult:
     formation_error_final: np.ndarray
     hf_power_ratio: np.ndarray
     estimate_spread_mean: np.ndarray  # time mean of the std over robots of the lambda2 estimates
-    negative_before_split: np.ndarray  # a robot's estimate was < 0 within NEGATIVE_WINDOW before the split
+    negative_before_split: (
+        np.ndarray
+    )  # a robot's estimate was < 0 within NEGATIVE_WINDOW before the split
     trace: Trace | None = None
 
     def summary(self) -> dict:
@@ -60,16 +67,28 @@ class BatchResult:
         num = metrics.finite_or_none
         runs = []
         for i, s in enumerate(self.seeds):
-            runs.append(dict(
-                seed=int(s), connected=bool(self.connected[i]), min_lambda2=num(self.min_lambda2[i]),
-                t_disconnect=num(self.t_disconnect[i]), lambda2_final=num(self.lambda2_final[i]),
-                estimate_final=num(self.estimate_final[i]), formation_error_final=num(self.formation_error_final[i]),
-                hf_power_ratio=num(self.hf_power_ratio[i]), estimate_spread_mean=num(self.estimate_spread_mean[i])))
+            runs.append(
+                dict(
+                    seed=int(s),
+                    connected=bool(self.connected[i]),
+                    min_lambda2=num(self.min_lambda2[i]),
+                    t_disconnect=num(self.t_disconnect[i]),
+                    lambda2_final=num(self.lambda2_final[i]),
+                    estimate_final=num(self.estimate_final[i]),
+                    formation_error_final=num(self.formation_error_final[i]),
+                    hf_power_ratio=num(self.hf_power_ratio[i]),
+                    estimate_spread_mean=num(self.estimate_spread_mean[i]),
+                )
+            )
         n = len(runs)
         k = int(np.sum(~self.connected))
         lo, hi = metrics.wilson_interval(k, n)
-        return dict(runs=runs, p_disconnect=dict(estimate=k / n if n else None, ci95=[lo, hi],
-                                                 disconnected=k, runs=n))
+        return dict(
+            runs=runs,
+            p_disconnect=dict(
+                estimate=k / n if n else None, ci95=[lo, hi], disconnected=k, runs=n
+            ),
+        )
 
 
 class Lambda2Monitor:
@@ -99,8 +118,10 @@ class Lambda2Monitor:
         self.l2_ref = np.zeros(n_runs)
         self.l3_ref = np.zeros(n_runs)
         self.v_ref = None
-        self.upper = np.full(n_runs, np.inf)      # smallest upper bound of any step's lambda2 so far
-        self.pending_lower = np.full(n_runs, np.inf)  # lower bound of the run's pending step; inf: none
+        self.upper = np.full(n_runs, np.inf)  # smallest upper bound of any step's lambda2 so far
+        self.pending_lower = np.full(
+            n_runs, np.inf
+        )  # lower bound of the run's pending step; inf: none
         self.pending_a = None
         self.solves = 0
 
@@ -122,7 +143,11 @@ class Lambda2Monitor:
         """Account for step k with weights ``a (R, N, N)``; returns the runs solved exactly at this step
         (always including ``force``) and their lambda2, as (indices, values)."""
         if self.a_ref is None:
-            self.a_ref, self.v_ref, self.pending_a = np.empty_like(a), np.empty(a.shape[:-1]), np.empty_like(a)
+            self.a_ref, self.v_ref, self.pending_a = (
+                np.empty_like(a),
+                np.empty(a.shape[:-1]),
+                np.empty_like(a),
+            )
             idx = np.arange(len(a))
         else:
             da = a - self.a_ref
@@ -132,12 +157,18 @@ class Lambda2Monitor:
             lv = graph.diff_sum(a, v[..., None], v[..., None])[..., 0]  # L v
             rho = np.einsum("ri,ri->r", v, lv)
             res = lv - rho[:, None] * v
-            gap = self.l3_ref - drift - self.SAFETY - rho  # beta - rho, beta a lower bound of lambda3(L)
+            gap = (
+                self.l3_ref - drift - self.SAFETY - rho
+            )  # beta - rho, beta a lower bound of lambda3(L)
             with np.errstate(divide="ignore", invalid="ignore"):
-                temple = np.where(gap > self.SAFETY, rho - np.einsum("ri,ri->r", res, res) / gap, -np.inf)
+                temple = np.where(
+                    gap > self.SAFETY, rho - np.einsum("ri,ri->r", res, res) / gap, -np.inf
+                )
             lower = np.maximum(self.l2_ref - drift, temple) - self.SAFETY
             np.minimum(self.upper, rho + self.SAFETY, out=self.upper)
-            self.pending_lower[self.pending_lower > self.upper] = np.inf  # ruled out: cannot hold the minimum
+            self.pending_lower[self.pending_lower > self.upper] = (
+                np.inf
+            )  # ruled out: cannot hold the minimum
             now = lower <= metrics.CONNECTED_TOL
             if force is not None:
                 now[force] = True
@@ -155,7 +186,9 @@ class Lambda2Monitor:
 
     def finish(self) -> None:
         """Solve the pending steps that may still hold a run's minimum; ``min`` is exact afterwards."""
-        self._flush(np.nonzero((self.pending_lower < np.inf) & (self.pending_lower <= self.upper))[0])
+        self._flush(
+            np.nonzero((self.pending_lower < np.inf) & (self.pending_lower <= self.upper))[0]
+        )
         self.pending_lower[:] = np.inf
 
 
@@ -164,8 +197,9 @@ def _max_displacement(p: np.ndarray, p0: np.ndarray) -> float:
     return float(np.sqrt(np.max(np.einsum("...k,...k->...", d, d), initial=0.0)))
 
 
-def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None,
-             noise_var=None) -> BatchResult:
+def simulate(
+    cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None, noise_var=None
+) -> BatchResult:
     """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``.
 
     ``p_fail``/``noise_var``, if given, are one value per run in place of the config's, so cells of a
@@ -178,7 +212,9 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     prm = controller.LawParams.from_config(cfg)
     ch = cfg.channel
     pf = np.broadcast_to(np.asarray(ch.p_fail if p_fail is None else p_fail, float), (n_runs,))
-    nv = np.broadcast_to(np.asarray(ch.noise_var if noise_var is None else noise_var, float), (n_runs,))
+    nv = np.broadcast_to(
+        np.asarray(ch.noise_var if noise_var is None else noise_var, float), (n_runs,)
+    )
     if not (np.all((pf >= 0) & (pf <= 1)) and np.all(nv >= 0) and np.all(np.isfinite(nv))):
         raise ValueError("per-run p_fail must lie in [0, 1] and noise_var be finite and >= 0")
     disturbed = bool(np.any(pf > 0.0) or np.any(nv > 0.0))
@@ -191,7 +227,9 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     p = np.stack([s.positions for s in scen])
     nu, z, w = estimator.initial_state(np.stack([s.nu0 for s in scen]))
     offsets = np.stack([s.offsets for s in scen])
-    obstacles = np.stack([s.obstacles for s in scen]) if cfg.obstacles.count else np.zeros((n_runs, 0, 2))
+    obstacles = (
+        np.stack([s.obstacles for s in scen]) if cfg.obstacles.count else np.zeros((n_runs, 0, 2))
+    )
     uf = np.zeros((n_runs, n, 2))
     held = np.full((n_runs, n, n), ch.default_value)
     no_fail = np.ones((n_runs, n, n), dtype=bool)
@@ -219,24 +257,36 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
     l2_final = None
     for k in range(steps + 1):
         final = k == steps
-        if near is None or (k % guard == 0 and _max_displacement(p, p_refresh) > CANDIDATE_REACH - CANDIDATE_GUARD):
+        if near is None or (
+            k % guard == 0 and _max_displacement(p, p_refresh) > CANDIDATE_REACH - CANDIDATE_GUARD
+        ):
             near, p_refresh = control.obstacle_pairs(p, obstacles, sense), p
         if disturbed:
             j = k % DRAW_BLOCK
             if j == 0:
-                blk = np.arange(k, min(k + DRAW_BLOCK, steps + 1), dtype=np.uint64)[:, None, None, None]
+                blk = np.arange(k, min(k + DRAW_BLOCK, steps + 1), dtype=np.uint64)[
+                    :, None, None, None
+                ]
                 u_fail, normal = channel.draws(keys, blk, senders, receivers)
             nu_recv, usable, held_next = channel.receive(
-                nu[:, None, :], u_fail[j], normal[j], held, pf, nv, ch.policy,
-                ch.default_value)
+                nu[:, None, :], u_fail[j], normal[j], held, pf, nv, ch.policy, ch.default_value
+            )
         else:
-            nu_recv, usable, held_next = np.broadcast_to(nu[:, None, :], (n_runs, n, n)), no_fail, held
-        out = controller.law(prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, near, uf)
+            nu_recv, usable, held_next = (
+                np.broadcast_to(nu[:, None, :], (n_runs, n, n)),
+                no_fail,
+                held,
+            )
+        out = controller.law(
+            prm, p, p, nu, z, w, nu_recv, usable, z, w, offsets, offsets, near, uf
+        )
         if ch.policy == "hold" and disturbed:
             held = np.where(out.in_range, held_next, held)
         recording = trace is not None and (k % record_every == 0 or final)
         intact = np.isnan(monitor.t_disconnect)
-        solved, l2 = monitor.observe(k, out.a, force=np.arange(n_runs) if final else rec if recording else None)
+        solved, l2 = monitor.observe(
+            k, out.a, force=np.arange(n_runs) if final else rec if recording else None
+        )
         last_negative = np.where(out.lam_est.min(axis=-1) < 0.0, k * dt, last_negative)
         split = intact & ~np.isnan(monitor.t_disconnect)
         negative_before_split |= split & (k * dt - last_negative <= NEGATIVE_WINDOW)
@@ -262,9 +312,17 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
             progress(k + 1, steps)
 
     return BatchResult(
-        cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(monitor.t_disconnect), min_lambda2=monitor.min,
-        t_disconnect=monitor.t_disconnect, lambda2_final=l2_final,
+        cfg=cfg,
+        seeds=seeds,
+        scenarios=scen,
+        connected=np.isnan(monitor.t_disconnect),
+        min_lambda2=monitor.min,
+        t_disconnect=monitor.t_disconnect,
+        lambda2_final=l2_final,
         estimate_final=estimator.lambda2_estimate(z, prm.gains).mean(axis=-1),
-        formation_error_final=metrics.formation_error(p, offsets), hf_power_ratio=hf.ratio(2 * n),
-        estimate_spread_mean=spread / steps, negative_before_split=negative_before_split,
-        trace=trace)
+        formation_error_final=metrics.formation_error(p, offsets),
+        hf_power_ratio=hf.ratio(2 * n),
+        estimate_spread_mean=spread / steps,
+        negative_before_split=negative_before_split,
+        trace=trace,
+    )

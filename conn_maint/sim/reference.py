@@ -36,9 +36,9 @@ def channel_key(seed):
 
 def draw(key, step, sender, receiver):
     w0, w1, w2, _ = philox4x32_scalar((step & _MASK, step >> 32, sender, receiver), key)
-    u = w0 * 2.0 ** -32
-    ua = (w1 + 0.5) * 2.0 ** -32
-    ub = w2 * 2.0 ** -32
+    u = w0 * 2.0**-32
+    ua = (w1 + 0.5) * 2.0**-32
+    ub = w2 * 2.0**-32
     return u, math.sqrt(-2.0 * math.log(ua)) * math.cos(2.0 * math.pi * ub)
 
 
@@ -144,7 +144,9 @@ def simulate(cfg, seed):
             gain = min(_csch2(xg), c.gain_cap)
             if c.below_epsilon == "saturate" and xg <= x_cap:
                 gain = c.gain_cap
-            uc = _cap([-(c.kappa / s2) * gain * pull[0], -(c.kappa / s2) * gain * pull[1]], c.uc_max)
+            uc = _cap(
+                [-(c.kappa / s2) * gain * pull[0], -(c.kappa / s2) * gain * pull[1]], c.uc_max
+            )
             uobs = [0.0, 0.0]
             for o in obst:
                 dx, dy = pos[i][0] - o[0], pos[i][1] - o[1]
@@ -153,11 +155,16 @@ def simulate(cfg, seed):
                     m = ob.gain * (1.0 - dist / ob.sensing_radius) ** 2 / dist
                     uobs[0] += m * dx
                     uobs[1] += m * dy
-            ud = _cap([uform[0] + cfg.migration.vx + uobs[0], uform[1] + cfg.migration.vy + uobs[1]], c.u_max)
+            ud = _cap(
+                [uform[0] + cfg.migration.vx + uobs[0], uform[1] + cfg.migration.vy + uobs[1]],
+                c.u_max,
+            )
             ufn = [uf[i][q] + alpha * (uc[q] - uf[i][q]) for q in range(2)] if alpha < 1.0 else uc
             nu_dot = -e.k1 * z[i][0] - e.k2 * lap_nu - e.k3 * (z[i][1] - 1.0) * nu[i]
             s = [nu[i], nu[i] * nu[i]]
-            z_dot = [e.gamma * (s[q] - z[i][q]) - e.kp * lap_z[q] + e.ki * lap_w[q] for q in range(2)]
+            z_dot = [
+                e.gamma * (s[q] - z[i][q]) - e.kp * lap_z[q] + e.ki * lap_w[q] for q in range(2)
+            ]
             w_dot = [-e.ki * lap_z[q] for q in range(2)]
             new.append((lam, uc, ufn, ud, nu_dot, z_dot, w_dot))
         tr["positions"].append([p[:] for p in pos])
@@ -177,10 +184,14 @@ def simulate(cfg, seed):
     bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
     final_est = [(e.k3 / e.k2) * (1.0 - z[i][1]) for i in range(n)]
     out = dict(
-        seed=int(seed), connected=len(bad) == 0, min_lambda2=float(l2.min()),
-        t_disconnect=float(bad[0] * dt) if len(bad) else None, lambda2_final=float(l2[-1]),
+        seed=int(seed),
+        connected=len(bad) == 0,
+        min_lambda2=float(l2.min()),
+        t_disconnect=float(bad[0] * dt) if len(bad) else None,
+        lambda2_final=float(l2[-1]),
         estimate_final=float(np.mean(final_est)),
         formation_error_final=float(metrics.formation_error(np.asarray(pos), sc.offsets)),
         hf_power_ratio=metrics.hf_ratio_from_fft(trace["u_c"], dt),
-        estimate_spread_mean=float(np.mean(np.std(trace["estimates"], axis=1))))
+        estimate_spread_mean=float(np.mean(np.std(trace["estimates"], axis=1))),
+    )
     return out, trace

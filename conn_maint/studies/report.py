@@ -21,8 +21,10 @@ FIGURES = ("lambda2.png", "u_c.png", "trajectories.png", "spectrum.png")
 
 def _plt():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -52,9 +54,13 @@ def _lambda2(plt, s, cfg, dest):
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(s["t"], s["estimates"], lw=0.8, alpha=0.8)
     ax.plot(s["t"], s["lambda2"], "k", lw=2, label="true lambda2")
-    ax.axhline(cfg.control.epsilon, color="r", ls="--", lw=1, label=f"epsilon = {cfg.control.epsilon:g}")
+    ax.axhline(
+        cfg.control.epsilon, color="r", ls="--", lw=1, label=f"epsilon = {cfg.control.epsilon:g}"
+    )
     ax.plot([], [], lw=0.8, color="C0", label="robots' estimates lambda2_i")
-    ax.set(xlabel="t [s]", ylabel="lambda2", title="Algebraic connectivity and the robots' estimates")
+    ax.set(
+        xlabel="t [s]", ylabel="lambda2", title="Algebraic connectivity and the robots' estimates"
+    )
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -64,7 +70,10 @@ def _lambda2(plt, s, cfg, dest):
 
 def _u_c(plt, s, dest):
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for ax, key, title in ((axes[0], "u_c", "raw u^c"), (axes[1], "u_c_filtered", "applied (filtered) u^c")):
+    for ax, key, title in (
+        (axes[0], "u_c", "raw u^c"),
+        (axes[1], "u_c_filtered", "applied (filtered) u^c"),
+    ):
         ax.plot(s["t"], np.linalg.norm(s[key], axis=-1), lw=0.8)
         ax.set(ylabel="|u^c| [m/s]", title=title)
         ax.grid(alpha=0.3)
@@ -107,7 +116,9 @@ def _spectrum(plt, s, dest):
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.loglog(f[1:], power[1:] + 1e-300, lw=0.8)
     ax.axvline(10.0, color="r", ls="--", lw=1, label="10 Hz")
-    ax.set(xlabel="f [Hz]", ylabel="power (sum over robots and axes)", title="Spectrum of the raw u^c")
+    ax.set(
+        xlabel="f [Hz]", ylabel="power (sum over robots and axes)", title="Spectrum of the raw u^c"
+    )
     ax.legend()
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
@@ -117,18 +128,31 @@ def _spectrum(plt, s, dest):
 
 def _pages(path, cfg, summ, out):
     run = summ["runs"][0]
-    warn = "" if summ["complete"] else (
-        f"**This recording was cut short** ({summ['status']['error']}): shown is what it holds up to "
-        f"t = {summ['status']['last_log_time'] * 1e-9 if summ['status']['last_log_time'] else 0:.3f} s, "
-        f"{summ['steps_recorded']} of {summ['steps_expected']} steps.\n\n")
+    warn = (
+        ""
+        if summ["complete"]
+        else (
+            f"**This recording was cut short** ({summ['status']['error']}): shown is what it holds up to "
+            f"t = {summ['status']['last_log_time'] * 1e-9 if summ['status']['last_log_time'] else 0:.3f} s, "
+            f"{summ['steps_recorded']} of {summ['steps_expected']} steps.\n\n"
+        )
+    )
     rows = "\n".join(f"| {k} | {v} |" for k, v in run.items())
-    md = (f"# Report: {Path(path).name}\n\n{warn}| metric | value |\n|---|---|\n{rows}\n\n"
-          + "".join(f"![{f}]({f})\n\n" for f in FIGURES)
-          + "## Configuration\n\n```yaml\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False) + "```\n")
+    md = (
+        f"# Report: {Path(path).name}\n\n{warn}| metric | value |\n|---|---|\n{rows}\n\n"
+        + "".join(f"![{f}]({f})\n\n" for f in FIGURES)
+        + "## Configuration\n\n```yaml\n"
+        + yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+        + "```\n"
+    )
     (out / "report.md").write_text(md)
     body = "".join(f'<p><img src="{f}" alt="{f}"></p>' for f in FIGURES)
-    table = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>" for k, v in run.items())
+    table = "".join(
+        f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
+        for k, v in run.items()
+    )
     (out / "index.html").write_text(
         f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(Path(path).name)}</title></head>"
         f"<body><h1>Report: {html.escape(Path(path).name)}</h1><p>{html.escape(warn)}</p><table>{table}</table>"
-        f"{body}<h2>Configuration</h2><pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>")
+        f"{body}<h2>Configuration</h2><pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>"
+    )

@@ -23,8 +23,16 @@ import numpy as np
 from ..core import config, metrics
 
 CHANNEL_KEYS = ("channel.p_fail", "channel.noise_var")
-METRICS = ("connected", "min_lambda2", "t_disconnect", "lambda2_final", "estimate_final",
-           "formation_error_final", "hf_power_ratio", "estimate_spread_mean")
+METRICS = (
+    "connected",
+    "min_lambda2",
+    "t_disconnect",
+    "lambda2_final",
+    "estimate_final",
+    "formation_error_final",
+    "hf_power_ratio",
+    "estimate_spread_mean",
+)
 
 
 class GridError(ValueError):
@@ -61,7 +69,7 @@ def parse_grid(item: str) -> tuple[str, list]:
 class Cell:
     values: tuple  # ((key, value), ...) in grid order
     cfg: config.Config
-    seeds: int     # runs cfg.seed .. cfg.seed + seeds - 1
+    seeds: int  # runs cfg.seed .. cfg.seed + seeds - 1
 
     @property
     def hash(self) -> str:
@@ -96,54 +104,74 @@ def tasks(todo: list[Cell], max_runs: int = TASK_RUNS) -> list[list[Cell]]:
     about ``max_runs`` runs (at least one cell)."""
     groups: dict[str, list[Cell]] = {}
     for c in todo:
-        key = c.cfg.replace(**{k: 0.0 for k in CHANNEL_KEYS}).to_json()
+        key = c.cfg.replace(**dict.fromkeys(CHANNEL_KEYS, 0.0)).to_json()
         groups.setdefault(key, []).append(c)
     out = []
     for g in groups.values():
         per = max(1, max_runs // g[0].seeds)
-        out += [g[i:i + per] for i in range(0, len(g), per)]
+        out += [g[i : i + per] for i in range(0, len(g), per)]
     return out
 
 
 def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
     """Run every (config, seed) of a task in one batch; returns rows per config. Picklable for workers."""
     from ..sim import batch
+
     base = cfgs[0]
     pf = np.repeat([c.channel.p_fail for c in cfgs], len(seeds))
     nv = np.repeat([c.channel.noise_var for c in cfgs], len(seeds))
     res = batch.simulate(base, np.tile(seeds, len(cfgs)), p_fail=pf, noise_var=nv)
     runs = res.summary()["runs"]
-    return [runs[i * len(seeds):(i + 1) * len(seeds)] for i in range(len(cfgs))]
+    return [runs[i * len(seeds) : (i + 1) * len(seeds)] for i in range(len(cfgs))]
 
 
-def execute(work: list[list[Cell]], executor: str = "local", workers: int = 1, scheduler: str | None = None):
+def execute(
+    work: list[list[Cell]], executor: str = "local", workers: int = 1, scheduler: str | None = None
+):
     """Yield (cells, rows per cell) as tasks finish: local processes or an existing Dask cluster."""
     payload = [([c.cfg for c in group], group[0].seed_list) for group in work]
     if executor == "dask":
         from distributed import Client, as_completed
+
         with Client(scheduler) as client:
-            futures = {client.submit(run_task, cfgs, seeds, pure=False): g for g, (cfgs, seeds) in zip(work, payload)}
+            futures = {
+                client.submit(run_task, cfgs, seeds, pure=False): g
+                for g, (cfgs, seeds) in zip(work, payload)
+            }
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         return
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed as finished
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import as_completed as finished
+
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     completed = False
     try:
-        futures = {pool.submit(run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)}
+        futures = {
+            pool.submit(run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)
+        }
         for fut in finished(futures):
             yield futures[fut], fut.result()
         completed = True
     finally:
-        if not completed:  # interrupted: the batches in flight are lost anyway, so end their workers now
+        if (
+            not completed
+        ):  # interrupted: the batches in flight are lost anyway, so end their workers now
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def run(allcells: list[Cell], keys: list[str], out: str, workers: int = 1, executor: str = "local",
-        scheduler: str | None = None, on_progress=None) -> int:
+def run(
+    allcells: list[Cell],
+    keys: list[str],
+    out: str,
+    workers: int = 1,
+    executor: str = "local",
+    scheduler: str | None = None,
+    on_progress=None,
+) -> int:
     """Run the cells not yet in ``out`` (the sweep over grid ``keys``); returns the runs done this time.
     ``on_progress(cells done now, cells to do now, runs done now)`` is called as batches finish."""
     results = ResultsFile(out, keys)
@@ -181,8 +209,10 @@ class ResultsFile:
             with open(path, newline="") as fh:
                 header = next(csv.reader(fh), [])
             if header != self.fields:
-                raise GridError(f"{path}: its columns {header} are not this sweep's {self.fields}; "
-                                "use another --out or the same --grid keys")
+                raise GridError(
+                    f"{path}: its columns {header} are not this sweep's {self.fields}; "
+                    "use another --out or the same --grid keys"
+                )
         self.fh = open(path, "a", newline="")
         self.w = csv.writer(self.fh)
         if not exists:
@@ -194,8 +224,14 @@ class ResultsFile:
         buf = io.StringIO()
         w = csv.writer(buf)
         for r in rows:
-            w.writerow([cell.hash, *[v for _, v in cell.values], r["seed"],
-                        *["" if r[m] is None else r[m] for m in METRICS]])
+            w.writerow(
+                [
+                    cell.hash,
+                    *[v for _, v in cell.values],
+                    r["seed"],
+                    *["" if r[m] is None else r[m] for m in METRICS],
+                ]
+            )
         self.fh.write(buf.getvalue())
         self.fh.flush()
         os.fsync(self.fh.fileno())
@@ -209,7 +245,9 @@ def summarize(path: str, grid_keys: list[str]) -> list[dict]:
     cellsd: dict[str, dict] = {}
     with open(path, newline="") as fh:
         for row in csv.DictReader(fh):
-            c = cellsd.setdefault(row["config_hash"], dict(values={k: row[k] for k in grid_keys}, rows=[]))
+            c = cellsd.setdefault(
+                row["config_hash"], dict(values={k: row[k] for k in grid_keys}, rows=[])
+            )
             c["rows"].append(row)
     out = []
     for h, c in cellsd.items():
@@ -219,10 +257,22 @@ def summarize(path: str, grid_keys: list[str]) -> list[dict]:
         lo, hi = metrics.wilson_interval(k, n)
         ml2 = np.array([float(r["min_lambda2"]) for r in rows])
         err = np.array([abs(float(r["estimate_final"]) - float(r["lambda2_final"])) for r in rows])
-        out.append(dict(config_hash=h, **c["values"], runs=n, p_disconnect=k / n, ci95_lo=lo, ci95_hi=hi,
-                        min_lambda2_mean=float(ml2.mean()), min_lambda2_q05=float(np.quantile(ml2, 0.05)),
-                        min_lambda2_median=float(np.median(ml2)), est_err_mean=float(err.mean()),
-                        est_err_median=float(np.median(err)), est_err_q95=float(np.quantile(err, 0.95))))
+        out.append(
+            dict(
+                config_hash=h,
+                **c["values"],
+                runs=n,
+                p_disconnect=k / n,
+                ci95_lo=lo,
+                ci95_hi=hi,
+                min_lambda2_mean=float(ml2.mean()),
+                min_lambda2_q05=float(np.quantile(ml2, 0.05)),
+                min_lambda2_median=float(np.median(ml2)),
+                est_err_mean=float(err.mean()),
+                est_err_median=float(np.median(err)),
+                est_err_q95=float(np.quantile(err, 0.95)),
+            )
+        )
     return out
 
 
