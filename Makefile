@@ -14,6 +14,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
 	$(VENV)/bin/python -m pip install --quiet -r requirements.txt
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
+	$(VENV)/bin/python -m conn_maint.warmup
 	touch $(STAMP)
 
 # The default mission through the distributed system: supervisor, world, relay, monitor, 5 robot processes.

@@ -71,27 +71,41 @@ def test_noise_mean_and_variance_within_bounds():
     assert stats.kstest(g[:20000], "norm").pvalue > 1e-4
 
 
+def deliver(scope_link, nu, p_fail, eta, step=10, seed=1):
+    key = tuple(np.uint64(x) for x in channel.run_key(seed))
+    n = len(nu)
+    arrived, value, noise = np.zeros((n, n), bool), np.zeros((n, n)), np.zeros((n, n))
+    a = np.ones((n, n)) - np.eye(n)
+    channel.deliver(*key, step, np.asarray(nu, float), a, scope_link, p_fail, np.sqrt(eta),
+                    arrived, value, noise)  # fmt: skip
+    return arrived, value, noise
+
+
 def test_sender_scope_every_receiver_sees_the_same_value_link_scope_does_not():
-    key = channel.run_key(1)
+    nu = [0.3, -0.2, 0.5, 0.1]
+    arrived, value, noise = deliver(False, nu, 0.3, 0.5)
+    for j in range(4):
+        col = [i for i in range(4) if i != j]
+        assert len(set(value[col, j])) == 1 and len(set(arrived[col, j])) == 1
+    _, value, _ = deliver(True, nu, 0.3, 0.5)
+    assert any(len(set(value[[i for i in range(4) if i != j], j])) > 1 for j in range(4))
+
+
+def test_the_radio_flags_a_loss_and_the_noise_is_the_links():
+    """A lost value is reported as not arrived, never replaced; its value still carries the link's
+    noise (seed eq. 18), which is what the paper's receiver adds to upsilon* (eq. 20)."""
     nu = np.array([0.3, -0.2, 0.5])
-    sent = np.broadcast_to(nu[None, :], (3, 3))
-    held = np.ones((3, 3))
-    u, g = channel.draws(key, 10, np.arange(3)[None, :], channel.SENDER_SCOPE)
-    rec, _, _ = channel.receive(sent, u, g, held, 0.3, 0.5, "default", 1.0)
-    assert np.all(rec == rec[0:1])
-    u, g = channel.draws(key, 10, np.arange(3)[None, :], np.arange(3)[:, None])
-    rec, _, _ = channel.receive(sent, u, g, held, 0.3, 0.5, "default", 1.0)
-    assert not np.all(rec == rec[0:1])
+    arrived, value, noise = deliver(True, nu, 0.5, 0.25, step=3)
+    off = ~np.eye(3, dtype=bool)
+    np.testing.assert_allclose(value[off], (nu[None, :] + noise)[off])
+    assert 0 < arrived[off].sum() < 6
+    key = tuple(np.uint64(x) for x in channel.run_key(1))
+    for i, j in (map(int, ij) for ij in zip(*np.nonzero(off), strict=True)):
+        assert channel.link_noise(*key, 3, j, i, 0.5) == noise[i, j]
+        u, g = reference.draw((int(key[0]), int(key[1])), 3, j, i)
+        assert arrived[i, j] == (not u < 0.5) and noise[i, j] == pytest.approx(0.5 * g, abs=0)
 
 
-def test_policies():
-    sent = np.array([[0.4, -0.6]])
-    held = np.array([[0.9, 0.8]])
-    u = np.array([[0.1, 0.9]])  # first link fails at p_fail = 0.5
-    g = np.array([[1.0, -1.0]])
-    rec, ok, _ = channel.receive(sent, u, g, held, 0.5, 0.25, "default", 1.0)
-    assert rec == pytest.approx(np.array([[1.0 + 0.5, -0.6 - 0.5]])) and ok.all()
-    rec, ok, nxt = channel.receive(sent, u, g, held, 0.5, 0.25, "hold", 1.0)
-    assert rec == pytest.approx(np.array([[0.9, -1.1]])) and ok.all() and nxt == pytest.approx(rec)
-    rec, ok, _ = channel.receive(sent, u, g, held, 0.5, 0.0, "drop", 1.0)
-    assert rec == pytest.approx(sent) and ok.tolist() == [[False, True]]
+def test_an_undisturbed_channel_draws_nothing_and_delivers_every_value():
+    arrived, value, noise = deliver(False, [0.3, -0.2], 0.0, 0.0)
+    assert arrived[0, 1] and arrived[1, 0] and value[0, 1] == -0.2 and noise[0, 1] == 0.0

@@ -4,17 +4,35 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from conn_maint.core import config, estimator
+from conn_maint.core import config, law
 
-GAINS = estimator.EstimatorGains.from_config(config.Config().estimator)
+CFG = config.load(None, {"control.kappa": 0.0, "formation.gain": 0.0, "migration.vx": 0.0})
+GAINS = law.LawParams.from_config(CFG)  # kappa = 0: nu never reaches the motion
 
 
-def run_fixed(a, nu0, seconds, dt=1e-4, g=GAINS):
-    nu, z, w = estimator.initial_state(nu0)
+def rates(a, nu, z, w, prm=GAINS, a_nu=None):
+    """(nu_dot, z_dot, w_dot) of the law's estimator on the fixed weights ``a`` (clean nu)."""
+    n = len(nu)
+    sender = np.broadcast_to(np.arange(n), (n, n)).copy()
+    nb_a = np.ascontiguousarray(a, dtype=float)
+    use = np.ones((n, n), bool) if a_nu is None else a_nu > 0
+    nb_nu = np.broadcast_to(nu[None, :], (n, n)).copy()
+    zeros, out = np.zeros((n, 2)), np.zeros((n, law.OUT_LEN))
+    for i in range(n):
+        law.robot_law(prm, i, zeros, nu, z, w, zeros, zeros, np.full(n, n), sender, zeros, z, w,
+                      zeros, nb_a, nb_nu, use, np.zeros((0, 2)), np.zeros((n, 1), np.int64),
+                      np.zeros(n, np.int64), out)  # fmt: skip
+    return out[:, law.NU_DOT], out[:, [law.Z1_DOT, law.Z2_DOT]], out[:, [law.W1_DOT, law.W2_DOT]]
+
+
+def lambda2_estimate(z, prm=GAINS):
+    return (prm.k3 / prm.k2) * (1.0 - z[..., 1])
+
+
+def run_fixed(a, nu0, seconds, dt=1e-4):
+    nu, z, w = law.initial_state(CFG, nu0)
     for _ in range(int(seconds / dt)):
-        nd, zd, wd = estimator.rates(
-            nu, z, w, a, a, np.broadcast_to(nu[None, :], a.shape), z, w, g
-        )
+        nd, zd, wd = rates(a, nu, z, w)
         nu, z, w = nu + dt * nd, z + dt * zd, w + dt * wd
     return nu, z, w
 
@@ -66,7 +84,7 @@ def test_converges_to_true_lambda2_and_fiedler_direction(name):
     # PI consensus disagreement decays at about ki^2 lambda2^2 / (gamma + kp lambda2) (docs/PARAMETERS.md);
     # 30 s covers more than ten time constants of the slowest graph here.
     nu, z, _ = run_fixed(a, nu0, 30.0, dt=1e-3)
-    est = estimator.lambda2_estimate(z, GAINS)
+    est = lambda2_estimate(z)
     assert est == pytest.approx(np.full(len(a), l2), rel=1e-3)
     cos = abs(nu @ v2) / np.linalg.norm(nu)
     assert cos > 0.999
@@ -85,37 +103,13 @@ def test_pi_consensus_tracks_the_average_of_constant_inputs():
         zd = g * (s[:, None] - z) - kp * lap @ z + ki * lap @ w
         wd = -ki * lap @ z
         z, w = z + dt * zd, w + dt * wd
-    # the same law through the estimator's own rates: nu frozen by zero nu gains
-    frozen = estimator.EstimatorGains(0.0, 1.0, 0.0, g, kp, ki)
+    # the same law through the compiled rates, nu frozen by zero nu gains
+    frozen = GAINS._replace(k1=0.0, k3=0.0)
     nu = np.sqrt(np.abs(s)) * np.sign(s)
-    zz, ww = estimator.consensus_inputs(nu) * 0, np.zeros((6, 2))
+    zz, ww = np.zeros((6, 2)), np.zeros((6, 2))
     for _ in range(int(3.0 / dt)):
-        _, zd, wd = estimator.rates(nu, zz, ww, a, a * 0, np.zeros((6, 6)), zz, ww, frozen)
+        _, zd, wd = rates(a, nu, zz, ww, prm=frozen, a_nu=np.zeros_like(a))
         zz, ww = zz + dt * zd, ww + dt * wd
     assert z[:, 0] == pytest.approx(np.full(6, s.mean()), abs=1e-6)
     assert zz[:, 0] == pytest.approx(np.full(6, nu.mean()), abs=1e-6)
     assert zz[:, 1] == pytest.approx(np.full(6, np.mean(nu**2)), abs=1e-6)
-
-
-def test_one_row_call_equals_full_team_call():
-    """A robot node passes its own row and its neighbours; the batch passes everything."""
-    a = GRAPHS["geometric"]
-    r = np.random.default_rng(2)
-    nu, z, w = r.normal(size=5), r.normal(size=(5, 2)), r.normal(size=(5, 2))
-    recv = np.broadcast_to(nu[None, :], (5, 5)) + r.normal(size=(5, 5)) * 0.1
-    full = estimator.rates(nu, z, w, a, a, recv, z, w, GAINS)
-    for i in range(5):
-        nb = np.nonzero(a[i])[0]
-        row = estimator.rates(
-            nu[i : i + 1],
-            z[i : i + 1],
-            w[i : i + 1],
-            a[i : i + 1, nb],
-            a[i : i + 1, nb],
-            recv[i : i + 1, nb],
-            z[nb][None],
-            w[nb][None],
-            GAINS,
-        )
-        for f, rr in zip(full, row):
-            assert rr[0] == pytest.approx(f[i], abs=1e-12)

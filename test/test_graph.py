@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from oracles import lambda2_gradient_fd
 
-from conn_maint.core import graph
+from conn_maint.core import graph, spectrum
 
 
 def sym_weights(n, draw_vals, mask):
@@ -106,19 +106,66 @@ def test_lambda2_matches_scipy_on_random_batches():
         )
 
 
-@pytest.mark.parametrize("n", [2, 3, 6])
-def test_low_spectrum_matches_scipy(n):
-    """lambda2, lambda3 and a unit Fiedler vector orthogonal to 1 (what the batch monitor's bounds need)."""
+@pytest.mark.parametrize("n", [2, 3, 6, 12])
+def test_deflated_laplacian_holds_the_spectrum_orthogonal_to_one(n):
+    """The (N-1) x (N-1) block of H L H has eigenvalues lambda2..lambdaN of L (scipy on L itself)."""
     rng = np.random.default_rng(n)
     a = graph.weights(rng.uniform(-8, 8, (30, n, 2)), 16.0, graph.sigma2(16.0, 0.2))
-    l2, l3, v = graph.low_spectrum(a)
+    b = np.zeros((n - 1, n - 1))
     for k in range(30):
+        spectrum.deflated_laplacian(a[k], b, np.zeros(n))
         lap = np.diag(a[k].sum(1)) - a[k]
-        vals = scipy.linalg.eigh(lap, eigvals_only=True)
-        assert l2[k] == pytest.approx(vals[1], abs=1e-12)
-        assert l3[k] == (pytest.approx(vals[2], abs=1e-12) if n > 2 else math.inf)
-        assert abs(v[k].sum()) < 1e-14 and np.linalg.norm(v[k]) == pytest.approx(1.0, abs=1e-14)
-        np.testing.assert_allclose(lap @ v[k], l2[k] * v[k], atol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.eigvalsh(b), scipy.linalg.eigvalsh(lap)[1:], atol=1e-12
+        )
+
+
+@pytest.mark.parametrize("n, seed", [(2, 1), (3, 2), (5, 3), (5, 4), (8, 5), (12, 6)])
+def test_tracked_lambda2_equals_solving_every_step(n, seed):
+    """Smooth motion, as in a mission, plus turns, crossings and starts on a regular polygon
+    (lambda2 = lambda3): the tracker's value equals scipy's at every step, and a full eigensolve is
+    rarely needed."""
+    rng = np.random.default_rng(seed)
+    ang = 2 * np.pi * np.arange(n) / n
+    p = 6.0 * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    s2 = graph.sigma2(16.0, 0.2)
+    x, m, y, b = (
+        np.zeros(n - 1),
+        np.zeros((n - 1, n - 1)),
+        np.zeros(n - 1),
+        np.zeros((n - 1, n - 1)),
+    )
+    trend = rng.normal(scale=0.01, size=(n, 2))
+    solves = 0
+    for k in range(600):
+        a = graph.weights(p, 16.0, s2)
+        spectrum.deflated_laplacian(a, b, np.zeros(n))
+        l2, solved = spectrum.track_lambda2(b, x, m, y)
+        solves += solved
+        exact = scipy.linalg.eigvalsh(np.diag(a.sum(1)) - a)[1]
+        assert l2 == pytest.approx(exact, abs=1e-12), k
+        if k % 100 == 50:
+            trend = rng.normal(scale=0.01, size=(n, 2))  # a turn: lambda2 changes direction
+        p = p + trend + rng.normal(scale=0.002, size=p.shape)
+    assert solves < 0.05 * 600
+
+
+def test_tracker_certifies_a_disconnection_at_its_first_step():
+    s2 = graph.sigma2(16.0, 0.2)
+    p = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
+    x, m, y, b = np.zeros(2), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 2))
+    first = None
+    for k in range(100):
+        a = graph.weights(p, 16.0, s2)
+        spectrum.deflated_laplacian(a, b, np.zeros(3))
+        l2, _ = spectrum.track_lambda2(b, x, m, y)
+        exact = graph.lambda2(a)
+        assert l2 == pytest.approx(exact, abs=1e-12)
+        if first is None and exact <= 1e-9:
+            first = k
+            assert l2 <= spectrum.CONNECTED_TOL
+        p[2, 0] += 0.1  # robot 2 drifts out of range of robot 1 at x = 26
+    assert first is not None
 
 
 def test_weights_meet_delta_at_range_and_vanish_beyond():

@@ -9,23 +9,24 @@ from conn_maint.sim import batch, reference
 CASES = [
     {},
     {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
-    {
-        "channel.p_fail": 0.4,
-        "channel.scope": "link",
-        "channel.policy": "hold",
-        "channel.noise_var": 0.1,
-    },
-    {
-        "channel.p_fail": 0.5,
-        "channel.policy": "drop",
-        "control.lowpass": False,
-        "control.below_epsilon": "saturate",
-    },
+    {"channel.p_fail": 0.4, "channel.scope": "link", "receiver.policy": "hold",
+     "channel.noise_var": 0.1},
+    {"channel.p_fail": 0.5, "receiver.policy": "drop", "control.lowpass": False,
+     "control.below_epsilon": "saturate"},
+    {"channel.p_fail": 0.3, "channel.noise_var": 0.3, "receiver.policy": "lqe"},
+    {"channel.p_fail": 0.3, "channel.noise_var": 0.3, "receiver.policy": "lqe", "receiver.lqe_r": 0.1,
+     "receiver.lqe_model": "constant_velocity"},
     {"robots": 4, "channel.p_fail": 0.2, "channel.noise_var": 1.0, "obstacles.count": 400},
     {"obstacles.count": 0},
-    # obstacles from the start and long enough for the robots to outrun their candidate lists several times
+    # obstacles from the start and long enough for the robots to outrun their candidate lists
     {"duration": 0.6, "obstacles.x_min": -6.0, "obstacles.count": 300, "channel.p_fail": 0.2},
-]
+    # the paper's literal law: no caps, one common first estimate
+    {"control.gain_cap": "none", "control.uc_max": "none", "estimator.init": "common",
+     "channel.p_fail": 0.2},
+    # a radio that ticks every 7 steps: neighbours' values held in between
+    {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
+    {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},
+]  # fmt: skip
 
 
 @pytest.mark.parametrize("overrides", CASES)
@@ -49,6 +50,7 @@ def test_batch_equals_reference(overrides):
             "estimate_spread_mean",
         ):
             assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key
+        assert summary[r]["diverged"] is ref_metrics["diverged"] is False
         assert summary[r]["connected"] == ref_metrics["connected"]
 
 
@@ -62,21 +64,6 @@ def test_same_seed_same_result_whatever_the_batch():
         assert c[key] == pytest.approx(a[2][key], abs=1e-9)
 
 
-def test_streaming_spectrum_equals_fft():
-    rng = np.random.default_rng(0)
-    steps, dt = 1234, 1e-3
-    u = (
-        rng.normal(size=(steps, 3, 4, 2))
-        + np.sin(2 * np.pi * 3 * np.arange(steps) * dt)[:, None, None, None]
-    )
-    hf = metrics.StreamingHF(steps, dt, (3, 4, 2), block=100)
-    for k in range(steps):
-        hf.add(u[k])
-    got = hf.ratio(8)
-    for r in range(3):
-        assert got[r] == pytest.approx(metrics.hf_ratio_from_fft(u[:, r], dt), abs=1e-12)
-
-
 def test_hf_ratio_of_pure_tones():
     dt, n = 1e-3, 5000
     t = np.arange(n) * dt
@@ -88,11 +75,30 @@ def test_hf_ratio_of_pure_tones():
     )
 
 
+def test_hf_bins_equal_the_fft_of_the_series():
+    """The kernel's accumulated low DFT bins give hf_ratio_from_fft's value (here from a known series)."""
+    rng = np.random.default_rng(0)
+    steps, dt = 1234, 1e-3
+    u = (
+        rng.normal(size=(steps, 3, 4, 2))
+        + np.sin(2 * np.pi * 3 * np.arange(steps) * dt)[:, None, None, None]
+    )
+    bins = metrics.low_bins(steps, dt) + 1
+    ang = 2 * np.pi * np.outer(np.arange(steps), np.arange(bins)) / steps
+    re = np.einsum("trnc,tb->rncb", u, np.cos(ang))
+    im = -np.einsum("trnc,tb->rncb", u, np.sin(ang))
+    got = metrics.hf_ratio_from_bins(re, im, (u * u).sum(axis=0), steps, dt)
+    for r in range(3):
+        assert got[r] == pytest.approx(metrics.hf_ratio_from_fft(u[:, r], dt), abs=1e-12)
+
+
 def test_summary_fields_and_wilson_interval():
     cfg = config.load(None, {"duration": 0.05})
     s = batch.simulate(cfg, [0, 1, 2]).summary()
     assert set(s["runs"][0]) == {
         "seed",
+        "diverged",
+        "t_diverged",
         "connected",
         "min_lambda2",
         "t_disconnect",
@@ -102,7 +108,7 @@ def test_summary_fields_and_wilson_interval():
         "hf_power_ratio",
         "estimate_spread_mean",
     }
-    assert s["p_disconnect"]["runs"] == 3
+    assert s["p_disconnect"]["runs"] == 3 and s["p_disconnect"]["diverged"] == 0
     lo, hi = metrics.wilson_interval(0, 3)
     assert lo == 0.0 and hi == pytest.approx(0.5614970317550454)
     lo, hi = metrics.wilson_interval(50, 100)
@@ -133,66 +139,6 @@ def test_mixed_channel_batch_equals_separate_runs():
                     eta,
                     key,
                 )
-
-
-def test_lambda2_monitor_equals_solving_every_step():
-    rng = np.random.default_rng(8)
-    from conn_maint.core import graph
-
-    p = rng.uniform(-6, 6, (20, 5, 2))
-    mon = batch.Lambda2Monitor(20, 0.1)
-    brute_min = np.full(20, np.inf)
-    first = np.full(20, np.nan)
-    for k in range(300):
-        p = (
-            p
-            + rng.normal(scale=0.3, size=p.shape)
-            + np.where(np.arange(5) == 0, 0.05, 0.0)[None, :, None]
-        )
-        a = graph.weights(p, 16.0, graph.sigma2(16.0, 0.2))
-        mon.observe(k, a)
-        l2 = graph.lambda2(a)
-        brute_min = np.minimum(brute_min, l2)
-        first[np.isnan(first) & (l2 <= 1e-9)] = k * 0.1
-    mon.finish()
-    np.testing.assert_allclose(mon.min, brute_min, rtol=0, atol=1e-13)
-    np.testing.assert_array_equal(np.isnan(mon.t_disconnect), np.isnan(first))
-    np.testing.assert_allclose(mon.t_disconnect[~np.isnan(first)], first[~np.isnan(first)])
-    assert (
-        np.any(~np.isnan(first)) and mon.solves < 20 * 300
-    )  # the test exercises disconnection and skipping
-
-
-@pytest.mark.parametrize("n, seed", [(2, 1), (3, 2), (5, 3), (5, 4), (8, 5)])
-def test_lambda2_monitor_is_exact_under_smooth_motion(n, seed):
-    """Small steps, as in a mission: most steps are settled by the Rayleigh/Temple bounds or kept pending,
-    and the result still equals solving every step; forced runs get their exact value at once. The runs
-    start as regular polygons (lambda2 = lambda3), where Temple's bound is void and Weyl's must serve."""
-    from conn_maint.core import graph
-
-    rng = np.random.default_rng(seed)
-    runs, steps = 12, 400
-    ang = 2 * np.pi * np.arange(n) / n
-    p = np.broadcast_to(6.0 * np.stack([np.cos(ang), np.sin(ang)], axis=-1), (runs, n, 2)).copy()
-    trend = rng.normal(scale=0.01, size=(runs, n, 2))
-    s2 = graph.sigma2(16.0, 0.2)
-    mon = batch.Lambda2Monitor(runs, 1e-3)
-    brute = np.full(runs, np.inf)
-    for k in range(steps):
-        a = graph.weights(p, 16.0, s2)
-        force = rng.choice(runs, size=2, replace=False) if k % 37 == 36 else None
-        idx, l2 = mon.observe(k, a, force=force)
-        exact = graph.lambda2(a)
-        brute = np.minimum(brute, exact)
-        np.testing.assert_allclose(l2, exact[idx], rtol=0, atol=1e-12)
-        if force is not None:
-            assert set(force) <= set(idx)
-        if k % 100 == 50:
-            trend = rng.normal(scale=0.01, size=(runs, n, 2))  # turn: lambda2 changes direction
-        p = p + trend + rng.normal(scale=0.002, size=p.shape)
-    mon.finish()
-    np.testing.assert_allclose(mon.min, brute, rtol=0, atol=1e-12)
-    assert mon.solves < 0.25 * runs * steps  # the bounds, not eigen-solves, settled most steps
 
 
 def test_negative_before_split_matches_the_recorded_estimates():

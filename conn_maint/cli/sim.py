@@ -8,7 +8,8 @@ from pathlib import Path
 
 from . import common
 
-HELP = "run the vectorised batch simulator"
+HELP = "run the batch simulator (compiled kernel, runs in parallel)"
+EXIT_DIVERGED = 3  # a run's state went non-finite: no result for it (the others are reported)
 
 
 def add_arguments(parser) -> None:
@@ -66,6 +67,7 @@ def main(args) -> int:
     )
     summary = result.summary()
     summary["config"] = cfg.to_dict()
+    report_divergence(summary)
     for i, p in enumerate(outs):
         counts = sim_record.write_run(p, result, i, scenario_text)
         summary.setdefault("records", []).append(
@@ -78,28 +80,45 @@ def main(args) -> int:
         print(text)
     else:
         _print_table(summary)
-    return 0
+    return EXIT_DIVERGED if summary["p_disconnect"]["diverged"] else 0
+
+
+def _cell(x, fmt="{:.3f}"):
+    return "-" if x is None else fmt.format(x)
 
 
 def _print_table(summary) -> None:
-    def f(x, fmt="{:.3f}"):
-        return "-" if x is None else fmt.format(x)
-
     print(
         f"{'seed':>6} {'connected':>9} {'min_l2':>8} {'t_disc':>7} {'l2_end':>7} {'est_end':>7} "
         f"{'form_err':>8} {'hf>10Hz':>7}"
     )
     for r in summary["runs"]:
-        print(
-            f"{r['seed']:>6} {str(r['connected']):>9} {f(r['min_lambda2']):>8} {f(r['t_disconnect'], '{:.3f}'):>7} "
-            f"{f(r['lambda2_final']):>7} {f(r['estimate_final']):>7} {f(r['formation_error_final']):>8} "
-            f"{f(r['hf_power_ratio']):>7}"
-        )
-    pd = summary["p_disconnect"]
-    print(
-        f"P(disconnect) = {pd['estimate']:.3f}  95% CI [{pd['ci95'][0]:.3f}, {pd['ci95'][1]:.3f}]  "
-        f"({pd['disconnected']}/{pd['runs']} runs)"
-    )
+        status = "diverged" if r["diverged"] else str(r["connected"])
+        metrics = [r["min_lambda2"], r["t_disconnect"], r["lambda2_final"], r["estimate_final"]]
+        row = " ".join(f"{_cell(x):>7}" for x in metrics)
+        print(f"{r['seed']:>6} {status:>9} {row} {_cell(r['formation_error_final']):>8} "
+              f"{_cell(r['hf_power_ratio']):>7}")  # fmt: skip
+    print(p_disconnect_line(summary["p_disconnect"]))
     for rec in summary.get("records", []):
         print(f"recorded seed {rec['seed']}: {rec['path']} ({rec['messages']} messages)")
     sys.stdout.flush()
+
+
+def p_disconnect_line(pd: dict) -> str:
+    """P(disconnect) with its interval and counts, and the diverged runs left out of it."""
+    diverged = f"; {pd['diverged']} diverged, left out" if pd["diverged"] else ""
+    if pd["estimate"] is None:
+        return f"P(disconnect) undefined: no run with a finite state{diverged}"
+    lo, hi = pd["ci95"]
+    return (f"P(disconnect) = {pd['estimate']:.3f}  95% CI [{lo:.3f}, {hi:.3f}]  "
+            f"({pd['disconnected']}/{pd['runs']} runs{diverged})")  # fmt: skip
+
+
+def report_divergence(summary: dict, verb: str = "sim") -> None:
+    """One stderr line naming the runs whose state went non-finite (they are not results)."""
+    bad = [r for r in summary["runs"] if r["diverged"]]
+    if bad:
+        seeds = ", ".join(str(r["seed"]) for r in bad[:10]) + (" ..." if len(bad) > 10 else "")
+        first = min(r["t_diverged"] for r in bad)
+        print(f"{verb}: {len(bad)} run(s) diverged (state not finite, first at t = {first:.4f} s; "
+              f"seeds {seeds}): counted apart, not as disconnections", file=sys.stderr)  # fmt: skip

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import re
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -24,12 +26,45 @@ class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
-def _f(default, help, lo=None, hi=None, unit="", lo_open=False, hi_open=False, choices=None):
-    """A dataclass field with its documentation and allowed range in metadata."""
+QUOTE_LIMIT = 40  # characters of a bad value quoted in a message (messages stay one short line)
+
+
+def quote(value: Any) -> str:
+    """repr(value), cut to QUOTE_LIMIT characters, for error messages about input of any size."""
+    text = repr(value)
+    return text if len(text) <= QUOTE_LIMIT else text[: QUOTE_LIMIT - 3] + "..."
+
+
+def _f(
+    default,
+    help,
+    lo=None,
+    hi=None,
+    unit="",
+    lo_open=False,
+    hi_open=False,
+    choices=None,
+    special=None,
+):
+    """A dataclass field with its documentation and allowed range in metadata.
+
+    ``special`` maps words to the non-finite float they stand for ({"none": inf} for a cap that may be
+    switched off, {"auto": nan} for a value derived elsewhere); the first word is how it is written.
+    """
     meta = dict(
-        help=help, lo=lo, hi=hi, unit=unit, lo_open=lo_open, hi_open=hi_open, choices=choices
+        help=help,
+        lo=lo,
+        hi=hi,
+        unit=unit,
+        lo_open=lo_open,
+        hi_open=hi_open,
+        choices=choices,
+        special=special or {},
     )
     return field(default=default, metadata=meta)
+
+
+NO_CAP = {"none": math.inf, "inf": math.inf, ".inf": math.inf}
 
 
 @dataclass(frozen=True)
@@ -42,6 +77,13 @@ class RadioConfig:
         hi=1.0,
         lo_open=True,
         hi_open=True,
+    )
+    period: float = _f(
+        0.0,
+        "time between radio ticks, a multiple of dt (0: every dt); between ticks "
+        "each robot holds its neighbours' values",
+        lo=0.0,
+        unit="s",
     )
 
 
@@ -56,14 +98,40 @@ class ChannelConfig:
         "sender: one draw per sender and step (the paper); link: one per receiver too",
         choices=("sender", "link"),
     )
+
+
+@dataclass(frozen=True)
+class ReceiverConfig:
     policy: str = _f(
-        "default",
-        "receiver's substitute for a lost value: default = upsilon* (the paper), "
-        "hold = last value received on that link, drop = skip the link",
-        choices=("default", "hold", "drop"),
+        "paper",
+        "what a receiver makes of a lost nu: paper = upsilon* plus the link's "
+        "noise (seed eq. 20), hold = last value received, drop = leave the link out, "
+        "lqe = per-link Kalman filter",
+        choices=("paper", "hold", "drop", "lqe"),
     )
     default_value: float = _f(
-        1.0, "upsilon*, the value a receiver assumes for a lost nu (policy default)"
+        1.0,
+        "upsilon*, the value assumed for a lost nu (policy paper; hold before anything arrived)",
+    )
+    lqe_model: str = _f(
+        "random_walk",
+        "process model of a neighbour's nu (policy lqe)",
+        choices=("random_walk", "constant_velocity"),
+    )
+    lqe_q: float = _f(
+        100.0,
+        "process noise intensity of the lqe model (variance per second of nu, "
+        "random walk; of its rate per second, constant velocity)",
+        lo=0.0,
+    )
+    lqe_r: float = _f(
+        math.nan,
+        "measurement noise variance of the lqe filter (auto: the channel's eta)",
+        lo=0.0,
+        special={"auto": math.nan},
+    )
+    lqe_v0: float = _f(
+        100.0, "initial variance of the rate of nu (lqe constant velocity)", lo=0.0, unit="1/s^2"
     )
 
 
@@ -71,7 +139,7 @@ class ChannelConfig:
 class EstimatorConfig:
     k1: float = _f(
         60.0,
-        "gain on the average of nu (kills the mean mode; needs k1 > k2*lambda2)",
+        "gain on the average of nu (the mean mode decays while k1 > k2*lambda2)",
         lo=0.0,
         lo_open=True,
         unit="1/s",
@@ -79,7 +147,7 @@ class EstimatorConfig:
     k2: float = _f(4.0, "gain on the Laplacian term of nu", lo=0.0, lo_open=True, unit="1/s")
     k3: float = _f(
         60.0,
-        "gain on the normalisation of nu (equilibrium needs k3 > k2*lambda2)",
+        "gain on the normalisation of nu (the equilibrium exists while k3 > k2*lambda2)",
         lo=0.0,
         lo_open=True,
         unit="1/s",
@@ -96,26 +164,42 @@ class EstimatorConfig:
     nu_init: float = _f(
         1.0, "initial nu_i drawn uniformly from [-nu_init, nu_init]", lo=0.0, lo_open=True
     )
+    init: str = _f(
+        "own",
+        "initial z: own = each robot's own (nu_i, nu_i^2); common = one z for all, "
+        "every estimate starting at lambda_init (the paper's trace)",
+        choices=("own", "common"),
+    )
+    lambda_init: float = _f(
+        10.17, "the robots' first estimate with init common (the paper: 10.17)"
+    )
 
 
 @dataclass(frozen=True)
 class ControlConfig:
     lowpass: bool = _f(
-        True, "true: u^c passes through 10/(s+10) (the paper's 'typically-real' agents)"
+        True, "true: u^c passes through b/(s+b) (the paper's 'typically-real' agents)"
     )
     lowpass_bandwidth: float = _f(
-        10.0, "corner of the first-order low-pass filter", lo=0.0, lo_open=True, unit="rad/s"
+        10.0, "corner b of the first-order low-pass filter", lo=0.0, lo_open=True, unit="rad/s"
     )
     kappa: float = _f(10.0, "gain of the connectivity potential coth(lambda2 - epsilon)", lo=0.0)
     epsilon: float = _f(0.2, "connectivity threshold epsilon", lo=0.0, lo_open=True)
     gain_cap: float = _f(
-        100.0, "cap on csch^2(lambda2_i - epsilon), keeps u^c finite at the singularity", lo=1.0
+        100.0, "cap on csch^2(lambda2_i - epsilon) (none: the paper's law)", lo=1.0, special=NO_CAP
     )
-    uc_max: float = _f(50.0, "cap on the norm of u^c", lo=0.0, lo_open=True, unit="m/s")
+    uc_max: float = _f(
+        50.0,
+        "cap on the norm of u^c (none: the paper's law)",
+        lo=0.0,
+        lo_open=True,
+        unit="m/s",
+        special=NO_CAP,
+    )
     below_epsilon: str = _f(
         "even",
-        "gain when the estimate is below epsilon: even = csch^2 as is (weakens, "
-        "the paper's law); saturate = hold the capped gain",
+        "gain when the estimate is below epsilon: even = csch^2 as is "
+        "(weakens, the paper's law); saturate = hold the capped gain",
         choices=("even", "saturate"),
     )
     bias_k: float = _f(
@@ -134,7 +218,9 @@ class FormationConfig:
     radius: float = _f(
         8.0, "circumradius of the regular N-gon formation", lo=0.0, lo_open=True, unit="m"
     )
-    gain: float = _f(1.0, "gain on the formation consensus term", lo=0.0, unit="1/s")
+    gain: float = _f(
+        1.0, "gain on the formation behaviour u^f = -L* p + b (the paper: 1)", lo=0.0, unit="1/s"
+    )
 
 
 @dataclass(frozen=True)
@@ -145,7 +231,7 @@ class MigrationConfig:
 
 @dataclass(frozen=True)
 class ObstaclesConfig:
-    count: int = _f(150, "number of random point obstacles", lo=0)
+    count: int = _f(150, "number of random point obstacles", lo=0, hi=1_000_000)
     x_min: float = _f(8.0, "obstacle region, lower x", unit="m")
     x_max: float = _f(32.0, "obstacle region, upper x", unit="m")
     y_min: float = _f(-12.0, "obstacle region, lower y", unit="m")
@@ -165,23 +251,26 @@ class InitConfig:
         lo_open=True,
         unit="m",
     )
-    max_tries: int = _f(1000, "draws allowed to find a connected initial placement", lo=1)
+    max_tries: int = _f(
+        1000, "draws allowed to find a connected initial placement", lo=1, hi=1_000_000
+    )
 
 
 @dataclass(frozen=True)
 class RosConfig:
     step_timeout: float = _f(
         10.0,
-        "lockstep watchdog: abort when a step waits longer than this (wall clock) with "
-        "no robot answering, or the recorder not catching up",
+        "lockstep watchdog: abort when a step waits longer than this "
+        "(wall clock) with no robot answering, or the recorder not catching up",
         lo=0.0,
         lo_open=True,
         unit="s",
     )
     robot_timeout: float = _f(
         3.0,
-        "a robot whose cmd_vel is this late (wall clock) while the others answered is "
-        "declared failed: it stops where it is and leaves the radio graph",
+        "a robot whose cmd_vel is this late (wall clock) while the others "
+        "answered is declared failed: it stops where it is and leaves the "
+        "radio graph",
         lo=0.0,
         lo_open=True,
         unit="s",
@@ -196,8 +285,9 @@ class RosConfig:
     viz_every: int = _f(50, "publish /viz/markers every this many steps", lo=1)
     radio_timeout: float = _f(
         1.0,
-        "a radio message missing this long (wall clock) is taken as lost by DDS: the "
-        "relay delivers without it, a robot steps with an empty inbox (both counted)",
+        "a radio message missing this long (wall clock) is taken as lost "
+        "by DDS: the relay delivers without it, a robot steps with an empty "
+        "inbox (both counted)",
         lo=0.0,
         lo_open=True,
         unit="s",
@@ -208,12 +298,13 @@ class RosConfig:
 class Config:
     robots: int = _f(5, "number of robots N", lo=2, hi=1000)
     seed: int = _f(0, "root random seed of the run", lo=0, hi=2**63 - 1)
-    duration: float = _f(5.0, "mission length T", lo=0.0, lo_open=True, unit="s")
+    duration: float = _f(5.0, "mission length T", lo=0.0, lo_open=True, hi=1e6, unit="s")
     dt: float = _f(
         1e-3, "integration step (forward Euler)", lo=0.0, lo_open=True, hi=1.0, unit="s"
     )
     radio: RadioConfig = field(default_factory=RadioConfig)
     channel: ChannelConfig = field(default_factory=ChannelConfig)
+    receiver: ReceiverConfig = field(default_factory=ReceiverConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     formation: FormationConfig = field(default_factory=FormationConfig)
@@ -228,6 +319,16 @@ class Config:
         return max(1, int(round(self.duration / self.dt)))
 
     @property
+    def radio_steps(self) -> int:
+        """M, the integration steps per radio tick (1: the radio ticks every dt)."""
+        return max(1, int(round(self.radio.period / self.dt)))
+
+    @property
+    def radio_tick(self) -> float:
+        """[s] time between two radio ticks, M dt."""
+        return self.radio_steps * self.dt
+
+    @property
     def sigma2(self) -> float:
         """sigma^2 = R^2 / (2 ln(1/Delta)), so that a_ij(R) = Delta."""
         return self.radio.range**2 / (2.0 * math.log(1.0 / self.radio.delta))
@@ -237,8 +338,14 @@ class Config:
         _validate_cross(self)
         return self
 
+    def warnings(self) -> list[str]:
+        """Conditions that depend on the graph (lambda2, lambda_max) and may fail during a run: the
+        regime near them is worth studying, so they are warnings with the numbers, not errors."""
+        return _stability_warnings(self)
+
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """Plain nested data; special values are written as their words (none, auto)."""
+        return _words(self)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -248,16 +355,46 @@ class Config:
         return from_dict(_set_dotted(self.to_dict(), changes)).validate()
 
 
+def _special_word(meta, value) -> str | None:
+    """The word a special (non-finite) value is written as, or None."""
+    for word, v in meta.get("special", {}).items():
+        if isinstance(value, float) and (v == value or (math.isnan(v) and math.isnan(value))):
+            return word
+    return None
+
+
+def _words(obj) -> dict:
+    out = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = _words(value)
+        else:
+            word = _special_word(f.metadata, value)
+            out[f.name] = value if word is None else word
+    return out
+
+
 # --- validation ---------------------------------------------------------------------------------------
 
 
 def _describe_range(meta) -> str:
     lo, hi = meta["lo"], meta["hi"]
     if lo is not None and hi is not None:
-        return f"{'(' if meta['lo_open'] else '['}{lo}, {hi}{')' if meta['hi_open'] else ']'}"
-    if lo is not None:
-        return f"{'>' if meta['lo_open'] else '>='} {lo}"
-    return f"{'<' if meta['hi_open'] else '<='} {hi}"
+        text = f"{'(' if meta['lo_open'] else '['}{lo}, {hi}{')' if meta['hi_open'] else ']'}"
+    elif lo is not None:
+        text = f"{'>' if meta['lo_open'] else '>='} {lo}"
+    else:
+        text = f"{'<' if meta['hi_open'] else '<='} {hi}"
+    words = list(meta.get("special", {}))
+    return f"{text} or {words[0]}" if words else text
+
+
+def _out_of_range(meta, value) -> bool:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    below = lo is not None and (value < lo or (meta["lo_open"] and value == lo))
+    above = hi is not None and (value > hi or (meta["hi_open"] and value == hi))
+    return below or above
 
 
 def _validate_fields(obj, prefix: str) -> None:
@@ -269,51 +406,56 @@ def _validate_fields(obj, prefix: str) -> None:
             continue
         meta = f.metadata
         if isinstance(value, float) and not math.isfinite(value):
+            if _special_word(meta, value) is not None:
+                continue
             raise ConfigError(f"{key} = {value}: must be a finite number")
         if meta.get("choices") and value not in meta["choices"]:
-            raise ConfigError(f"{key} = {value!r}: must be one of {', '.join(meta['choices'])}")
-        lo, hi = meta.get("lo"), meta.get("hi")
-        bad = (lo is not None and (value < lo or (meta["lo_open"] and value == lo))) or (
-            hi is not None and (value > hi or (meta["hi_open"] and value == hi))
-        )
-        if bad:
+            raise ConfigError(
+                f"{key} = {quote(value)}: must be one of {', '.join(meta['choices'])}"
+            )
+        if _out_of_range(meta, value):
             unit = f" {meta['unit']}" if meta.get("unit") else ""
             raise ConfigError(f"{key} = {value}: must be {_describe_range(meta)}{unit}")
 
 
+def _rates(cfg: Config) -> tuple[float, float]:
+    """(fastest estimator rate with no neighbour, fastest rate on any graph of N robots) [1/s].
+
+    Weights are <= 1, so lambda_max(L) <= N for every graph of N robots (L is dominated by the
+    complete graph's): the consensus modes decay at most at gamma + K_P N, the nu modes at about
+    k1 + k2 N + 2 k3. With no neighbour, gamma and k1 + 2 k3 remain."""
+    e, n = cfg.estimator, cfg.robots
+    alone = max(e.gamma, e.k1 + 2.0 * e.k3)
+    worst = max(e.gamma + e.kp * n, e.k1 + e.k2 * n + 2.0 * e.k3)
+    return alone, worst
+
+
 def _validate_cross(cfg: Config) -> None:
     ros = cfg.ros
-    # A robot that lost one inbox in transport waits radio_timeout before stepping: it must not be declared
-    # failed for that, and failures must be found before the whole step is abandoned.
+    # A robot that lost one inbox in transport waits radio_timeout before stepping: it must not be
+    # declared failed for that, and failures must be found before the whole step is abandoned.
     if not ros.radio_timeout < ros.robot_timeout < ros.step_timeout:
         raise ConfigError(
             f"ros.robot_timeout = {ros.robot_timeout}: must lie between ros.radio_timeout = "
             f"{ros.radio_timeout} and ros.step_timeout = {ros.step_timeout} (exclusive)"
         )
-    est = cfg.estimator
-    # Weights are <= 1, so lambda2 <= N for every graph of N robots: these bounds hold whatever the motion.
-    n = cfg.robots
-    if est.k3 <= est.k2 * n:
-        raise ConfigError(
-            f"estimator.k3 = {est.k3}: must exceed estimator.k2 * robots = {est.k2 * n} "
-            "(the estimator's equilibrium needs k3 > k2*lambda2, and lambda2 <= N)"
-        )
-    if est.k1 <= est.k2 * n:
-        raise ConfigError(
-            f"estimator.k1 = {est.k1}: must exceed estimator.k2 * robots = {est.k2 * n} "
-            "(the mean mode of nu must decay: k1 > k2*lambda2, and lambda2 <= N)"
-        )
-    # Fastest estimator rates: lambda_max(L) <= N for weights in [0, 1] (L is dominated by the complete
-    # graph's), so the consensus modes decay at most at gamma + K_P*N and the nu modes at k1 + k2*N + 2*k3.
     # Forward Euler is stable below dt*rate = 2; we ask for < 1 so the slower modes stay accurate.
-    fastest = max(est.gamma + est.kp * n, est.k1 + est.k2 * n + 2 * est.k3)
-    if cfg.dt * fastest >= 1.0:
+    # Unstable with no neighbour at all is meaningless arithmetic: an error. On a dense graph: a warning.
+    alone, _ = _rates(cfg)
+    if cfg.dt * alone >= 1.0:
         raise ConfigError(
-            f"dt = {cfg.dt}: too large for the estimator gains, dt*max(gamma + kp*robots, "
-            f"k1 + k2*robots + 2*k3) = {cfg.dt * fastest:.3g} must be < 1"
+            f"dt = {cfg.dt}: too large for the estimator gains, dt*max(gamma, k1 + 2*k3) = "
+            f"{cfg.dt * alone:.3g} must be < 1 (forward Euler)"
         )
     if cfg.dt >= cfg.duration:
         raise ConfigError(f"dt = {cfg.dt}: must be smaller than duration = {cfg.duration}")
+    _validate_radio_period(cfg)
+    c = cfg.control
+    if c.below_epsilon == "saturate" and not math.isfinite(c.gain_cap):
+        raise ConfigError(
+            "control.below_epsilon = 'saturate': holds the capped gain, so control.gain_cap must "
+            "be finite (it is none)"
+        )
     ob = cfg.obstacles
     if ob.count > 0 and (ob.x_max <= ob.x_min or ob.y_max <= ob.y_min):
         raise ConfigError(
@@ -322,43 +464,89 @@ def _validate_cross(cfg: Config) -> None:
         )
 
 
+def _validate_radio_period(cfg: Config) -> None:
+    period = cfg.radio.period
+    if period == 0.0:
+        return
+    m = period / cfg.dt
+    if m < 1.0 - 1e-9 or abs(m - round(m)) > 1e-6 * max(1.0, m):
+        raise ConfigError(
+            f"radio.period = {period}: must be 0 or a whole multiple of dt = {cfg.dt} (got "
+            f"{m:.6g} steps)"
+        )
+    if period > cfg.duration:
+        raise ConfigError(f"radio.period = {period}: longer than duration = {cfg.duration}")
+
+
+def _stability_warnings(cfg: Config) -> list[str]:
+    e, n = cfg.estimator, cfg.robots
+    out = []
+    if e.k3 <= e.k2 * n:
+        out.append(
+            f"estimator.k3 = {e.k3} <= k2*robots = {e.k2 * n:g}: the estimator's equilibrium "
+            f"exists only while lambda2 < k3/k2 = {e.k3 / e.k2:.3g} (lambda2 <= N)"
+        )
+    if e.k1 <= e.k2 * n:
+        out.append(
+            f"estimator.k1 = {e.k1} <= k2*robots = {e.k2 * n:g}: the mean mode of nu decays only "
+            f"while lambda2 < k1/k2 = {e.k1 / e.k2:.3g}"
+        )
+    _, worst = _rates(cfg)
+    if cfg.dt * worst >= 1.0:
+        out.append(
+            f"dt = {cfg.dt}: dt*max(gamma + kp*robots, k1 + k2*robots + 2*k3) = "
+            f"{cfg.dt * worst:.3g} >= 1: forward Euler may lose accuracy or stability on a dense "
+            "graph (lambda_max(L) near N)"
+        )
+    return out
+
+
 # --- loading ------------------------------------------------------------------------------------------
 
 
 def _coerce(key: str, f: dataclasses.Field, value: Any):
-    """Check a raw YAML/CLI value against the declared type; no silent conversions except int -> float."""
+    """Check a raw YAML/CLI value against the declared type; no silent conversions except int -> float
+    and the field's special words (``none`` for a cap that is off, ``auto``)."""
     typ = f.type if isinstance(f.type, str) else f.type.__name__
+    special = f.metadata.get("special", {})
+    if special and (value is None or isinstance(value, str)):
+        word = "none" if value is None else value.strip().lower()
+        if word in special:
+            return special[word]
+        raise ConfigError(f"{key} = {quote(value)}: must be a number or {next(iter(special))}")
     if typ == "bool":
         if not isinstance(value, bool):
-            raise ConfigError(f"{key} = {value!r}: must be true or false")
+            raise ConfigError(f"{key} = {quote(value)}: must be true or false")
         return value
     if typ == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and math.isfinite(value) and value.is_integer():
                 return int(value)
-            raise ConfigError(f"{key} = {value!r}: must be an integer")
+            raise ConfigError(f"{key} = {quote(value)}: must be an integer")
         return value
     if typ == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key} = {value!r}: must be a number")
+            raise ConfigError(f"{key} = {quote(value)}: must be a number")
         value = float(value)
-        if not math.isfinite(value):
+        if not math.isfinite(value) and _special_word(f.metadata, value) is None:
             raise ConfigError(f"{key} = {value}: must be a finite number")
         return value
     if typ == "str":
         if not isinstance(value, str):
-            raise ConfigError(f"{key} = {value!r}: must be a string")
+            raise ConfigError(f"{key} = {quote(value)}: must be a string")
         return value
     raise AssertionError(f"unhandled field type {typ} for {key}")  # pragma: no cover
 
 
 def _build(cls, data: Mapping[str, Any], prefix: str):
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{prefix.rstrip('.') or 'scenario'}: must be a mapping, got {data!r}")
+        where = prefix.rstrip(".") or "scenario"
+        raise ConfigError(f"{where}: must be a mapping, got {quote(data)}")
     known = {f.name: f for f in fields(cls)}
     for k in data:
         if k not in known:
-            raise ConfigError(f"{prefix}{k}: unknown key (allowed: {', '.join(sorted(known))})")
+            allowed = ", ".join(sorted(known))
+            raise ConfigError(f"{prefix}{quote(k)[1:-1]}: unknown key (allowed: {allowed})")
     kwargs = {}
     for name, value in data.items():
         f = known[name]
@@ -397,10 +585,28 @@ def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML as PyYAML reads it, plus exponents without a dot (1e12, 5E-4), which YAML 1.1 leaves as strings
-    but YAML 1.2 and every user read as numbers."""
+    """YAML as PyYAML's safe loader reads it, plus exponents without a dot (1e12, 5E-4), which YAML 1.1
+    leaves as strings but YAML 1.2 and every user read as numbers, and minus duplicate keys, which it
+    would silently resolve to the last one."""
 
 
+def _mapping_without_duplicates(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            line = key_node.start_mark.line + 1
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {quote(key)} (line {line})", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_Loader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates
+)
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
@@ -429,13 +635,25 @@ def parse_set(item: str) -> tuple[str, Any]:
     return key, value
 
 
+SCENARIO_MAX_BYTES = 1 << 20  # a scenario is a few kB; anything this large is not one
+
+
 def read_scenario_text(path: str | Path) -> str:
+    """The text of a scenario file: a regular file of at most SCENARIO_MAX_BYTES, in UTF-8."""
+    where = f"scenario file {quote(str(path))}"
     try:
-        return Path(path).read_text()
+        with open(path, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise ConfigError(f"{where}: not a regular file")
+            data = fh.read(SCENARIO_MAX_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(
-            f"scenario file {str(path)!r}: cannot be read ({exc.strerror})"
-        ) from None
+        raise ConfigError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    if len(data) > SCENARIO_MAX_BYTES:
+        raise ConfigError(f"{where}: larger than {SCENARIO_MAX_BYTES >> 10} KiB, not a scenario")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{where}: not UTF-8 text (byte {exc.start})") from None
 
 
 def parse_scenario_text(text: str, origin: str = "scenario") -> dict:
@@ -444,9 +662,8 @@ def parse_scenario_text(text: str, origin: str = "scenario") -> dict:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(
-            f"{origin}: not valid YAML{where} ({getattr(exc, 'problem', exc)})"
-        ) from None
+        problem = str(getattr(exc, "problem", None) or exc)[:120]
+        raise ConfigError(f"{quote(origin)[1:-1]}: not valid YAML{where} ({problem})") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -1,4 +1,4 @@
-"""Run metrics shared by the batch simulator, the reference and (later) the monitor's records."""
+"""Run metrics shared by the batch simulator, the reference and the summaries of recordings."""
 
 from __future__ import annotations
 
@@ -54,58 +54,36 @@ def hf_ratio_from_fft(u: np.ndarray, dt: float, cutoff: float = HF_CUTOFF_HZ) ->
     in the total). Every channel (robot, axis) contributes its own power."""
     n = u.shape[0]
     _, spec = power_spectrum(u, dt)
-    k = low_bins(n, dt, cutoff)
-    low = spec[0] + 2.0 * spec[1 : k + 1].sum()
-    if k == n // 2 and n % 2 == 0 and k > 0:
-        low -= spec[k]  # the Nyquist bin has no mirror
+    low = float(_low_power(spec, n, low_bins(n, dt, cutoff)))
     total = n * float(np.sum(u * u))
     return float("nan") if total <= 0.0 else float(max(0.0, 1.0 - low / total))
 
 
-class StreamingHF:
-    """The same ratio as ``hf_ratio_from_fft``, accumulated block by block without storing the series:
-    only the DFT bins at or below the cutoff are needed (Parseval gives the total)."""
+def _low_power(power: np.ndarray, n: int, k: int) -> np.ndarray:
+    """Power at or below bin k of a length-n record from the one-sided bins 0..k (last axis)."""
+    low = power[..., 0] + 2.0 * power[..., 1 : k + 1].sum(axis=-1)
+    if k == n // 2 and n % 2 == 0 and k > 0:
+        low = low - power[..., k]  # the Nyquist bin has no mirror
+    return low
 
-    def __init__(
-        self, steps: int, dt: float, shape: tuple, block: int = 256, cutoff: float = HF_CUTOFF_HZ
-    ):
-        self.n = steps
-        self.k = low_bins(steps, dt, cutoff)
-        self.block = block
-        self.re = np.zeros((int(np.prod(shape)), self.k + 1))
-        self.im = np.zeros_like(self.re)
-        self.energy = np.zeros(int(np.prod(shape)))
-        self.shape = shape
-        self.buf = np.zeros((block, int(np.prod(shape))))
-        self.fill = 0
-        self.t0 = 0
 
-    def add(self, u: np.ndarray) -> None:
-        self.buf[self.fill] = u.reshape(-1)
-        self.fill += 1
-        if self.fill == self.block:
-            self._flush()
+def hf_ratio_from_bins(re, im, energy, steps: int, dt: float) -> np.ndarray:
+    """``hf_ratio_from_fft`` per run from accumulated DFT bins: ``re, im (R, N, 2, B)`` of bins
+    0..B-1 (B - 1 = low_bins), ``energy (R, N, 2)`` the sum of squares (Parseval gives the total)."""
+    k = re.shape[-1] - 1
+    low = _low_power(re**2 + im**2, steps, k).reshape(len(re), -1).sum(axis=1)
+    total = steps * energy.reshape(len(energy), -1).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0.0, np.maximum(0.0, 1.0 - low / total), np.nan)
 
-    def _flush(self) -> None:
-        if not self.fill:
-            return
-        t = self.t0 + np.arange(self.fill)
-        ang = 2.0 * np.pi * np.outer(t, np.arange(self.k + 1)) / self.n
-        chunk = self.buf[: self.fill]
-        self.re += chunk.T @ np.cos(ang)
-        self.im -= chunk.T @ np.sin(ang)
-        self.energy += np.einsum("ti,ti->i", chunk, chunk)
-        self.t0 += self.fill
-        self.fill = 0
 
-    def ratio(self, axes_per_run: int) -> np.ndarray:
-        """Ratio per leading group of ``axes_per_run`` channels (e.g. N robots x 2 axes per run)."""
-        self._flush()
-        power = self.re**2 + self.im**2
-        low = power[:, 0] + 2.0 * power[:, 1:].sum(axis=1)
-        if self.k == self.n // 2 and self.n % 2 == 0 and self.k > 0:
-            low -= power[:, self.k]
-        low = low.reshape(-1, axes_per_run).sum(axis=1)
-        total = self.n * self.energy.reshape(-1, axes_per_run).sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(total > 0.0, np.maximum(0.0, 1.0 - low / total), np.nan)
+def p_disconnect(runs: list[dict]) -> dict:
+    """P(disconnect) of run summaries with its 95 % Wilson interval. Diverged runs (non-finite state)
+    are no result: they are counted on their own and left out of the proportion."""
+    diverged = sum(bool(r.get("diverged")) for r in runs)
+    valid = [r for r in runs if not r.get("diverged")]
+    n = len(valid)
+    k = sum(not r["connected"] for r in valid)
+    lo, hi = wilson_interval(k, n)
+    return dict(estimate=k / n if n else None, ci95=[lo, hi], disconnected=k, runs=n,
+                diverged=diverged)  # fmt: skip

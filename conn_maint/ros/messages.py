@@ -5,8 +5,10 @@ Radio packet (``/robot_<i>/packet``, sensor_msgs/JointState): header.frame_id = 
 (``seq`` = k).
 
 Inbox (``/robot_<i>/inbox``, sensor_msgs/JointState): header.frame_id = ``relay/<run_id>``, header.stamp =
-step k, name = ``robot_<j>/<field>`` for every neighbour j and INBOX_FIELDS, position = values; ``nu`` is
-the value as received through the channel, ``usable`` is 0 where the receiver's policy drops the link.
+step k, name = ``robot_<j>/<field>`` for every neighbour j in range and INBOX_FIELDS, position = values;
+``arrived`` is 1 where j's nu came through and 0 where the radio lost it, ``nu`` is the value as received
+(noise included; 0 where lost). The relay is the radio only: what a robot makes of a lost value is its
+receiver policy's business (``core.receivers``).
 
 The run id (random per mission, chosen by the supervisor) lets a node tell its own run's radio traffic from
 a recording played back into the domain or another run sharing it; it is not a secret (see README,
@@ -34,7 +36,8 @@ from std_msgs.msg import Float64
 from ..recording import cdr
 
 PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2")
-INBOX_FIELDS = ("seq", "nu", "usable", "z1", "z2", "w1", "w2", "x", "y")
+INBOX_FIELDS = ("seq", "arrived", "nu", "z1", "z2", "w1", "w2", "x", "y")
+INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
 FRAME = "map"
 
 

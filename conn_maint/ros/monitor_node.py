@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
+from .. import warmup
 from ..core import graph, scenario
 from ..recording import bag, cdr, health
 from . import graph_topics as gt
@@ -66,6 +67,9 @@ def numbers(msg) -> list[float]:
 class MonitorNode(LockstepNode):
     def __init__(self):
         super().__init__("monitor")
+        warmup.warm_up_world(
+            self.cfg
+        )  # compiled code loaded (or compiled) before ready, not mid-step
         self.declare_parameter("out", "run.mcap")
         path = self.get_parameter("out").value
         cfg = self.cfg

@@ -1,6 +1,7 @@
-"""relay: the radio. Knows the true positions, decides who hears whom (distance <= R), applies the
-scenario's disturbance model to the nu values, and delivers to each robot the packets of its current
-neighbours, with their true positions and clean consensus variables.
+"""relay: the radio. Knows the true positions, decides who hears whom (distance <= R), whether each nu
+value arrives and how corrupted (``core.channel``), and delivers to each robot the packets of its
+current neighbours, with their true positions and clean consensus variables. A lost nu is flagged
+(``arrived`` 0), never replaced: the robot's receiver policy decides what to make of it.
 
 Draws come from ``core.channel`` keyed by (seed, step, sender[, receiver]), so they equal the batch
 simulator's whatever the order in which packets arrive. A robot the world declared failed
@@ -16,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import JointState
 
+from .. import warmup
 from ..core import channel, graph
 from ..recording import health
 from . import graph_topics as gt
@@ -28,13 +30,16 @@ NEVER = np.iinfo(np.int64).max
 class RelayNode(LockstepNode):
     def __init__(self):
         super().__init__("relay")
+        warmup.warm_up_relay(
+            self.cfg
+        )  # compiled code loaded (or compiled) before ready, not mid-step
         cfg, n = self.cfg, self.cfg.robots
         self.n = n
-        self.key = channel.run_key(cfg.seed)
+        self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
+        self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
         self.receivers = (
             np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
         )
-        self.held = np.full((n, n), cfg.channel.default_value)
         self.next = 0  # the step being gathered: lockstep never has two in flight at the relay
         self.poses: np.ndarray | None = None
         self.packets: dict[int, np.ndarray] = {}
@@ -51,7 +56,7 @@ class RelayNode(LockstepNode):
             self.create_subscription(
                 JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO
             )
-        self.counts = dict(delivered=0, failed=0, dropped=0, dds_lost=0)
+        self.counts = dict(delivered=0, lost=0, dds_lost=0)
         self.waiting_since = None
         self.create_timer(0.1, self._radio_deadline, clock=self.steady)
 
@@ -127,50 +132,28 @@ class RelayNode(LockstepNode):
         p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
         self.next = k + 1
         present = np.array([j in got and j in members for j in range(self.n)])
-        vals = np.stack(
-            [got.get(j, np.zeros(5)) for j in range(self.n)]
-        )  # (n, [nu, z1, z2, w1, w2])
-        nu = vals[:, 0]
-        ch = self.cfg.channel
-        a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2)
-        in_range = (a > 0.0) & present[None, :]  # a lost packet (or a failed robot) reaches nobody
-        if ch.p_fail > 0.0 or ch.noise_var > 0.0:
-            u, g = channel.draws(self.key, k, np.arange(self.n)[None, :], self.receivers)
-            recv, usable, held_next = channel.receive(
-                np.broadcast_to(nu[None, :], (self.n, self.n)),
-                u,
-                g,
-                self.held,
-                ch.p_fail,
-                ch.noise_var,
-                ch.policy,
-                ch.default_value,
-            )
-            recv = np.broadcast_to(recv, (self.n, self.n))
-            usable = np.broadcast_to(usable, (self.n, self.n))
-            if ch.policy == "hold":
-                self.held = np.where(in_range, held_next, self.held)
-            failed = np.broadcast_to(u < ch.p_fail, (self.n, self.n))
-            self.counts["failed"] += int(np.sum(failed & in_range))
-            self.counts["dropped"] += int(np.sum(~usable & in_range))
-        else:
-            recv = np.broadcast_to(nu[None, :], (self.n, self.n))
-            usable = np.ones((self.n, self.n), dtype=bool)
+        vals = np.stack([got.get(j, np.zeros(5)) for j in range(self.n)])  # nu, z1, z2, w1, w2
+        in_range = graph.in_range(p, self.cfg.radio.range, self.cfg.sigma2) & present[None, :]
+        arrived, value = self._transmit(k, vals[:, 0], in_range)
         if self.diagnostics_due(k):
             self.publish_diagnostics(k, **self.counts)
         for i in members:
             nb = np.nonzero(in_range[i])[0]
-            rows = np.column_stack(
-                [
-                    np.full(len(nb), float(k)),
-                    recv[i, nb],
-                    usable[i, nb].astype(float),
-                    vals[nb, 1:5],
-                    p[nb],
-                ]
-            )
+            rows = np.column_stack([np.full(len(nb), float(k)), arrived[i, nb], value[i, nb],
+                                    vals[nb, 1:5], p[nb]])  # fmt: skip
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
+
+    def _transmit(self, k: int, nu: np.ndarray, in_range: np.ndarray):
+        """(arrived, value as received) per (receiver, sender) link of step k, from
+        ``core.channel.deliver``, the batch simulator's radio; a lost value is sent as 0, flagged."""
+        ch, n = self.cfg.channel, self.n
+        arrived = np.zeros((n, n), np.bool_)
+        value, noise = np.zeros((n, n)), np.zeros((n, n))
+        channel.deliver(*self.key, k, np.ascontiguousarray(nu), in_range.astype(float),
+                        ch.scope == "link", ch.p_fail, self.noise_sd, arrived, value, noise)  # fmt: skip
+        self.counts["lost"] += int(np.sum(in_range & ~arrived))
+        return arrived.astype(float), np.where(arrived, value, 0.0)
 
     def finish(self) -> None:
         print(f"relay: {self.counts}; rejected {self.rejected_so_far()}", flush=True)

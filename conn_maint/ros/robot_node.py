@@ -1,8 +1,11 @@
-"""robot_<i>: one robot. Holds its nu, z, w and low-pass filter state; sees only its own pose, the
-obstacles the world says it senses, and the inbox the relay delivers.
+"""robot_<i>: one robot. Holds its nu, z, w and low-pass filter state and its receiver policy's state
+per link; sees only its own pose, the obstacles the world says it senses, and the inbox the relay
+delivers.
 
-Per step k, once pose(k), obstacles(k) and inbox(k) are in: ``core.controller.law`` on its own row
-(the function the batch simulator calls for the whole team) -> publish cmd_vel(k), lambda2_estimate(k),
+Per step k, once pose(k), obstacles(k) and inbox(k) are in: its receiver policy
+(``core.receivers.receive``) turns what arrived into the nu values it uses, then ``core.law.robot_law``
+on its own row (the function the batch kernel calls for every robot) -> publish cmd_vel(k),
+lambda2_estimate(k),
 u_c(k), u_c_filtered(k) -> forward-Euler update of nu, z, w -> publish its radio packet for step k+1.
 Sending packet(k+1) in the same callback as cmd_vel(k) keeps the radio off the world's critical path.
 """
@@ -16,7 +19,8 @@ from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ..core import controller, estimator, scenario
+from .. import warmup
+from ..core import channel, law, receivers, scenario
 from . import messages, params, qos
 from .node_base import LockstepNode, run
 
@@ -24,14 +28,23 @@ from .node_base import LockstepNode, run
 class RobotNode(LockstepNode):
     def __init__(self):
         super().__init__("robot")
+        warmup.warm_up_robot(
+            self.cfg
+        )  # compiled code loaded (or compiled) before ready, not mid-step
         cfg = self.cfg
         self.i = params.declare_robot_id(self, cfg)
         sc = scenario.generate(cfg)
         self.offsets = sc.offsets  # the formation is common knowledge
-        self.prm = controller.LawParams.from_config(cfg)
-        nu, z, w = estimator.initial_state(sc.nu0[self.i : self.i + 1])
-        self.nu, self.z, self.w = nu, z, w
-        self.uf = np.zeros((1, 2))
+        self.prm = law.LawParams.from_config(cfg)
+        self.rp = receivers.ReceiverParams.from_config(cfg)
+        nu, z, w = law.initial_state(cfg, sc.nu0[self.i : self.i + 1])
+        self.row = law.Row(sc.positions[self.i : self.i + 1].copy(), nu, z, w, np.zeros((1, 2)),
+                           sc.offsets[self.i : self.i + 1].copy())  # fmt: skip
+        self.links = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
+        receivers.reset_all(self.rp, self.links)
+        self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
+        self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
+        self.received = dict(lost=0, substituted=0, dropped=0)
         self.k = 0
         self.pose: dict[int, np.ndarray] = {}
         self.sensed: dict[int, np.ndarray] = {}
@@ -62,10 +75,9 @@ class RobotNode(LockstepNode):
         self._send_packet()
 
     def _send_packet(self) -> None:
+        r = self.row
         self.packet_pub.publish(
-            messages.packet(
-                self.i, self.k, self.dt_ns, self.nu[0], self.z[0], self.w[0], self.run_id
-            )
+            messages.packet(self.i, self.k, self.dt_ns, r.nu[0], r.z[0], r.w[0], self.run_id)
         )
 
     def _current_step(self, k: int, store: dict) -> int:
@@ -133,46 +145,45 @@ class RobotNode(LockstepNode):
         if k > self.cfg.steps or k not in self.pose or k not in self.sensed or k not in self.inbox:
             return
         self.pose_since = None
-        p = self.pose.pop(k)[None]
-        sensed = self.sensed.pop(k)[None]
+        self.row.p[0] = self.pose.pop(k)
+        sensed = self.sensed.pop(k)
         senders, rows = self.inbox.pop(k)
-        f = {name: j for j, name in enumerate(messages.INBOX_FIELDS)}
-        nu_recv = rows[:, f["nu"]][None]
-        usable = (rows[:, f["usable"]] > 0.5)[None]
-        z_nb = rows[:, [f["z1"], f["z2"]]][None]
-        w_nb = rows[:, [f["w1"], f["w2"]]][None]
-        p_nb = rows[:, [f["x"], f["y"]]][None]
-        out = controller.law(
-            self.prm,
-            p,
-            p_nb,
-            self.nu,
-            self.z,
-            self.w,
-            nu_recv,
-            usable,
-            z_nb,
-            w_nb,
-            self.offsets[self.i : self.i + 1],
-            self.offsets[senders][None],
-            sensed,
-            self.uf,
-        )
+        out = law.row_law(self.prm, self.row, self._apply_policy(k, senders, rows), sensed)
         dt_ns = self.dt_ns
         if self.diagnostics_due(k):
-            self.publish_diagnostics(k, lost_inboxes=self.lost_inboxes)
-        self.cmd_pub.publish(messages.twist(k, dt_ns, out.velocity[0]))
-        self.est_pub.publish(messages.scalar(out.lam_est[0]))
-        self.uc_pub.publish(messages.vector(k, dt_ns, out.u_c[0]))
-        self.ucf_pub.publish(messages.vector(k, dt_ns, out.uf[0]))
-        dt = self.cfg.dt
-        self.nu = self.nu + dt * out.nu_dot
-        self.z = self.z + dt * out.z_dot
-        self.w = self.w + dt * out.w_dot
-        self.uf = out.uf
+            self.publish_diagnostics(k, lost_inboxes=self.lost_inboxes, **self.received)
+        self.cmd_pub.publish(messages.twist(k, dt_ns, out[[law.V_X, law.V_Y]]))
+        self.est_pub.publish(messages.scalar(out[law.LAM]))
+        self.uc_pub.publish(messages.vector(k, dt_ns, out[[law.UC_X, law.UC_Y]]))
+        self.ucf_pub.publish(messages.vector(k, dt_ns, out[[law.UF_X, law.UF_Y]]))
+        r = self.row
+        law.euler_step(0, r.p, r.nu, r.z, r.w, r.uf, out[None], self.cfg.dt)
         self.k += 1
         if self.k <= self.cfg.steps:
             self._send_packet()
+
+    def _apply_policy(self, k: int, senders: np.ndarray, rows: np.ndarray) -> law.Inbox:
+        """The receiver policy on what the radio delivered; counts what was lost, substituted and
+        dropped (/diagnostics)."""
+        f = messages.INBOX_FIELD_INDEX
+        ch = self.cfg.channel
+        rx = channel.receiver_word(ch.scope == "link", self.i)
+        nu = np.zeros(len(senders))
+        usable = np.zeros(len(senders), np.bool_)
+        for q, j in enumerate(senders):
+            arrived = rows[q, f["arrived"]] > 0.5
+            noise = 0.0 if arrived else channel.link_noise(*self.key, k, int(j), rx, self.noise_sd)
+            nu[q], usable[q] = receivers.receive(self.rp, self.links, 0, int(j), arrived,
+                                                 rows[q, f["nu"]], noise, ch.noise_var)  # fmt: skip
+            if not arrived:
+                self.received["lost"] += 1
+                self.received["substituted" if usable[q] else "dropped"] += 1
+        return law.Inbox(
+            p=np.ascontiguousarray(rows[:, [f["x"], f["y"]]]),
+            z=np.ascontiguousarray(rows[:, [f["z1"], f["z2"]]]),
+            w=np.ascontiguousarray(rows[:, [f["w1"], f["w2"]]]),
+            off=np.ascontiguousarray(self.offsets[senders]), nu=nu, usable=usable,
+        )  # fmt: skip
 
     def finish(self) -> None:
         print(

@@ -22,20 +22,30 @@ from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ..core import control, scenario
+from .. import warmup
+from ..core import law, scenario
 from ..recording import health
 from . import diagnostics, messages, qos
 from . import graph_topics as gt
 from .node_base import LockstepNode, run
 
 
+# [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
+# counts whatever the rounding of the distance test (the law adds exact zeros for the others)
+SENSE_MARGIN = 1e-6
+
+
 class WorldNode(LockstepNode):
     def __init__(self):
         super().__init__("world")
+        warmup.warm_up_world(
+            self.cfg
+        )  # compiled code loaded (or compiled) before ready, not mid-step
         cfg = self.cfg
         sc = scenario.generate(cfg)
         self.p = sc.positions.copy()
-        self.obstacles = sc.obstacles
+        self.obstacles = np.ascontiguousarray(sc.obstacles, dtype=float).reshape(-1, 2)
+        self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
         self.n = cfg.robots
         self.k = 0
         self.cmds: dict[int, dict[int, np.ndarray]] = {}
@@ -89,12 +99,11 @@ class WorldNode(LockstepNode):
             self.publish_diagnostics(k, robots_alive=int(self.alive.sum()))
         self.clock_pub.publish(Clock(clock=messages.step_time(k, dt_ns)))
         self.poses_pub.publish(messages.pose_array(k, dt_ns, self.p))
-        sensed = control.obstacle_candidates(
-            self.p, self.obstacles, self.cfg.obstacles.sensing_radius
-        )
+        radius = self.cfg.obstacles.sensing_radius + SENSE_MARGIN
         for i in np.nonzero(self.alive)[0]:
             self.pose_pubs[i].publish(messages.pose_stamped(k, dt_ns, self.p[i]))
-            real = sensed[i][sensed[i, :, 0] < control.FAR_AWAY]
+            count = law.sense_obstacles(*self.p[i], self.obstacles, radius, self._cand, 0)
+            real = self.obstacles[self._cand[0, :count]]
             self.obst_pubs[i].publish(self._obstacles_msg(i, k, real))
         self._last_progress = self.steady.now()
 

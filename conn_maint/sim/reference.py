@@ -1,8 +1,10 @@
 """Slow, obviously-correct reference: one run, plain Python loops over robots and neighbours.
 
-Written from the equations (DESIGN.md section 2) with ``math`` on floats, independently of ``core``'s
-vectorised functions; it shares only the scenario generator and the configuration. Its Philox is a
-scalar implementation on Python ints. Tests hold the batch simulator to this to 1e-12.
+Written from the equations (docs/PARAMETERS.md) with ``math`` on floats, independently of the
+compiled ``core`` functions; it shares only the scenario generator and the configuration. Its
+Philox is a scalar implementation on Python ints, each receiver policy is written out here again,
+and lambda2 is numpy's eigvalsh of the whole Laplacian at every step. Tests hold the batch simulator
+to this to 1e-12. It is deliberately naive: one long function, read top to bottom.
 """
 
 from __future__ import annotations
@@ -53,17 +55,75 @@ def _cap(v, limit):
     return [v[0] * limit / n, v[1] * limit / n] if n > limit else list(v)
 
 
+def _weight(pi, pj, R, s2):
+    d2 = (pi[0] - pj[0]) ** 2 + (pi[1] - pj[1]) ** 2
+    return math.exp(-d2 / (2 * s2)) if 0.0 < d2 <= R * R else 0.0
+
+
 def _lambda2(pos, R, s2):
     n = len(pos)
     lap = np.zeros((n, n))
     for i in range(n):
         for j in range(n):
             if i != j:
-                d2 = (pos[i][0] - pos[j][0]) ** 2 + (pos[i][1] - pos[j][1]) ** 2
-                if 0.0 < d2 <= R * R:
-                    lap[i, j] = -math.exp(-d2 / (2 * s2))
+                lap[i, j] = -_weight(pos[i], pos[j], R, s2)
         lap[i, i] = -lap[i].sum()
     return float(np.linalg.eigvalsh(lap)[1])
+
+
+class _Link:
+    """A receiver's memory of one sender, for the policies that keep one."""
+
+    def __init__(self, default_value):
+        self.held = default_value  # hold
+        self.started = False  # lqe
+        self.x = self.v = self.p11 = self.p12 = self.p22 = 0.0
+
+
+def _receive(rc, link, arrived, value, noise, eta, tick):
+    """(value used, usable) of one link under the receiver policy ``rc.policy``."""
+    if rc.policy == "paper":
+        return (value if arrived else rc.default_value + noise), True
+    if rc.policy == "hold":
+        if arrived:
+            link.held = value
+        return link.held, True
+    if rc.policy == "drop":
+        return value, arrived
+    # lqe: Kalman filter of the neighbour's nu, predicted every tick, updated on arrival
+    r = (
+        eta
+        if rc.lqe_r == "auto" or (isinstance(rc.lqe_r, float) and math.isnan(rc.lqe_r))
+        else rc.lqe_r
+    )
+    cv = rc.lqe_model == "constant_velocity"
+    q = rc.lqe_q
+    if link.started:
+        if cv:
+            p11, p12, p22 = link.p11, link.p12, link.p22
+            link.x = link.x + tick * link.v
+            link.p11 = p11 + 2 * tick * p12 + tick * tick * p22 + q * tick**3 / 3
+            link.p12 = p12 + tick * p22 + q * tick * tick / 2
+            link.p22 = p22 + q * tick
+        else:
+            link.p11 = link.p11 + q * tick
+    if arrived:
+        if not link.started:
+            link.started = True
+            link.x, link.v, link.p11, link.p12 = value, 0.0, r, 0.0
+            link.p22 = rc.lqe_v0 if cv else 0.0
+        else:
+            s = link.p11 + r
+            g1 = link.p11 / s if s > 0 else 1.0
+            g2 = link.p12 / s if s > 0 else 0.0
+            e = value - link.x
+            p11, p12, p22 = link.p11, link.p12, link.p22
+            link.x += g1 * e
+            link.v += g2 * e
+            link.p11 = (1 - g1) * p11
+            link.p12 = (1 - g1) * p12
+            link.p22 = p22 - g2 * p12
+    return link.x, link.started
 
 
 def simulate(cfg, seed):
@@ -71,42 +131,46 @@ def simulate(cfg, seed):
     sc = scenario.generate(cfg, seed)
     n, dt, steps = cfg.robots, cfg.dt, cfg.steps
     R, s2 = cfg.radio.range, cfg.sigma2
-    e, c, ch, ob = cfg.estimator, cfg.control, cfg.channel, cfg.obstacles
+    e, c, ch, rc, ob = cfg.estimator, cfg.control, cfg.channel, cfg.receiver, cfg.obstacles
+    period = max(1, round(cfg.radio.period / dt)) if cfg.radio.period > 0 else 1
+    tick = period * dt
     alpha = 1.0 - math.exp(-c.lowpass_bandwidth * dt) if c.lowpass else 1.0
     key = channel_key(seed)
     pos = [list(map(float, p)) for p in sc.positions]
     off = [list(map(float, o)) for o in sc.offsets]
     obst = [list(map(float, o)) for o in sc.obstacles]
     nu = [float(v) for v in sc.nu0]
-    z = [[v, v * v] for v in nu]
+    if e.init == "common":
+        z = [[0.0, 1.0 - e.k2 * e.lambda_init / e.k3] for _ in nu]
+    else:
+        z = [[v, v * v] for v in nu]
     w = [[0.0, 0.0] for _ in range(n)]
     uf = [[0.0, 0.0] for _ in range(n)]
-    held = [[ch.default_value] * n for _ in range(n)]
-    disturbed = ch.p_fail > 0 or ch.noise_var > 0
+    links = [[_Link(rc.default_value) for _ in range(n)] for _ in range(n)]
+    inbox = [
+        [] for _ in range(n)
+    ]  # per receiver: (sender, p_j, nu'_j, usable, z_j, w_j) of the tick
     x_cap = math.asinh(1.0 / math.sqrt(c.gain_cap))
     tr = dict(positions=[], lambda2=[], estimates=[], u_c=[], u_c_filtered=[])
+    diverged_at = None
 
     for k in range(steps):
-        # what each receiver i gets from each sender j this step
-        recv = [[0.0] * n for _ in range(n)]
-        usable = [[True] * n for _ in range(n)]
-        for i in range(n):
-            for j in range(n):
-                if i == j:
-                    continue
-                if not disturbed:
-                    recv[i][j] = nu[j]
-                    continue
-                u, g = draw(key, k, j, i if ch.scope == "link" else 0xFFFFFFFF)
-                noise = math.sqrt(ch.noise_var) * g
-                failed = u < ch.p_fail
-                if ch.policy == "default":
-                    recv[i][j] = (ch.default_value if failed else nu[j]) + noise
-                elif ch.policy == "hold":
-                    recv[i][j] = held[i][j] if failed else nu[j] + noise
-                else:
-                    recv[i][j] = nu[j] + noise
-                    usable[i][j] = not failed
+        if k % period == 0:  # radio tick: who hears whom, what arrives, what the receiver uses
+            for i in range(n):
+                inbox[i] = []
+                for j in range(n):
+                    if j == i or _weight(pos[i], pos[j], R, s2) == 0.0:
+                        continue
+                    arrived, value, noise = True, nu[j], 0.0
+                    if ch.p_fail > 0 or ch.noise_var > 0:
+                        u, g = draw(key, k, j, i if ch.scope == "link" else 0xFFFFFFFF)
+                        noise = math.sqrt(ch.noise_var) * g if ch.noise_var > 0 else 0.0
+                        arrived = not (u < ch.p_fail)
+                        value = nu[j] + noise
+                    used, usable = _receive(
+                        rc, links[i][j], arrived, value, noise, ch.noise_var, tick
+                    )
+                    inbox[i].append((j, list(pos[j]), used, usable, list(z[j]), list(w[j])))
         new = []
         for i in range(n):
             lam = (e.k3 / e.k2) * (1.0 - z[i][1])
@@ -117,22 +181,17 @@ def simulate(cfg, seed):
             uform = [0.0, 0.0]
             lam_hat = max(lam, c.bias_k * c.epsilon)
             gbias = _csch2(lam_hat - c.epsilon)
-            for j in range(n):
-                if j == i:
+            for j, pj, nu_j, usable, zj, wj in inbox[i]:
+                a = _weight(pos[i], pj, R, s2)
+                if a == 0.0:
                     continue
-                dx, dy = pos[i][0] - pos[j][0], pos[i][1] - pos[j][1]
-                d2 = dx * dx + dy * dy
-                if not (0.0 < d2 <= R * R):
-                    continue
-                a = math.exp(-d2 / (2 * s2))
-                if ch.policy == "hold" and disturbed:
-                    held[i][j] = recv[i][j]
-                a_nu = a if usable[i][j] else 0.0
-                dnu = nu[i] - recv[i][j]
+                dx, dy = pos[i][0] - pj[0], pos[i][1] - pj[1]
+                a_nu = a if usable else 0.0
+                dnu = nu[i] - nu_j
                 lap_nu += a_nu * dnu
                 for q in range(2):
-                    lap_z[q] += a * (z[i][q] - z[j][q])
-                    lap_w[q] += a * (w[i][q] - w[j][q])
+                    lap_z[q] += a * (z[i][q] - zj[q])
+                    lap_w[q] += a * (w[i][q] - wj[q])
                 pull[0] += a_nu * dnu * dnu * dx
                 pull[1] += a_nu * dnu * dnu * dy
                 abar = c.kappa * gbias * dnu * dnu * a_nu / s2
@@ -172,19 +231,28 @@ def simulate(cfg, seed):
         tr["estimates"].append([x[0] for x in new])
         tr["u_c"].append([x[1] for x in new])
         tr["u_c_filtered"].append([x[2] for x in new])
-        for i, (lam, uc, ufn, ud, nu_dot, z_dot, w_dot) in enumerate(new):
+        for i, (_, _, ufn, ud, nu_dot, z_dot, w_dot) in enumerate(new):
             pos[i] = [pos[i][q] + dt * (ufn[q] + ud[q]) for q in range(2)]
             nu[i] = nu[i] + dt * nu_dot
             z[i] = [z[i][q] + dt * z_dot[q] for q in range(2)]
             w[i] = [w[i][q] + dt * w_dot[q] for q in range(2)]
             uf[i] = ufn
+        values = [v for i in range(n) for v in (*pos[i], nu[i], *z[i], *w[i], *uf[i])]
+        if not all(math.isfinite(v) for v in values):
+            diverged_at = (k + 1) * dt
+            break
 
     trace = {k: np.asarray(v) for k, v in tr.items()}
+    if diverged_at is not None:
+        out = dict(seed=int(seed), diverged=True, t_diverged=diverged_at, connected=None)
+        return out, trace
     l2 = np.append(trace["lambda2"], _lambda2(pos, R, s2))
     bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
     final_est = [(e.k3 / e.k2) * (1.0 - z[i][1]) for i in range(n)]
     out = dict(
         seed=int(seed),
+        diverged=False,
+        t_diverged=None,
         connected=len(bad) == 0,
         min_lambda2=float(l2.min()),
         t_disconnect=float(bad[0] * dt) if len(bad) else None,

@@ -1,0 +1,345 @@
+"""The batch simulator's compiled kernel: every run's whole time loop, runs in parallel (numba prange).
+
+Per run and step k (t_k = k dt), with M = the radio period in steps:
+1. the weights of the true positions p_k (also the monitor's);
+2. at a radio tick (k % M == 0): for each receiver i and each sender j in range, the radio
+   (``core.channel.transmit``) decides whether nu_j arrived and how corrupted, and i's receiver policy
+   (``core.receivers.receive``) decides the value it uses; i keeps that and j's position, z, w and
+   formation target until the next tick (zero-order hold);
+3. every robot's law (``core.law.robot_law``) on its own current state and what it holds;
+4. the true lambda2 (``core.spectrum.track_lambda2``), the metrics, the recorded runs' trace;
+5. forward Euler for every robot (``core.law.euler_step``); a run whose state is no longer finite stops
+   there and is marked diverged.
+At k = steps the law is evaluated once more without integrating, so a recording ends with the final
+state, as the distributed system's does (robots answer that step too).
+
+The state lives in named tuples of arrays with a leading run axis, so a kernel call advances steps
+[k0, k1) and the next call resumes (progress, interrupts).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core import channel, law, receivers, spectrum
+from ..core.jit import jit, parallel_jit, prange
+
+NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if one was < 0 this long before
+
+
+class Team(NamedTuple):
+    p: np.ndarray  # (R, N, 2) positions [m]
+    nu: np.ndarray  # (R, N)
+    z: np.ndarray  # (R, N, 2) consensus estimates of Ave(nu), Ave(nu^2)
+    w: np.ndarray  # (R, N, 2) PI integral states
+    uf: np.ndarray  # (R, N, 2) low-pass filter state (applied u^c)
+    off: np.ndarray  # (R, N, 2) formation targets [m]
+
+
+class Links(NamedTuple):
+    """What each receiver holds from the last radio tick, slot q < count[r, i] for sender[r, i, q].
+
+    Position, z and w of every robot are held once per run as of the tick (``p``, ``z``, ``w``); with a
+    radio tick every step they are the team's own arrays and not copied."""
+
+    count: np.ndarray  # (R, N)
+    sender: np.ndarray  # (R, N, N)
+    nu: np.ndarray  # (R, N, N) nu' as the policy made it
+    usable: np.ndarray  # (R, N, N) bool
+    p: np.ndarray  # (R, N, 2) the team's positions at the last tick
+    z: np.ndarray  # (R, N, 2)
+    w: np.ndarray  # (R, N, 2)
+    state: np.ndarray  # (R, N, N, STATE_WIDTH) receiver policy state per (receiver, sender)
+
+
+class Radio(NamedTuple):
+    key0: np.ndarray  # (R,) uint64 channel key words
+    key1: np.ndarray
+    p_fail: np.ndarray  # (R,)
+    noise_sd: np.ndarray  # (R,) sqrt(eta)
+    noise_var: np.ndarray  # (R,) eta
+    link_scope: bool
+    period: int  # M, steps between radio ticks
+
+
+class Sensing(NamedTuple):
+    """Per robot, the obstacles within sensing radius + reach of p_ref (exact while |p - p_ref| <= reach)."""
+
+    obst: np.ndarray  # (R, K, 2)
+    cand: np.ndarray  # (R, N, K) obstacle indices, ascending
+    count: np.ndarray  # (R, N)
+    p_ref: np.ndarray  # (R, N, 2)
+    reach: float
+
+
+class Monitor(NamedTuple):
+    x: np.ndarray  # (R, N-1) the tracked eigenvector (core.spectrum)
+    min: np.ndarray  # (R,) minimum true lambda2 so far
+    t_split: np.ndarray  # (R,) first time lambda2 <= CONNECTED_TOL; nan: never
+    solves: np.ndarray  # (R,) full eigensolves
+    tracked: np.ndarray  # (R,) steps tracked
+
+
+class Stats(NamedTuple):
+    re: np.ndarray  # (R, N, 2, B) DFT bins 0..B-1 of the raw u^c
+    im: np.ndarray
+    energy: np.ndarray  # (R, N, 2) sum of u^c^2
+    bins: (
+        np.ndarray
+    )  # (R, B) int64: (b k) mod steps, the twiddle index of bin b at the current step
+    cos_tab: np.ndarray  # (steps,) cos(2 pi m / steps)
+    sin_tab: np.ndarray
+    spread: np.ndarray  # (R,) sum over steps of the std over robots of the estimates
+    last_negative: np.ndarray  # (R,) [s] last time an estimate was < 0
+    negative_before_split: np.ndarray  # (R,) bool
+    t_diverged: np.ndarray  # (R,) nan: finite throughout
+    lambda2_final: np.ndarray  # (R,)
+    estimate_final: np.ndarray  # (R,) mean of the final estimates
+
+
+class Trace(NamedTuple):
+    slot: np.ndarray  # (R,) index into the arrays below, -1: not recorded
+    every: int
+    p: np.ndarray  # (S, T, N, 2)
+    lambda2: np.ndarray  # (S, T)
+    estimates: np.ndarray  # (S, T, N)
+    u_c: np.ndarray  # (S, T, N, 2)
+    u_c_filtered: np.ndarray  # (S, T, N, 2)
+
+
+@parallel_jit
+def advance(k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
+    """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final state)."""
+    for r in prange(team.nu.shape[0]):
+        _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace)
+
+
+@jit
+def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
+    """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
+    per-step helpers get plain arrays: a named tuple of arrays passed to a function, or a row sliced
+    per call, costs reference counting (atomic operations) that dominated the step."""
+    p, nu, z, w, uf, off = team.p[r], team.nu[r], team.z[r], team.w[r], team.uf[r], team.off[r]
+    nbrs, sender, nb_nu, nb_use = links.count[r], links.sender[r], links.nu[r], links.usable[r]
+    link_state = links.state[r]
+    held = radio.period > 1  # else the held values are the team's own of this step
+    src_p = links.p[r] if held else p
+    src_z = links.z[r] if held else z
+    src_w = links.w[r] if held else w
+    obst, cand, n_cand, p_ref = (
+        sensing.obst[r],
+        sensing.cand[r],
+        sensing.count[r],
+        sensing.p_ref[r],
+    )
+    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
+    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
+    re, im, energy, bins = stats.re[r], stats.im[r], stats.energy[r], stats.bins[r]
+    cos_tab, sin_tab = stats.cos_tab, stats.sin_tab
+    acc = np.zeros(4)  # spread, last_negative, negative_before_split, t_diverged
+    acc[0], acc[1] = stats.spread[r], stats.last_negative[r]
+    acc[2] = 1.0 if stats.negative_before_split[r] else 0.0
+    acc[3] = stats.t_diverged[r]
+    slot, every = trace.slot[r], trace.every
+    channel_run = (radio.key0[r], radio.key1[r], radio.p_fail[r], radio.noise_sd[r],
+                   radio.noise_var[r], radio.link_scope)  # fmt: skip
+    n = nu.shape[0]
+    a = np.zeros((n, n))
+    b = np.zeros((n - 1, n - 1))
+    work = np.zeros(n)
+    scratch_m = np.zeros((n - 1, n - 1))
+    scratch_y = np.zeros(n - 1)
+    out = np.zeros((n, law.OUT_LEN))
+    nb_a = np.zeros((n, n))
+    arrived = np.zeros((n, n), np.bool_)
+    value = np.zeros((n, n))
+    noise = np.zeros((n, n))
+    tw_c = np.zeros(bins.shape[0])
+    tw_s = np.zeros(bins.shape[0])
+    for k in range(k0, k1):
+        if not math.isnan(acc[3]):
+            break
+        spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
+        tick = k % radio.period == 0
+        if tick:
+            _radio_tick(k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state,
+                        arrived, value, noise)  # fmt: skip
+            if held:
+                src_p[:] = p
+                src_z[:] = z
+                src_w[:] = w
+        for i in range(n):
+            _refresh_sensing(i, p, obst, cand, n_cand, p_ref, prm.sensing_radius, sensing.reach)
+            _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a)
+            law.robot_law(prm, i, p, nu, z, w, uf, off, nbrs, sender, src_p, src_z, src_w, off,
+                          nb_a, nb_nu, nb_use, obst, cand, n_cand, out)  # fmt: skip
+        spectrum.deflated_laplacian(a, b, work)
+        intact = math.isnan(t_split[0])
+        recording = slot >= 0 and (k % every == 0 or k == steps)
+        l2 = math.nan
+        if intact:
+            l2 = _monitor_step(k, b, x, prm.dt, recording or k == steps, run_min, t_split, solves,
+                               tracked, scratch_m, scratch_y)  # fmt: skip
+        split_now = intact and not math.isnan(t_split[0])
+        _estimate_stats(k, steps, split_now, out, prm.dt, acc)
+        if recording:
+            if math.isnan(l2):
+                l2 = spectrum.smallest_eigenpair(b, scratch_y)
+            t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
+            _record(trace.p[slot, t], trace.lambda2[slot, t : t + 1], trace.estimates[slot, t],
+                    trace.u_c[slot, t], trace.u_c_filtered[slot, t], l2, p, out)  # fmt: skip
+        if k == steps:
+            if math.isnan(l2):
+                l2 = spectrum.smallest_eigenpair(b, scratch_y)
+            stats.lambda2_final[r] = l2
+            stats.estimate_final[r] = _mean_estimate(out)
+            break
+        _spectrum_bins(out, re, im, energy, bins, cos_tab, sin_tab, tw_c, tw_s)
+        for i in range(n):
+            law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
+        if not _finite(p, nu, z, w, uf):
+            acc[3] = (k + 1) * prm.dt
+    stats.spread[r], stats.last_negative[r] = acc[0], acc[1]
+    stats.negative_before_split[r] = acc[2] > 0.0
+    stats.t_diverged[r] = acc[3]
+
+
+@jit
+def _radio_tick(k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state, arrived, value,
+                noise):  # fmt: skip
+    """Each receiver's inbox of step k: the radio (``core.channel.deliver``) decides arrival and
+    corruption, the receiver's policy (``core.receivers.receive``) the value it uses."""
+    n = a.shape[0]
+    key0, key1, p_fail, noise_sd, noise_var, link_scope = channel_run
+    channel.deliver(key0, key1, k, nu, a, link_scope, p_fail, noise_sd, arrived, value, noise)
+    for i in range(n):
+        m = 0
+        for j in range(n):
+            if a[i, j] == 0.0:
+                continue
+            nb_nu[i, m], nb_use[i, m] = receivers.receive(
+                rp, link_state, i, j, arrived[i, j], value[i, j], noise[i, j], noise_var
+            )
+            sender[i, m] = j
+            m += 1
+        nbrs[i] = m
+
+
+@jit
+def _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a):
+    """a_ij of robot i's held neighbours: from the team's matrix at a tick (the same positions), else
+    from its own current position and the positions held since the tick."""
+    for q in range(nbrs[i]):
+        j = sender[i, q]
+        if tick:
+            nb_a[i, q] = a[i, j]
+        else:
+            nb_a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[j, 0], src_p[j, 1])
+
+
+@jit
+def _refresh_sensing(i, p, obst, cand, n_cand, p_ref, radius, reach):
+    """Rebuild robot i's obstacle candidates when it has moved more than ``reach`` since the last list."""
+    dx = p[i, 0] - p_ref[i, 0]
+    dy = p[i, 1] - p_ref[i, 1]
+    if n_cand[i] >= 0 and dx * dx + dy * dy <= reach * reach:
+        return
+    n_cand[i] = law.sense_obstacles(p[i, 0], p[i, 1], obst, radius + reach, cand, i)
+    p_ref[i, 0] = p[i, 0]
+    p_ref[i, 1] = p[i, 1]
+
+
+@jit
+def _monitor_step(k, b, x, dt, exact, run_min, t_split, solves, tracked, m, y):
+    """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
+    run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor a
+    split) and ``exact`` is not asked; a split is recorded at its first step."""
+    if not exact and run_min[0] < math.inf and spectrum.positive_definite(b, run_min[0], m):
+        return math.nan
+    l2, solved = spectrum.track_lambda2(b, x, m, y)
+    tracked[0] += 1
+    if solved:
+        solves[0] += 1
+    run_min[0] = min(run_min[0], l2)
+    if l2 <= spectrum.CONNECTED_TOL:
+        t_split[0] = k * dt
+    return l2
+
+
+@jit
+def _estimate_stats(k, steps, split_now, out, dt, acc):
+    """acc[0] += the std over robots of the estimates (steps < steps), acc[1] = the last time one was
+    negative, acc[2] = 1 if the split of this step followed such a time by NEGATIVE_WINDOW or less."""
+    n = out.shape[0]
+    mean = 0.0
+    lowest = math.inf
+    for i in range(n):
+        mean += out[i, law.LAM]
+        lowest = min(lowest, out[i, law.LAM])
+    mean /= n
+    if lowest < 0.0:
+        acc[1] = k * dt
+    if split_now and k * dt - acc[1] <= NEGATIVE_WINDOW:
+        acc[2] = 1.0
+    if k < steps:
+        var = 0.0
+        for i in range(n):
+            var += (out[i, law.LAM] - mean) ** 2
+        acc[0] += math.sqrt(var / n)
+
+
+@jit
+def _spectrum_bins(out, re, im, energy, bins, cos_tab, sin_tab, tw_c, tw_s):
+    """Add u^c of this step to the low DFT bins (X_b = sum_t u_t e^(-2 pi i b t / steps)) and the
+    energy; ``bins[b]`` is (b t) mod steps, the twiddle index of bin b at this step t."""
+    steps = cos_tab.shape[0]
+    nb = tw_c.shape[0]
+    for q in range(nb):
+        idx = bins[q]
+        tw_c[q] = cos_tab[idx]
+        tw_s[q] = sin_tab[idx]
+        idx += q
+        bins[q] = idx - steps if idx >= steps else idx
+    for i in range(out.shape[0]):
+        for c in range(2):
+            u = out[i, law.UC_X + c]
+            energy[i, c] += u * u
+            for q in range(nb):
+                re[i, c, q] += u * tw_c[q]
+                im[i, c, q] -= u * tw_s[q]
+
+
+@jit
+def _record(tr_p, tr_l2, tr_est, tr_uc, tr_uf, l2, p, out):
+    tr_l2[0] = l2
+    for i in range(out.shape[0]):
+        tr_est[i] = out[i, law.LAM]
+        for c in range(2):
+            tr_p[i, c] = p[i, c]
+            tr_uc[i, c] = out[i, law.UC_X + c]
+            tr_uf[i, c] = out[i, law.UF_X + c]
+
+
+@jit
+def _mean_estimate(out):
+    total = 0.0
+    for i in range(out.shape[0]):
+        total += out[i, law.LAM]
+    return total / out.shape[0]
+
+
+@jit
+def _finite(p, nu, z, w, uf):
+    """Every state value of a run is a finite number."""
+    for i in range(nu.shape[0]):
+        if not math.isfinite(nu[i]):
+            return False
+        for c in range(2):
+            if not (math.isfinite(p[i, c]) and math.isfinite(z[i, c]) and math.isfinite(w[i, c])):
+                return False
+            if not math.isfinite(uf[i, c]):
+                return False
+    return True
