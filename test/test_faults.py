@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from missions import alive, read_until, start_mission
 
+from conn_maint import files
 from conn_maint.core import config, graph
 from conn_maint.recording import bag, summary
 
@@ -35,14 +36,16 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, relia
     assert proc.returncode not in (0, None) and took < 20, err[-2000:]
     assert f"{victim} (pid {pids[victim]}) exit -9" in err  # says which node and how it ended
     assert not any(alive(p) for p in pids.values())
-    info = bag.read_run_info(out)
-    assert info["status"]["complete"] is True  # the monitor finalised the file on its way out
+    # the monitor finalised the file on its way out, apart from --out: the mission did not finish
+    assert not out.exists()
+    st = bag.read_run_info(files.partial_path(out))["status"]
+    assert st.verdict() == "incomplete" and not st["truncated"] and not st["corrupt"]
     reliability(
         f"{victim} killed with SIGKILL mid-mission",
         "the supervisor stops the mission within seconds, "
-        "says why, exits non-zero; the MCAP is complete up to that point",
+        "says why, exits non-zero; the MCAP is finalised up to that point, under <out>.partial",
         f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no process left; "
-        "MCAP finalised",
+        "MCAP finalised and marked incomplete, nothing at --out",
     )
 
 
@@ -74,14 +77,18 @@ def test_signal_mid_mission_stops_every_process_and_finalises_the_record(
     assert proc.returncode == code, err[-3000:]
     assert len(pids) == 6 and not any(alive(p) for p in pids.values())
     assert f"{signal.Signals(sig).name} received" in err
-    info = bag.read_run_info(out)
-    assert (
-        info["status"]["complete"] is True and info["config"]["robots"] == 3
-    )  # the record is finalised
+    # finalised (footer, CRCs) but the mission did not finish: it is kept apart, never at --out
+    assert not out.exists()
+    kept = files.partial_path(out)
+    info = bag.read_run_info(kept)
+    st = info["status"]
+    assert st.verdict() == "incomplete" and not st["truncated"] and not st["corrupt"]
+    assert info["config"]["robots"] == 3
     reliability(
         f"{signal.Signals(sig).name} to the supervisor mid-mission",
-        f"every child gone within 10 s, MCAP finalised, exit {code}",
-        f"exit {proc.returncode}; no process left (checked by PID); MCAP complete",
+        f"every child gone within 10 s, MCAP finalised under <out>.partial (never at --out), exit {code}",
+        f"exit {proc.returncode}; no process left (checked by PID); {kept.name} finalised and "
+        "marked incomplete; no file at --out",
     )
 
 
@@ -200,7 +207,10 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
         )
         lines, pids = read_until(proc, "starting")
         end = time.monotonic() + 120
-        while time.monotonic() < end and (not out.exists() or out.stat().st_size < 1 << 20):
+        growing = files.partial_path(out)
+        while time.monotonic() < end and (
+            not growing.exists() or growing.stat().st_size < 1 << 20
+        ):
             time.sleep(
                 0.1
             )  # until more than a second of sim time is synced (about 350 kB a second)
@@ -219,7 +229,7 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
                 "-m",
                 "conn_maint.cli.main",
                 "report",
-                str(out),
+                str(growing),
                 "--out",
                 str(tmp_path / "rep"),
             ],
@@ -230,6 +240,7 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
         assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
         summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
         assert summ["complete"] is False and summ["steps_recorded"] >= 1000
+        assert not out.exists()  # nothing truncated under the final name
     finally:
         subprocess.run(["umount", str(mnt)])
     reliability(

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from missions import alive, child_pids, read_until, start_mission
 
+from conn_maint import files
 from conn_maint.core import config, graph
 from conn_maint.recording import bag, summary
 from conn_maint.sim import batch
@@ -140,7 +141,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
             "-m",
             "conn_maint.cli.main",
             "report",
-            str(out),
+            str(files.partial_path(out)),
             "--out",
             str(tmp_path / "rep"),
         ],
@@ -153,6 +154,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     assert (
         summ["complete"] is False and summ["steps_recorded"] >= 1000
     )  # at least the first full second
+    assert not out.exists()  # the cut record stays under <out>.partial
     reliability(
         "monitor killed with SIGKILL",
         "the MCAP so far is recoverable up to at most the last second of "

@@ -196,3 +196,78 @@ def test_interrupt_loses_only_batches_in_flight(tmp_path):
     )
     assert r.returncode == 0 and f"{len(counts)} already in" in r.stderr
     assert len(rows(out)) == 16 * 50
+
+
+def sweep_cli(out, *extra):
+    return cli("sweep", "--grid", "channel.p_fail=0,0.3", "--seeds", "3", "--duration", "0.05",
+               "--out", str(out), "--workers", "1", *extra)  # fmt: skip
+
+
+def test_a_torn_last_line_and_a_short_cell_are_repaired_and_rerun(tmp_path, reliability):
+    out = tmp_path / "s.csv"
+    assert sweep_cli(out).returncode == 0
+    good = out.read_text()
+    lines = good.splitlines(keepends=True)
+    # a crash in the middle of the second cell's block: two of its rows, the second cut mid-line
+    out.write_text("".join(lines[:5]) + lines[5][:17])
+    r = sweep_cli(out)
+    assert r.returncode == 0, r.stderr
+    assert "dropped a torn last line" in r.stderr and "1 cell(s) left short" in r.stderr
+    assert sorted(out.read_text().splitlines()) == sorted(good.splitlines())
+    reliability(
+        "a sweep killed in the middle of writing a cell's rows (torn last line, cell short)",
+        "resume repairs the file (temporary + rename) and reruns the short cell",
+        "the torn line is dropped, the short cell rerun; the file equals an uninterrupted sweep's",
+    )
+
+
+def test_a_malformed_row_is_refused_with_its_line(tmp_path):
+    out = tmp_path / "s.csv"
+    assert sweep_cli(out).returncode == 0
+    lines = out.read_text().splitlines(keepends=True)
+    lines[2] = lines[2].replace(",False,", ",maybe,", 1)
+    out.write_text("".join(lines))
+    r = sweep_cli(out)
+    assert r.returncode == 2 and "line 3 does not parse" in r.stderr, r.stderr
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_file(tmp_path):
+    out = tmp_path / "s.csv"
+    first = subprocess.Popen(
+        [sys.executable, "-m", "conn_maint.cli.main", "sweep", "--grid",
+         "channel.p_fail=0,0.1,0.2,0.3", "--seeds", "40", "--duration", "1", "--out", str(out),
+         "--workers", "1"], stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = __import__("time").monotonic() + 60
+        while not (tmp_path / "s.csv.lock").exists() and __import__("time").monotonic() < deadline:
+            __import__("time").sleep(0.05)
+        r = sweep_cli(out)
+        assert r.returncode == 2 and "another sweep is writing it" in r.stderr, r.stderr
+    finally:
+        first.kill()
+        first.wait()
+
+
+def test_cells_made_with_other_fixed_settings_are_refused(tmp_path):
+    out = tmp_path / "s.csv"
+    assert sweep_cli(out).returncode == 0
+    r = cli("sweep", "--grid", "channel.p_fail=0,0.3", "--seeds", "3", "--duration", "0.06",
+            "--out", str(out))  # fmt: skip
+    assert r.returncode == 2 and "other fixed settings" in r.stderr, r.stderr
+
+
+def test_a_grid_key_given_twice_is_refused(tmp_path):
+    r = cli("sweep", "--grid", "robots=3", "--grid", "robots=4", "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2 and "--grid robots: given more than once" in r.stderr
+
+
+def test_diverged_runs_keep_their_rows_and_are_counted_apart(tmp_path):
+    out = tmp_path / "d.csv"
+    r = cli("sweep", "--grid", "channel.noise_var=0,1e6", "--seeds", "2", "--duration", "0.05",
+            "--out", str(out), "--summary")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    table = {float(s["channel.noise_var"]): s for s in rows(tmp_path / "d_summary.csv")}
+    assert table[1e6]["diverged"] == "2" and table[1e6]["p_disconnect"] == ""
+    assert table[0.0]["diverged"] == "0" and float(table[0.0]["p_disconnect"]) == 0.0
+    assert [x["connected"] for x in rows(out) if x["diverged"] == "True"] == ["", ""]

@@ -9,11 +9,12 @@ import sys
 from pathlib import Path
 
 from ..core import config, scenario
+from ..errors import ConnMaintError
 
 EXIT_USAGE = 2
 
 
-class UsageError(Exception):
+class UsageError(ConnMaintError):
     """Bad input: reported on one line, exit code 2."""
 
 
@@ -60,6 +61,10 @@ def resolve_config(args) -> tuple[config.Config, str | None]:
         overrides = dict(config.parse_set(s) for s in args.sets)
         for attr, key in _FLAGS.items():
             if getattr(args, attr) is not None:
+                if key in overrides and overrides[key] != getattr(args, attr):
+                    flag = "--" + attr.replace("_", "-")
+                    print(f"warning: {flag} {getattr(args, attr)} overrides --set "
+                          f"{key}={overrides[key]}", file=sys.stderr)  # fmt: skip
                 overrides[key] = getattr(args, attr)
         if args.ideal:
             overrides["control.lowpass"] = False
@@ -89,12 +94,58 @@ def check_writable(path: str) -> Path:
 def check_space(path: Path, needed: int) -> None:
     """Fail before the work starts if the output's file system cannot hold about ``needed`` bytes."""
     parent = path.parent if str(path.parent) else Path(".")
-    free = shutil.disk_usage(parent).free + (path.stat().st_size if path.is_file() else 0)
+    # an earlier file at the final name is only replaced once the new one is complete (files.py), so
+    # its space does not count as free
+    free = shutil.disk_usage(parent).free
     if free < needed:
         raise UsageError(
             f"output {str(path)!r}: the recording needs about {needed / 2**20:.1f} MiB and only "
             f"{free / 2**20:.1f} MiB are free on that file system"
         )
+
+
+def check_memory(cfg, runs: int, recorded: int = 0, samples: int = 0) -> None:
+    """Fail before the work starts if a batch of ``runs`` would not fit in the memory available."""
+    from ..sim import batch
+
+    needed = batch.memory_bytes(cfg, runs, recorded, samples)
+    available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    if needed > 0.8 * available:
+        raise UsageError(
+            f"{runs} runs of {cfg.robots} robots need about {needed / 2**30:.1f} GiB and "
+            f"{available / 2**30:.1f} GiB are available: give fewer --seeds (a sweep batches them)"
+        )
+
+
+def non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{config.quote(text)} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v} must be >= 0")
+    return v
+
+
+DOMAIN_IDS = range(0, 233)  # the ROS 2 domain ids Fast DDS maps to valid ports
+
+
+def domain_id(text: str) -> int:
+    v = non_negative_int(text)
+    if v not in DOMAIN_IDS:
+        raise argparse.ArgumentTypeError(f"{v} must be in 0..{DOMAIN_IDS[-1]}")
+    return v
+
+
+def env_domain_id() -> int | None:
+    """ROS_DOMAIN_ID from the environment, validated (None when unset)."""
+    text = os.environ.get("ROS_DOMAIN_ID")
+    if text is None or text == "":
+        return None
+    try:
+        return domain_id(text)
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(f"ROS_DOMAIN_ID={config.quote(text)}: {exc}") from None
 
 
 def positive_int(text: str) -> int:

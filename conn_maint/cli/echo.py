@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from . import common
 
 HELP = "print messages of a topic from a recording (ros2 topic echo's YAML layout)"
@@ -10,15 +12,28 @@ HELP = "print messages of a topic from a recording (ros2 topic echo's YAML layou
 def add_arguments(parser) -> None:
     parser.add_argument("bag", help="an MCAP recorded by conn-maint run or sim --out")
     parser.add_argument("topic")
-    parser.add_argument("--first", type=int, default=0, help="index of the first message")
+    parser.add_argument("--first", type=common.non_negative_int, default=0,
+                        help="index of the first message")  # fmt: skip
     parser.add_argument("--count", type=common.positive_int, default=1, help="how many messages")
+
+
+EXIT_DAMAGED = 1  # printed what could be read of a corrupt or cut file
 
 
 def main(args) -> int:
     from ..recording import echo
 
     try:
-        print(echo.echo(args.bag, args.topic, args.first, args.count))
-    except (OSError, ValueError) as exc:
+        text, status = echo.echo(args.bag, args.topic, args.first, args.count)
+    except (echo.EchoError, OSError) as exc:
         raise common.UsageError(str(exc)) from None
+    print(text)
+    verdict = status.verdict()
+    if verdict in ("corrupt", "truncated"):
+        print(f"conn-maint echo: {args.bag} is {verdict} ({status['error']}): shown as far as it "
+              "reads", file=sys.stderr)  # fmt: skip
+        return EXIT_DAMAGED
+    if verdict == "incomplete":
+        print(f"conn-maint echo: {args.bag} is incomplete (its recorder said topics are short)",
+              file=sys.stderr)  # fmt: skip
     return 0

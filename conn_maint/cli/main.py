@@ -6,6 +6,7 @@ import argparse
 import importlib
 import sys
 
+from ..errors import ConnMaintError
 from . import common
 
 VERBS = ("sim", "run", "sweep", "reproduce", "report", "replay", "echo", "bench")
@@ -32,16 +33,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_FAILED = 1  # a failure conn_maint reports (not bad input): a run stopped, a file not written
+
+
 def main(argv=None) -> int:
+    """Dispatch; every error conn_maint raises on purpose becomes one line and an exit code (2 for bad
+    input, 1 otherwise); anything else is a bug and keeps its traceback."""
     args = build_parser().parse_args(argv)
     try:
         return args._main(args)
     except common.UsageError as exc:
-        print(f"conn-maint {args.verb}: error: {exc}", file=sys.stderr)
+        print(f"conn-maint {args.verb}: error: {_one_line(exc)}", file=sys.stderr)
         return common.EXIT_USAGE
+    except ConnMaintError as exc:
+        print(f"conn-maint {args.verb}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+    except OSError as exc:  # a full disk, a vanished directory: what the OS said, on one line
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"conn-maint {args.verb}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"conn-maint {args.verb}: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(exc: Exception, limit: int = 500) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 if __name__ == "__main__":

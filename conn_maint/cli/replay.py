@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 
 from . import common
@@ -35,20 +34,54 @@ def add_arguments(parser) -> None:
         metavar="S",
         help="settle this long after discovery before the first message",
     )
-    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    parser.add_argument("--domain-id", type=common.domain_id,
+                        help="ROS_DOMAIN_ID (default: the environment's)")  # fmt: skip
+    parser.add_argument("--damaged-ok", action="store_true",
+                        help="replay a corrupt or cut recording as far as it reads (default: refuse)")  # fmt: skip
+
+
+EXIT_DAMAGED = 1  # the recording is corrupt or cut and --damaged-ok was not given
+
+
+def _check_recording(args) -> int:
+    """0 to go on; EXIT_DAMAGED (with one line) for a damaged file without --damaged-ok."""
+    from ..recording import bag
+
+    status = bag.check(args.bag)
+    verdict = status.verdict()
+    if verdict in ("corrupt", "truncated"):
+        action = "replaying what reads (--damaged-ok)" if args.damaged_ok else "not replayed"
+        print(f"conn-maint replay: {args.bag} is {verdict} ({status['error']}): {action}",
+              file=sys.stderr)  # fmt: skip
+        return 0 if args.damaged_ok else EXIT_DAMAGED
+    if verdict == "incomplete":
+        print(f"conn-maint replay: {args.bag} is incomplete (its recorder said topics are short)",
+              file=sys.stderr)  # fmt: skip
+    return 0
 
 
 def main(args) -> int:
+    from .. import files
+
     if args.rate < 0:
         raise common.UsageError(f"--rate {args.rate}: must be >= 0")
-    if not os.path.exists(args.bag):
-        raise common.UsageError(f"{args.bag}: no such file")
+    try:
+        files.check_regular(args.bag, "recording")
+    except files.InputFileError as exc:
+        raise common.UsageError(str(exc)) from None
+    domain = args.domain_id if args.domain_id is not None else common.env_domain_id()
+    refused = _check_recording(args)
+    if refused:
+        return refused
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from ..ros import replay
 
-    rclpy.init(domain_id=args.domain_id) if args.domain_id is not None else rclpy.init()
+    if domain is None:
+        rclpy.init()
+    else:
+        rclpy.init(domain_id=domain)
     node = rclpy.create_node("replay")
     try:
         n = replay.replay(

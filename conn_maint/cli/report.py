@@ -24,17 +24,17 @@ def add_arguments(parser) -> None:
 def main(args) -> int:
     from ..studies import report
 
+    from .. import files
+
     try:
-        summ = report.build(args.bag, args.out, instants=args.at)
+        summ = report.build(files.check_regular(args.bag, "recording"), args.out, instants=args.at)
     except OSError as exc:
-        raise common.UsageError(f"{args.bag}: cannot be read ({exc.strerror})") from None
-    except ValueError as exc:
+        raise common.UsageError(f"{args.bag}: cannot be read ({exc.strerror or exc})") from None
+    except (ValueError, files.InputFileError) as exc:
         raise common.UsageError(str(exc)) from None
     if not summ["complete"]:
         print(
-            f"conn-maint report: warning: {args.bag} was cut short ({summ['status']['error']}); reported "
-            f"{summ['steps_recorded']} of {summ['steps_expected']} steps",
-            file=sys.stderr,
+            f"conn-maint report: warning: {args.bag}: {report.damage_line(summ)}", file=sys.stderr
         )
     print(f"report: {args.out}/index.html, {args.out}/report.md, {args.out}/summary.json")
     return 0

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from .. import files
 from . import common
 
 HELP = "run a mission as separate ROS 2 processes (lockstep) and record it to MCAP"
@@ -45,6 +46,8 @@ def main(args) -> int:
     from ..ros import supervisor
 
     cfg, _ = common.resolve_config(args)
+    if args.out == "":
+        raise common.UsageError("--out '': give the recording a file name")
     out = common.check_writable(args.out)
     common.check_space(out, topics.run_bytes(cfg.robots, cfg.steps))
     if args.summary_out:
@@ -68,7 +71,7 @@ def main(args) -> int:
     summary["config"] = cfg.to_dict()
     summary["record"] = str(out)
     if args.summary_out:
-        Path(args.summary_out).write_text(json.dumps(summary, indent=2) + "\n")
+        files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary))
     else:

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from .. import files
 from . import common
 
 HELP = "run the batch simulator (compiled kernel, runs in parallel)"
@@ -47,17 +48,24 @@ def _out_paths(out: str, seeds) -> list[Path]:
 
 
 def main(args) -> int:
-    from ..recording import sim_record
+    from ..recording import sim_record, topics
     from ..sim import batch
 
     cfg, scenario_text = common.resolve_config(args)
     seeds = [cfg.seed + i for i in range(args.seeds)]
+    if args.out == "":
+        raise common.UsageError(
+            "--out '': give a file name (or leave --out out to record nothing)"
+        )
     outs = _out_paths(args.out, seeds) if args.out else []
+    every = args.record_every or max(1, int(round(0.01 / cfg.dt)))
+    samples = len(batch.record_steps(cfg.steps, every))
     for p in outs:
-        common.check_writable(str(p))
+        common.check_space(common.check_writable(str(p)),
+                           topics.sim_record_bytes(cfg.robots, samples))  # fmt: skip
     if args.summary_out:
         common.check_writable(args.summary_out)
-    every = args.record_every or max(1, int(round(0.01 / cfg.dt)))
+    common.check_memory(cfg, len(seeds), recorded=len(outs), samples=samples)
     result = batch.simulate(
         cfg,
         seeds,
@@ -68,14 +76,18 @@ def main(args) -> int:
     summary = result.summary()
     summary["config"] = cfg.to_dict()
     report_divergence(summary)
-    for i, p in enumerate(outs):
-        counts = sim_record.write_run(p, result, i, scenario_text)
-        summary.setdefault("records", []).append(
-            dict(seed=seeds[i], path=str(p), messages=sum(counts.values()))
-        )
-    text = json.dumps(summary, indent=None if args.json else 2)
-    if args.summary_out:
-        Path(args.summary_out).write_text(json.dumps(summary, indent=2) + "\n")
+    try:
+        for i, p in enumerate(outs):
+            counts = sim_record.write_run(p, result, i, scenario_text)
+            summary.setdefault("records", []).append(
+                dict(seed=seeds[i], path=str(p), messages=sum(counts.values()))
+            )
+        text = json.dumps(summary, indent=None if args.json else 2)
+        if args.summary_out:
+            files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
+    except OSError as exc:
+        raise common.UsageError(f"writing the results: {exc.strerror or exc} ({exc.filename}); "
+                                "nothing was left under a final name half written") from None  # fmt: skip
     if args.json:
         print(text)
     else:

@@ -58,59 +58,61 @@ def _progress(done_cells, total_cells, runs, t0):
     sys.stderr.flush()
 
 
-def main(args) -> int:
+def _grid(args, cfg):
     from ..studies import sweep
 
-    cfg, _ = common.resolve_config(args)
     if not args.grid:
         raise common.UsageError(
             "--grid: give at least one swept key, e.g. --grid channel.p_fail=0:0.7:0.05"
         )
-    if args.executor == "dask" and not args.scheduler:
-        raise common.UsageError("--executor dask needs --scheduler ADDRESS")
     try:
         grid = [sweep.parse_grid(g) for g in args.grid]
-        allcells = sweep.cells(cfg, grid, args.seeds)
     except (sweep.GridError, ValueError) as exc:
         raise common.UsageError(str(exc)) from None
+    keys = [k for k, _ in grid]
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise common.UsageError(
+            f"--grid {twice[0]}: given more than once (give one list of values)"
+        )
+    try:
+        return grid, sweep.cells(cfg, grid, args.seeds)
+    except (sweep.GridError, ValueError) as exc:
+        raise common.UsageError(str(exc)) from None
+
+
+def main(args) -> int:
+    from ..studies import results, sweep
+
+    cfg, _ = common.resolve_config(args)
+    if args.executor == "dask" and not args.scheduler:
+        raise common.UsageError("--executor dask needs --scheduler ADDRESS")
+    grid, allcells = _grid(args, cfg)
     common.check_writable(args.out)
     keys = [k for k, _ in grid]
-    finished = sweep.done_hashes(args.out) if os.path.exists(args.out) else set()
-    todo = sum(c.hash not in finished for c in allcells)
-    print(
-        f"sweep: {len(allcells)} cells x {args.seeds} seeds; {len(allcells) - todo} already in {args.out}; "
-        f"{todo} to run on {args.executor}",
-        file=sys.stderr,
-    )
     t0 = time.monotonic()
     try:
         runs = sweep.run(
-            allcells,
-            keys,
-            args.out,
-            args.workers,
-            args.executor,
-            args.scheduler,
+            allcells, keys, args.out, args.workers, args.executor, args.scheduler,
             on_progress=lambda done, total, runs: _progress(done, total, runs, t0),
-        )
-    except sweep.GridError as exc:
+        )  # fmt: skip
+    except (sweep.GridError, results.ResultsError) as exc:
         raise common.UsageError(str(exc)) from None
     except KeyboardInterrupt:
-        done = len(sweep.done_hashes(args.out))
-        print(
-            f"\nsweep: interrupted; {done} of {len(allcells)} cells are in {args.out} (rerun to resume)",
-            file=sys.stderr,
-        )
+        print(f"\nsweep: interrupted; the cells finished so far are in {args.out} (rerun the same "
+              "command to resume)", file=sys.stderr)  # fmt: skip
         return 130
     if sys.stderr.isatty():
         sys.stderr.write("\n")
-    print(
-        f"sweep: {len(allcells)} cells done ({runs} runs this time, {time.monotonic() - t0:.1f} s): {args.out}",
-        file=sys.stderr,
-    )
+    print(f"sweep: {len(allcells)} cells done ({runs} runs this time, "
+          f"{time.monotonic() - t0:.1f} s): {args.out}", file=sys.stderr)  # fmt: skip
     if args.summary:
         _write_summary(args.out, keys)
     return 0
+
+
+SUMMARY_COLUMNS = ["runs", "diverged", "p_disconnect", "ci95_lo", "ci95_hi", "min_lambda2_median",
+                   "est_err_median"]  # fmt: skip
 
 
 def _write_summary(path, keys):
@@ -119,19 +121,14 @@ def _write_summary(path, keys):
     rows, dest = sweep.write_summary(path, keys)
     if not rows:
         return
-    cols = keys + [
-        "runs",
-        "p_disconnect",
-        "ci95_lo",
-        "ci95_hi",
-        "min_lambda2_median",
-        "est_err_median",
-    ]
+    cols = keys + SUMMARY_COLUMNS
     print("  ".join(f"{c:>14}" for c in cols))
     for r in rows:
-        print(
-            "  ".join(
-                f"{r[c]:>14.4g}" if isinstance(r[c], float) else f"{str(r[c]):>14}" for c in cols
-            )
-        )
+        print("  ".join(_fmt(r[c]) for c in cols))
     print(f"summary: {dest}", file=sys.stderr)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return f"{'-':>14}"
+    return f"{v:>14.4g}" if isinstance(v, float) else f"{v!s:>14}"

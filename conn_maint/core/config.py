@@ -21,8 +21,10 @@ from typing import Any
 
 import yaml
 
+from ..errors import ConnMaintError
 
-class ConfigError(ValueError):
+
+class ConfigError(ConnMaintError, ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 

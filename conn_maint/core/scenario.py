@@ -10,12 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ConnMaintError
 from . import graph
 
 SCENARIO_STREAM = 0x7363656E  # distinct from the channel's stream (see channel.CHANNEL_STREAM)
 
 
-class ScenarioError(ValueError):
+class ScenarioError(ConnMaintError, ValueError):
     """The scenario cannot be generated as configured (e.g. no connected placement found)."""
 
 

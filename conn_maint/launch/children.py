@@ -2,7 +2,8 @@
 
 Each child runs in its own session (its own process group), so a Ctrl-C at the terminal reaches only
 the supervisor, which then shuts the children down in order: SIGINT, SIGTERM after a grace period,
-SIGKILL after another. Children are addressed by PID only.
+SIGKILL after another. Children are addressed by PID only. Each child also gets SIGKILL from the
+kernel when the supervisor dies without shutting it down (``orphans``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
+
+from . import orphans
 
 
 @dataclass
@@ -46,6 +49,7 @@ class ProcessGroup:
 
     def start(self, name: str, argv: list[str], env: dict | None = None) -> Child:
         env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
+        env[orphans.PARENT_ENV] = str(os.getpid())  # the child asks to die with us (orphans)
         child = Child(name, list(argv), env)
         child.proc = subprocess.Popen(
             argv,

@@ -11,15 +11,21 @@ from __future__ import annotations
 
 import json
 import os
+import struct
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.exceptions import EndOfFile, McapError
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, Writer
+import zstandard
 from rosbags.typesys import Stores, get_typestore
+
+from .. import files
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 METADATA_NAME = "conn_maint"
@@ -57,11 +63,18 @@ def header(t_ns: int, frame_id: str = "map"):
 
 
 class BagWriter:
-    """Write a ROS 2 MCAP bag: ``add_topic`` once per topic, then ``write``; ``close`` finalises."""
+    """Write a ROS 2 MCAP bag: ``add_topic`` once per topic, then ``write``; ``close`` finalises.
+
+    The bag grows under ``<path>.partial`` (synced by ``flush``) and ``close`` renames it to ``path``:
+    a writer that dies leaves a clearly partial file, and an earlier recording at ``path`` is only
+    replaced by a finished one. ``close`` is idempotent; ``abandon`` closes without the rename."""
 
     def __init__(self, path: str | Path, chunk_size: int = 1 << 20):
         self.path = Path(path)
-        self._fh = open(self.path, "wb")
+        self.partial = files.partial_path(self.path)
+        self._fh = open(self.partial, "wb")  # noqa: SIM115 - owned by the writer, closed in close()
+        self._closed = False
+        self._committed = False
         self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="ros2", library="conn_maint")
         self._schemas: dict[str, int] = {}
@@ -69,7 +82,8 @@ class BagWriter:
         self._seq: dict[str, int] = {}
         self.counts: dict[str, int] = {}
 
-    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10) -> None:
+    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10,
+                  transient_local: bool = False) -> None:  # fmt: skip
         if typename not in self._schemas:
             text, _ = TYPESTORE.generate_msgdef(typename, ros_version=2)
             self._schemas[typename] = self._w.register_schema(
@@ -79,7 +93,7 @@ class BagWriter:
             topic=topic,
             message_encoding="cdr",
             schema_id=self._schemas[typename],
-            metadata={"offered_qos_profiles": qos_yaml(reliable, depth)},
+            metadata={"offered_qos_profiles": qos_yaml(reliable, depth, transient_local)},
         )
         self._channels[topic] = (cid, typename)
         self._seq[topic] = 0
@@ -130,23 +144,57 @@ class BagWriter:
             data=scenario_text.encode(),
         )
 
-    def close(self) -> None:
-        self._w.finish()
-        self._fh.close()
+    def close(self, commit: bool = True) -> Path:
+        """Finish the MCAP (footer, summary) and sync it; with ``commit`` rename it to ``path``,
+        else it stays at ``<path>.partial`` (a finished but incomplete record must not replace an
+        earlier good one). Returns where the file is."""
+        if self._closed:
+            return self.path if self._committed else self.partial
+        self._closed = True
+        try:
+            self._w.finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        finally:
+            self._fh.close()
+        if commit:
+            files.commit(self.partial, self.path)
+        self._committed = commit
+        return self.path if commit else self.partial
+
+    def abandon(self) -> None:
+        """Close without finishing: the partial file stays as it was last flushed."""
+        if not self._closed:
+            self._closed = True
+            self._fh.close()
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abandon()
 
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 class BagStatus(dict):
-    """How a read went: ``complete`` (the file ends with its footer) or truncated, with ``error``,
-    ``messages`` read and ``last_log_time`` (ns) recovered."""
+    """How a read went: ``complete`` (footer present, every chunk's CRC right, and the writer's own
+    ``record_counts`` metadata, where present, says complete), ``corrupt`` (a CRC mismatch or an
+    invalid record: the data is damaged, not merely cut), ``truncated`` (no footer), ``incomplete``
+    (the writer recorded that topics are short), with ``error``, ``messages`` read and
+    ``last_log_time`` (ns) recovered."""
+
+    def verdict(self) -> str:
+        """One word for a user: complete, incomplete, truncated or corrupt."""
+        if self.get("corrupt"):
+            return "corrupt"
+        if self.get("truncated"):
+            return "truncated"
+        return "complete" if self.get("complete") else "incomplete"
 
 
 def is_complete(path: str | Path) -> bool:
@@ -159,17 +207,41 @@ def is_complete(path: str | Path) -> bool:
         return fh.read() == MCAP_MAGIC
 
 
+_FOOTER = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, summary_crc
+
+
+def summary_crc_ok(path: str | Path) -> bool:
+    """The footer's CRC of the summary section matches its bytes (True when there is none)."""
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(size - len(MCAP_MAGIC) - _FOOTER)
+        footer = fh.read(_FOOTER)
+        start, _, crc = struct.unpack_from("<QQI", footer, 9)
+        if start == 0 or crc == 0 or start >= size:
+            return True
+        fh.seek(start)
+        body = fh.read(size - len(MCAP_MAGIC) - _FOOTER + 9 + 16 - start)
+        return zlib.crc32(body) == crc
+
+
 def scan(path: str | Path, topics=None, status: BagStatus | None = None):
     """Every record of interest in file order, from complete and truncated files alike: yields
     ``("message", schema_name, topic, log_time, data)``, ``("metadata", name, dict)`` and
     ``("attachment", name, bytes)``. A truncated file is read up to the cut; ``status`` says so."""
     status = BagStatus() if status is None else status
-    status.update(complete=is_complete(path), error=None, messages=0, last_log_time=None)
+    footer = is_complete(path)
+    status.update(complete=footer, truncated=not footer, corrupt=False, incomplete=False,
+                  error=None, messages=0, last_log_time=None)  # fmt: skip
+    if footer and not summary_crc_ok(path):
+        status.update(complete=False, corrupt=True, error="summary section fails its CRC")
     schemas, channels = {}, {}
     want = None if topics is None else set(topics)
-    with open(path, "rb") as fh:
+    with open(files.check_regular(path, "recording"), "rb") as fh:
         try:
-            for rec in StreamReader(fh).records:
+            for rec in StreamReader(
+                fh, validate_crcs=True, record_size_limit=RECORD_LIMIT
+            ).records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec.name
                 elif isinstance(rec, Channel):
@@ -181,12 +253,59 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
                         status["last_log_time"] = rec.log_time
                         yield ("message", schemas.get(sid, ""), topic, rec.log_time, rec.data)
                 elif isinstance(rec, Metadata):
+                    _note_completeness(rec, status)
                     yield ("metadata", rec.name, dict(rec.metadata))
                 elif isinstance(rec, Attachment):
                     yield ("attachment", rec.name, rec.data)
-        except Exception as exc:  # the cut of a truncated file, or a corrupt record
-            status["complete"] = False
-            status["error"] = f"{type(exc).__name__}: {exc}"
+        except READ_ERRORS as exc:
+            _note_damage(exc, status)
+
+
+# What a damaged or cut MCAP raises while it is streamed (a bug elsewhere is not caught here).
+READ_ERRORS = (McapError, EOFError, struct.error, KeyError, ValueError, UnicodeDecodeError,
+               zstandard.ZstdError, RuntimeError)  # fmt: skip
+RECORD_LIMIT = 1 << 30  # no record of ours comes near this: a larger length is damage, not data
+
+
+def _note_damage(exc: Exception, status: BagStatus) -> None:
+    status["complete"] = False
+    status["error"] = f"{type(exc).__name__}: {str(exc)[:200]}"
+    # a CRC mismatch or an invalid record before the end is damage; running out of bytes is a cut
+    cut = isinstance(exc, (EOFError, EndOfFile, struct.error))
+    if not cut or isinstance(exc, CRCValidationError):
+        status["corrupt"] = True
+
+
+def _note_completeness(rec: Metadata, status: BagStatus) -> None:
+    if rec.name == "record_counts" and rec.metadata.get("complete") == "false":
+        status["complete"] = False
+        status["incomplete"] = True
+
+
+def channel_info(path: str | Path) -> dict[str, tuple[str, dict]]:
+    """topic -> (schema name, channel metadata) of every channel defined in the file, read by
+    streaming (so a cut file's channels are found too)."""
+    schemas, out = {}, {}
+    with open(files.check_regular(path, "recording"), "rb") as fh:
+        try:
+            for rec in StreamReader(
+                fh, validate_crcs=True, record_size_limit=RECORD_LIMIT
+            ).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    out[rec.topic] = (schemas.get(rec.schema_id, ""), dict(rec.metadata))
+        except READ_ERRORS:
+            pass  # the damage is reported by check(); what was defined before it is usable
+    return out
+
+
+def check(path: str | Path) -> BagStatus:
+    """Read the whole file once (every chunk's CRC) and return its status."""
+    status = BagStatus()
+    for _ in scan(path, status=status):
+        pass
+    return status
 
 
 def scan_messages(path: str | Path, topics=None, status: BagStatus | None = None):

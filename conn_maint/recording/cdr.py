@@ -12,12 +12,14 @@ import struct
 
 import numpy as np
 
+from ..errors import ConnMaintError
+
 _ORIGIN = 4
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
 
 
-class BadLayout(ValueError):
+class BadLayout(ConnMaintError, ValueError):
     """The bytes are too short for the layout they claim."""
 
 

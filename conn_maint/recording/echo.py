@@ -7,8 +7,10 @@ import dataclasses
 
 import numpy as np
 import yaml
-from mcap.reader import make_reader
+from rosbags.serde import SerdeError
 
+from .. import files
+from ..errors import ConnMaintError
 from . import bag
 
 
@@ -51,15 +53,30 @@ def _yaml_str(v: str) -> str:
     return v
 
 
-def echo(path, topic: str, first: int = 0, count: int = 1) -> str:
+class EchoError(ConnMaintError):
+    """The recording or the topic cannot be shown."""
+
+
+def echo(path, topic: str, first: int = 0, count: int = 1) -> tuple[str, bag.BagStatus]:
+    """``count`` messages of ``topic`` from index ``first``, as YAML; and how the read went (a
+    damaged or cut file is read as far as it is sound, and its status says so)."""
     out = []
-    with open(path, "rb") as fh:
-        for i, (schema, _ch, message) in enumerate(make_reader(fh).iter_messages(topics=[topic])):
+    status = bag.BagStatus()
+    try:
+        for i, (schema, _topic, _t, data) in enumerate(
+            bag.scan_messages(path, topics=[topic], status=status)
+        ):
             if i < first:
                 continue
             if len(out) >= count:
                 break
-            out.append(to_yaml(bag.TYPESTORE.deserialize_cdr(message.data, schema.name)) + "\n---")
+            out.append(to_yaml(bag.TYPESTORE.deserialize_cdr(data, schema)) + "\n---")
+    except (SerdeError, KeyError, ValueError) as exc:  # bytes that are not the schema's message
+        raise EchoError(f"{path}: message {len(out) + first} on {topic} cannot be decoded "
+                        f"({type(exc).__name__}): the file is corrupt") from None  # fmt: skip
+    except files.InputFileError as exc:
+        raise EchoError(str(exc)) from None
     if not out:
-        raise ValueError(f"{path}: no message on {topic!r} (from index {first})")
-    return "\n".join(out)
+        why = "" if status.verdict() == "complete" else f" (the file is {status.verdict()})"
+        raise EchoError(f"{path}: no message on {topic!r} from index {first}{why}")
+    return "\n".join(out), status

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import ConnMaintError
+
 DIAGNOSTICS = "/diagnostics"
 ROBOT_STATUS = "/world/robot_status"
 
 
-class BadHealth(ValueError):
+class BadHealth(ConnMaintError, ValueError):
     """A health message that is not from this run or not laid out as the nodes write it."""
 
 

@@ -18,6 +18,14 @@ POSES = "/world/poses"
 LAMBDA2 = "/monitor/lambda2"
 
 
+SIM_BYTES_PER_ROBOT_SAMPLE = 120  # estimate, u^c, u^c filtered, a pose; zstd keeps it below this
+
+
+def sim_record_bytes(robots: int, samples: int) -> int:
+    """Expected size of a ``sim --out`` recording of ``samples`` recorded steps."""
+    return RUN_BYTES_FIXED + SIM_BYTES_PER_ROBOT_SAMPLE * robots * samples
+
+
 def run_bytes(robots: int, steps: int) -> int:
     """Expected size of a distributed run's recording."""
     return RUN_BYTES_FIXED + RUN_BYTES_PER_ROBOT_STEP * robots * (steps + 1)

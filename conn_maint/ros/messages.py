@@ -33,6 +33,7 @@ from geometry_msgs.msg import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ..errors import ConnMaintError
 from ..recording import cdr
 
 PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2")
@@ -41,7 +42,7 @@ INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
 FRAME = "map"
 
 
-class BadMessage(ValueError):
+class BadMessage(ConnMaintError, ValueError):
     """A message this run must not use; ``reason`` is the counter it is filed under (REJECT_REASONS)."""
 
     def __init__(self, reason: str, detail: str = ""):

@@ -85,7 +85,8 @@ class MonitorNode(LockstepNode):
         )
         self.topics = gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS
         for t in self.topics:
-            self.writer.add_topic(t.name, t.typename, qos.is_reliable(t.qos), qos.DEPTH)
+            self.writer.add_topic(t.name, t.typename, qos.is_reliable(t.qos), qos.DEPTH,
+                                  qos.is_transient_local(t.qos))  # fmt: skip
         per_step = [
             t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_STEP or t.name in PER_STEP
         ]
@@ -108,6 +109,7 @@ class MonitorNode(LockstepNode):
             self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
         self.last_lambda2 = float("nan")
         self.closed = False
+        self.mission_complete = False  # every per-step topic and final diagnostics recorded
         self.write_error = None
         self.synced_ns = 0
 
@@ -268,6 +270,7 @@ class MonitorNode(LockstepNode):
         if self.nodes <= self.final_diagnostics and all(
             counts[name] >= n for name, n in self.expected.items()
         ):
+            self.mission_complete = True
             self.done()
 
     def finish(self) -> None:
@@ -282,13 +285,15 @@ class MonitorNode(LockstepNode):
             if counts[n] < want and int(n.split("/")[1][6:]) not in self.failures
         }
         if self.write_error is not None:
+            self.writer.abandon()
             print(
-                f"monitor: {self.writer.path} cut short by a write error "
+                f"monitor: {self.writer.partial} cut short by a write error "
                 f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
                 f"t = {self.synced_ns * 1e-9:.3f} s",
                 flush=True,
             )
             return
+        complete = self.mission_complete and not short
         last = min(max(self.writer.counts["/world/poses"] - 1, 0), self.steps)
         self._write(
             health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns
@@ -296,7 +301,7 @@ class MonitorNode(LockstepNode):
         self.writer.add_metadata(
             "record_counts",
             {
-                "complete": str(not short).lower(),
+                "complete": str(complete).lower(),
                 "expected_per_step": str(self.steps + 1),
                 "missing_reliable": json.dumps(
                     {n: want - got for n, (got, want) in short.items()}
@@ -310,10 +315,11 @@ class MonitorNode(LockstepNode):
         )
         self.writer.add_metadata("monitor_rejected", {r: str(v) for r, v in self.rejected.items()})
         try:
-            self.writer.close()
+            where = self.writer.close(commit=complete)
         except OSError as exc:
             print(
-                f"monitor: cannot finalise {self.writer.path}: {exc.strerror or exc}", flush=True
+                f"monitor: cannot finalise {self.writer.partial}: {exc.strerror or exc}",
+                flush=True,
             )
             return
         if short:
@@ -325,8 +331,9 @@ class MonitorNode(LockstepNode):
                 f"monitor: best-effort messages that never reached the recorder: {lost}",
                 flush=True,
             )
+        state = "" if complete else " (incomplete: the mission did not finish; kept apart)"
         print(
-            f"monitor: wrote {self.writer.path} ({sum(self.writer.counts.values())} messages); "
+            f"monitor: wrote {where}{state} ({sum(self.writer.counts.values())} messages); "
             f"rejected {self.rejected_so_far()}",
             flush=True,
         )

@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from ..launch import orphans
 from ..recording import health
 from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 
@@ -118,6 +119,7 @@ def run(node_class, args=None) -> int:
 
     With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
     developer's tool for finding where a lockstep step's time goes)."""
+    orphans.die_with_starter()  # a supervisor killed with SIGKILL takes its nodes with it
     # Signals only request a stop, checked between callbacks (lean_spin.stop_on_signals says why).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stopped = lean_spin.stop_on_signals()

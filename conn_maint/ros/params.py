@@ -12,9 +12,10 @@ from __future__ import annotations
 from rcl_interfaces.msg import ParameterDescriptor
 
 from ..core import config
+from ..errors import ConnMaintError
 
 
-class ParameterError(ValueError):
+class ParameterError(ConnMaintError, ValueError):
     """The node's parameters contradict each other or the scenario."""
 
 

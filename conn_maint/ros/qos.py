@@ -37,3 +37,7 @@ LATCHED = QoSProfile(
 
 def is_reliable(profile: QoSProfile) -> bool:
     return profile.reliability == ReliabilityPolicy.RELIABLE
+
+
+def is_transient_local(profile: QoSProfile) -> bool:
+    return profile.durability == DurabilityPolicy.TRANSIENT_LOCAL

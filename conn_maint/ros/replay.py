@@ -11,7 +11,6 @@ import importlib
 import time
 
 import yaml
-from mcap.reader import make_reader
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..recording import bag
@@ -53,19 +52,10 @@ def qos_from_yaml(text: str) -> QoSProfile:
 
 
 def channels(path) -> dict[str, tuple[str, QoSProfile]]:
-    """topic -> (type name, QoS) of every channel in a (complete) bag."""
-    with open(path, "rb") as fh:
-        summary = make_reader(fh).get_summary()
-    if summary is None:
-        raise ValueError(
-            f"{path}: no summary section (a truncated file?); replay needs a finished recording"
-        )
+    """topic -> (type name, QoS) of every channel the bag defines."""
     return {
-        ch.topic: (
-            summary.schemas[ch.schema_id].name,
-            qos_from_yaml(ch.metadata.get("offered_qos_profiles", "")),
-        )
-        for ch in summary.channels.values()
+        topic: (schema, qos_from_yaml(meta.get("offered_qos_profiles", "")))
+        for topic, (schema, meta) in bag.channel_info(path).items()
     }
 
 

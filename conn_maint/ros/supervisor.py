@@ -25,6 +25,7 @@ from pathlib import Path
 
 import yaml
 
+from ..errors import ConnMaintError
 from ..launch.children import ProcessGroup
 
 NODES = ("world", "relay", "monitor")
@@ -35,7 +36,7 @@ DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "conn_maint_domains"
 DOMAIN_RANGE = range(1, 101)  # 0 is everybody's default; Fast DDS ports stay valid up to 232
 
 
-class SupervisorError(RuntimeError):
+class SupervisorError(ConnMaintError, RuntimeError):
     pass
 
 
@@ -70,6 +71,27 @@ class DomainLease:
             fcntl.flock(self.fh, fcntl.LOCK_UN)
             self.fh.close()
             self.fh = None
+
+
+RUNDIR_PREFIX = "conn_maint_run_"  # + the supervisor's pid: a folder whose owner is gone is stale
+
+
+def remove_stale_rundirs() -> None:
+    """Remove the temporary folders of supervisors that died without cleaning up (SIGKILL)."""
+    for d in Path(tempfile.gettempdir()).glob(RUNDIR_PREFIX + "*"):
+        pid = d.name[len(RUNDIR_PREFIX) :].split("_", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def new_run_id() -> str:
@@ -175,7 +197,8 @@ def supervise(
     if localhost:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     group = ProcessGroup(out=sys.stderr)  # stdout is for results (e.g. --json)
-    rundir = tempfile.mkdtemp(prefix="conn_maint_run_")
+    remove_stale_rundirs()
+    rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_")
     scenario_file = os.path.join(rundir, "scenario.yaml")
     Path(scenario_file).write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
 

@@ -29,7 +29,6 @@ from . import diagnostics, messages, qos
 from . import graph_topics as gt
 from .node_base import LockstepNode, run
 
-
 # [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
 # counts whatever the rounding of the distance test (the law adds exact zeros for the others)
 SENSE_MARGIN = 1e-6

@@ -170,6 +170,16 @@ def _stats(cfg, n_runs):
     )  # fmt: skip
 
 
+def memory_bytes(cfg, runs: int, recorded: int = 0, samples: int = 0) -> int:
+    """About how much memory ``simulate`` needs for ``runs`` runs, ``recorded`` of them traced over
+    ``samples`` steps (the state arrays dominate: per-link policy state, DFT bins, candidates)."""
+    n, k = cfg.robots, max(cfg.obstacles.count, 1)
+    bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
+    per_run = 8 * (n * n * (3 + receivers.STATE_WIDTH) + n * k + 4 * n * bins + 24 * n + 40)
+    trace = 8 * recorded * samples * n * 7
+    return runs * per_run + trace + 16 * cfg.steps + (64 << 20)
+
+
 def record_steps(steps: int, every: int) -> np.ndarray:
     """The recorded steps: 0, every, 2 every, ... and the final step."""
     ks = np.arange(0, steps + 1, every)

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import files
 from ..core import config, metrics
 from ..sim import batch
 
@@ -205,8 +206,7 @@ def main(argv=None) -> int:
         f"python -m conn_maint.studies.paper_table --seeds {args.seeds} --paired-seeds {args.paired_seeds} "
         f"--out {args.out}"
     )
-    with open(args.out, "w") as fh:
-        fh.write(render(st, args.seeds, command, elapsed))
+    files.write_text(args.out, render(st, args.seeds, command, elapsed))
     print(f"wrote {args.out} in {elapsed / 60:.1f} min", file=sys.stderr)
     return 0
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .. import files
 from ..core import config, graph, metrics, scenario
 from ..recording import bag, summary
 
@@ -36,6 +37,7 @@ def build(path: str | Path, out_dir: str | Path, instants=None) -> dict:
     s = summary.series(path, cfg.robots, status)
     summ = summary.from_series(cfg, s)
     summ["complete"] = bool(status["complete"])
+    summ["verdict"] = status.verdict()
     summ["status"] = dict(status)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -45,7 +47,7 @@ def build(path: str | Path, out_dir: str | Path, instants=None) -> dict:
     _u_c(plt, s, out / FIGURES[1])
     _trajectories(plt, s, cfg, sc, out / FIGURES[2], instants)
     _spectrum(plt, s, out / FIGURES[3])
-    (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+    files.write_text(out / "summary.json", json.dumps(summ, indent=2) + "\n")
     _pages(path, cfg, summ, out)
     return summ
 
@@ -64,7 +66,7 @@ def _lambda2(plt, s, cfg, dest):
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(dest, dpi=110)
+    files.save_figure(fig, dest, dpi=110)
     plt.close(fig)
 
 
@@ -79,7 +81,7 @@ def _u_c(plt, s, dest):
         ax.grid(alpha=0.3)
     axes[1].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(dest, dpi=110)
+    files.save_figure(fig, dest, dpi=110)
     plt.close(fig)
 
 
@@ -107,7 +109,7 @@ def _trajectories(plt, s, cfg, sc, dest, instants=None):
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Trajectories", aspect="equal")
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(dest, dpi=110)
+    files.save_figure(fig, dest, dpi=110)
     plt.close(fig)
 
 
@@ -122,21 +124,29 @@ def _spectrum(plt, s, dest):
     ax.legend()
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(dest, dpi=110)
+    files.save_figure(fig, dest, dpi=110)
     plt.close(fig)
+
+
+DAMAGE = {
+    "truncated": "This recording was cut short",
+    "corrupt": "This recording is corrupt",
+    "incomplete": "This recording is incomplete (its recorder says topics are short)",
+}
+
+
+def damage_line(summ: dict) -> str:
+    """What is wrong with a recording that is not complete, and what the report shows of it."""
+    st = summ["status"]
+    last = st["last_log_time"] * 1e-9 if st["last_log_time"] else 0.0
+    why = f" ({st['error']})" if st.get("error") else ""
+    return (f"{DAMAGE[summ['verdict']]}{why}: shown is what it holds, up to t = {last:.3f} s, "
+            f"{summ['steps_recorded']} of {summ['steps_expected']} steps")  # fmt: skip
 
 
 def _pages(path, cfg, summ, out):
     run = summ["runs"][0]
-    warn = (
-        ""
-        if summ["complete"]
-        else (
-            f"**This recording was cut short** ({summ['status']['error']}): shown is what it holds up to "
-            f"t = {summ['status']['last_log_time'] * 1e-9 if summ['status']['last_log_time'] else 0:.3f} s, "
-            f"{summ['steps_recorded']} of {summ['steps_expected']} steps.\n\n"
-        )
-    )
+    warn = "" if summ["complete"] else f"**{damage_line(summ)}**\n\n"
     rows = "\n".join(f"| {k} | {v} |" for k, v in run.items())
     md = (
         f"# Report: {Path(path).name}\n\n{warn}| metric | value |\n|---|---|\n{rows}\n\n"
@@ -145,14 +155,15 @@ def _pages(path, cfg, summ, out):
         + yaml.safe_dump(cfg.to_dict(), sort_keys=False)
         + "```\n"
     )
-    (out / "report.md").write_text(md)
+    files.write_text(out / "report.md", md)
     body = "".join(f'<p><img src="{f}" alt="{f}"></p>' for f in FIGURES)
     table = "".join(
         f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
         for k, v in run.items()
     )
-    (out / "index.html").write_text(
+    files.write_text(
+        out / "index.html",
         f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(Path(path).name)}</title></head>"
         f"<body><h1>Report: {html.escape(Path(path).name)}</h1><p>{html.escape(warn)}</p><table>{table}</table>"
-        f"{body}<h2>Configuration</h2><pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>"
+        f"{body}<h2>Configuration</h2><pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>",
     )

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import files
 from ..core import config, metrics
 from ..sim import batch
 from . import paper_table, sweep
@@ -47,7 +48,7 @@ def paper_figures(out: Path) -> list[str]:
     """The paper's figures, from seed 0 of the reference scenario (N = 5, 150 obstacles)."""
     plt = _plt()
     cfg0, undisturbed = _single({})
-    files = []
+    names = []
     traces = {}
     for label, sets in (
         ("pfail0.2", {"channel.p_fail": 0.2}),
@@ -76,16 +77,16 @@ def paper_figures(out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         fig.tight_layout()
         name = f"lambda2_{label}.png"
-        fig.savefig(out / name, dpi=110)
+        files.save_figure(fig, out / name, dpi=110)
         plt.close(fig)
         fig, ax = plt.subplots(figsize=(8, 3.5))
         ax.plot(tr["t"], np.linalg.norm(tr["u_c"][:, 0], axis=-1), lw=0.7)
         ax.set(xlabel="t [s]", ylabel="|u^c| [m/s]", title=f"u^c per robot, {label}")
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        fig.savefig(out / f"u_c_{label}.png", dpi=110)
+        files.save_figure(fig, out / f"u_c_{label}.png", dpi=110)
         plt.close(fig)
-        files += [name, f"u_c_{label}.png"]
+        names += [name, f"u_c_{label}.png"]
     fig, ax = plt.subplots(figsize=(8, 4))
     for label, tr in (("eta = 0", undisturbed), ("eta = 0.5", traces["eta0.5"])):
         f, power = metrics.power_spectrum(tr["u_c"][:-1, 0], cfg0.dt)
@@ -95,9 +96,9 @@ def paper_figures(out: Path) -> list[str]:
     ax.legend()
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(out / "spectrum_u_c.png", dpi=110)
+    files.save_figure(fig, out / "spectrum_u_c.png", dpi=110)
     plt.close(fig)
-    return files + ["spectrum_u_c.png"]
+    return names + ["spectrum_u_c.png"]
 
 
 def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -> list[str]:
@@ -120,7 +121,7 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
             if int(r["robots"]) == n:
                 grid[
                     eta.index(float(r["channel.noise_var"])), pf.index(float(r["channel.p_fail"]))
-                ] = r["p_disconnect"]
+                ] = np.nan if r["p_disconnect"] is None else r["p_disconnect"]
         im = ax.imshow(grid, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
         ax.set_xticks(range(len(pf)), [f"{x:g}" for x in pf], fontsize=6, rotation=90)
         ax.set_yticks(range(len(eta)), [f"{x:g}" for x in eta], fontsize=6)
@@ -132,9 +133,8 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
     fig.colorbar(im, ax=axes, shrink=0.8, label="P(disconnect)")
     fig.suptitle(title, fontsize=10)
     heat = f"{prefix}heatmap_p_disconnect.png"
-    fig.savefig(
-        out / heat, dpi=110
-    )  # constrained layout keeps titles and labels inside the canvas
+    # constrained layout keeps titles and labels inside the canvas
+    files.save_figure(fig, out / heat, dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(8, 4))
     for n in robots:
@@ -144,9 +144,9 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
             if int(r["robots"]) == n and float(r["channel.noise_var"]) == 0.0
         )
         x = [p for p, _ in pts]
-        y = np.array([r["p_disconnect"] for _, r in pts])
-        lo = np.array([r["ci95_lo"] for _, r in pts])
-        hi = np.array([r["ci95_hi"] for _, r in pts])
+        y = np.array([r["p_disconnect"] for _, r in pts], dtype=float)
+        lo = np.array([r["ci95_lo"] for _, r in pts], dtype=float)
+        hi = np.array([r["ci95_hi"] for _, r in pts], dtype=float)
         ax.errorbar(x, y, yerr=[y - lo, hi - y], capsize=2, marker="o", ms=3, label=f"N = {n}")
     ax.set(
         xlabel="p_fail",
@@ -158,7 +158,7 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
     ax.grid(alpha=0.3)
     fig.tight_layout()
     line = f"{prefix}p_disconnect_vs_p_fail.png"
-    fig.savefig(out / line, dpi=110)
+    files.save_figure(fig, out / line, dpi=110)
     plt.close(fig)
     return [heat, line]
 
@@ -212,8 +212,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
         t_findings,
         title="# Reproduction of Battagello & Ribeiro, measured",
     )
-    n_any = sum(r["p_disconnect"] > 0 for r in rows)
-    n_stress = sum(r["p_disconnect"] > 0 for r in stress_rows)
+    n_any = sum((r["p_disconnect"] or 0) > 0 for r in rows)
+    n_stress = sum((r["p_disconnect"] or 0) > 0 for r in stress_rows)
     text += "\n".join(
         [
             "",
@@ -238,6 +238,6 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
             "",
         ]
     )
-    (out / "REPRODUCTION.md").write_text(text)
+    files.write_text(out / "REPRODUCTION.md", text)
     log(f"reproduce: {out / 'REPRODUCTION.md'} ({elapsed / 60:.1f} min)")
     return out / "REPRODUCTION.md"

@@ -9,33 +9,25 @@ interrupted sweep loses only the tasks that were in flight.
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import itertools
 import json
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import config, metrics
+from ..core import config
+from ..errors import ConnMaintError
+from . import results
 
 CHANNEL_KEYS = ("channel.p_fail", "channel.noise_var")
-METRICS = (
-    "connected",
-    "min_lambda2",
-    "t_disconnect",
-    "lambda2_final",
-    "estimate_final",
-    "formation_error_final",
-    "hf_power_ratio",
-    "estimate_spread_mean",
-)
+METRICS = results.METRICS
 
 
-class GridError(ValueError):
+class GridError(ConnMaintError, ValueError):
     pass
 
 
@@ -125,6 +117,16 @@ def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
     return [runs[i * len(seeds) : (i + 1) * len(seeds)] for i in range(len(cfgs))]
 
 
+def _worker_setup(parent: int, threads: int) -> None:
+    """A sweep worker ends with the sweep, even after kill -9 of it, and uses its share of cores."""
+    from ..launch import orphans
+
+    orphans.die_with_parent(parent)
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
 def execute(
     work: list[list[Cell]], executor: str = "local", workers: int = 1, scheduler: str | None = None
 ):
@@ -145,7 +147,9 @@ def execute(
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures import as_completed as finished
 
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_setup, initargs=(os.getpid(), threads))  # fmt: skip
     completed = False
     try:
         futures = {
@@ -171,118 +175,29 @@ def run(
     executor: str = "local",
     scheduler: str | None = None,
     on_progress=None,
+    log=None,
 ) -> int:
-    """Run the cells not yet in ``out`` (the sweep over grid ``keys``); returns the runs done this time.
+    """Run the cells not yet complete in ``out`` (the sweep over grid ``keys``); returns the runs done
+    this time. The file is locked, validated and repaired first (``results.ResultsFile``).
     ``on_progress(cells done now, cells to do now, runs done now)`` is called as batches finish."""
-    results = ResultsFile(out, keys)
-    finished_cells = done_hashes(out)
-    todo = [c for c in allcells if c.hash not in finished_cells]
+    log = log or (lambda s: print(s, file=sys.stderr))
+    store = results.ResultsFile(out, keys, allcells, log=log)
+    todo = [c for c in allcells if c.hash not in store.finished]
+    log(f"sweep: {len(allcells)} cells x {allcells[0].seeds if allcells else 0} seeds; "
+        f"{len(allcells) - len(todo)} already in {out}; {len(todo)} to run on {executor}")  # fmt: skip
     done, runs = 0, 0
     try:
         for group, rows in execute(tasks(todo), executor, workers, scheduler):
-            for cell, cell_rows in zip(group, rows):
-                results.add(cell, cell_rows)
+            for cell, cell_rows in zip(group, rows, strict=True):
+                store.add(cell, cell_rows)
             done += len(group)
             runs += sum(len(r) for r in rows)
             if on_progress:
                 on_progress(done, len(todo), runs)
     finally:
-        results.close()
+        store.close()
     return runs
 
 
-def done_hashes(path: str) -> set[str]:
-    if not os.path.exists(path):
-        return set()
-    with open(path, newline="") as fh:
-        return {row["config_hash"] for row in csv.DictReader(fh)}
-
-
-class ResultsFile:
-    """Append-only CSV of one row per run; the header is written once."""
-
-    def __init__(self, path: str, grid_keys: list[str]):
-        self.path = path
-        self.fields = ["config_hash", *grid_keys, "seed", *METRICS]
-        exists = os.path.exists(path) and os.path.getsize(path) > 0
-        if exists:
-            with open(path, newline="") as fh:
-                header = next(csv.reader(fh), [])
-            if header != self.fields:
-                raise GridError(
-                    f"{path}: its columns {header} are not this sweep's {self.fields}; "
-                    "use another --out or the same --grid keys"
-                )
-        self.fh = open(path, "a", newline="")
-        self.w = csv.writer(self.fh)
-        if not exists:
-            self.w.writerow(self.fields)
-            self.fh.flush()
-
-    def add(self, cell: Cell, rows: list[dict]) -> None:
-        """All rows of a cell in one write, so an interrupt never leaves half a cell (resume skips by cell)."""
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        for r in rows:
-            w.writerow(
-                [
-                    cell.hash,
-                    *[v for _, v in cell.values],
-                    r["seed"],
-                    *["" if r[m] is None else r[m] for m in METRICS],
-                ]
-            )
-        self.fh.write(buf.getvalue())
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-def summarize(path: str, grid_keys: list[str]) -> list[dict]:
-    """Per cell: P(disconnect) with its 95 % Wilson interval, min lambda2 and estimation error statistics."""
-    cellsd: dict[str, dict] = {}
-    with open(path, newline="") as fh:
-        for row in csv.DictReader(fh):
-            c = cellsd.setdefault(
-                row["config_hash"], dict(values={k: row[k] for k in grid_keys}, rows=[])
-            )
-            c["rows"].append(row)
-    out = []
-    for h, c in cellsd.items():
-        rows = c["rows"]
-        n = len(rows)
-        k = sum(r["connected"] != "True" for r in rows)
-        lo, hi = metrics.wilson_interval(k, n)
-        ml2 = np.array([float(r["min_lambda2"]) for r in rows])
-        err = np.array([abs(float(r["estimate_final"]) - float(r["lambda2_final"])) for r in rows])
-        out.append(
-            dict(
-                config_hash=h,
-                **c["values"],
-                runs=n,
-                p_disconnect=k / n,
-                ci95_lo=lo,
-                ci95_hi=hi,
-                min_lambda2_mean=float(ml2.mean()),
-                min_lambda2_q05=float(np.quantile(ml2, 0.05)),
-                min_lambda2_median=float(np.median(ml2)),
-                est_err_mean=float(err.mean()),
-                est_err_median=float(np.median(err)),
-                est_err_q95=float(np.quantile(err, 0.95)),
-            )
-        )
-    return out
-
-
-def write_summary(path: str, keys: list[str]) -> tuple[list[dict], str]:
-    """``summarize`` written next to the results as ``<name>_summary.csv``; returns (rows, its path)."""
-    rows = summarize(path, keys)
-    dest = os.path.splitext(path)[0] + "_summary.csv"
-    if rows:
-        with open(dest, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    return rows, dest
+summarize = results.summarize
+write_summary = results.write_summary
