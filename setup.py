@@ -1,4 +1,5 @@
-"""ament_python package: ``colcon build`` on a Jazzy install, or ``pip install -e .`` in the venv."""
+"""ament_python package: ``colcon build`` on a Jazzy install, or ``pip install -e .`` in the
+venv."""
 
 from glob import glob
 

@@ -91,7 +91,9 @@ def check_regular(path: str | Path, what: str = "input") -> Path:
     try:
         st = os.stat(p)
     except OSError as exc:
-        raise InputFileError(f"{what} {quote(str(p))}: {exc.strerror or exc}") from None
+        raise InputFileError(
+            f"{what} {quote(str(p))}: cannot be read ({exc.strerror or exc})"
+        ) from None
     if stat.S_ISDIR(st.st_mode):
         raise InputFileError(f"{what} {quote(str(p))}: is a directory")
     if not stat.S_ISREG(st.st_mode):

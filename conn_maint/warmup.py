@@ -1,9 +1,9 @@
 """Compile every compiled function of the package once, into numba's on-disk cache.
 
 ``make setup`` runs ``python -m conn_maint.warmup`` so that the first simulation or mission pays no
-compilation (about a minute on this 2-core machine, once per source change); the nodes also call the
-part they use before they announce themselves ready (``warm_up_robot`` etc.), so a mission never
-waits on a compiler. The calls use the argument types of the real callers: numba compiles one
+compilation (about a minute on this 2-core machine, once per source change); the nodes also call
+the part they use before they announce themselves ready (``warm_up_robot`` etc.), so a mission
+never waits on a compiler. The calls use the argument types of the real callers: numba compiles one
 version per combination of types, so a warm-up with other types would not help.
 """
 
@@ -28,10 +28,22 @@ def warm_up_robot(cfg) -> None:
     noise = channel.link_noise(*key, 0, 1, rx, 0.5)
     for arrived in (np.True_, np.False_):
         receivers.receive(rp, states, 0, 1, arrived, np.float64(0.1), noise, 0.25)
-    row = law.Row(np.zeros((1, 2)), np.zeros(1), np.array([[0.0, 0.8]]), np.zeros((1, 2)),
-                  np.zeros((1, 2)), np.zeros((1, 2)))  # fmt: skip
-    inbox = law.Inbox(np.ones((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
-                      np.zeros(1), np.ones(1, np.bool_))  # fmt: skip
+    row = law.Row(
+        np.zeros((1, 2)),
+        np.zeros(1),
+        np.array([[0.0, 0.8]]),
+        np.zeros((1, 2)),
+        np.zeros((1, 2)),
+        np.zeros((1, 2)),
+    )
+    inbox = law.Inbox(
+        np.ones((1, 2)),
+        np.zeros((1, 2)),
+        np.zeros((1, 2)),
+        np.zeros((1, 2)),
+        np.zeros(1),
+        np.ones(1, np.bool_),
+    )
     out = law.row_law(prm, row, inbox, np.ones((1, 2)))
     law.euler_step(0, row.p, row.nu, row.z, row.w, row.uf, out[None], cfg.dt)
 

@@ -1,4 +1,5 @@
-"""The whole team's law at one instant, through the package's own law, for tests that check its values."""
+"""The whole team's law at one instant, through the package's own law, for tests that check its
+values."""
 
 from types import SimpleNamespace
 
@@ -14,8 +15,12 @@ def team_law(cfg, p, nu, z, w, offsets, nu_recv=None, usable=None, obstacles=Non
     uf = np.zeros((n, 2)) if uf is None else uf
     out = law.team_law(prm, p, nu, z, w, uf, offsets, nu_recv, usable, obstacles)
     return SimpleNamespace(
-        lam_est=out[:, law.LAM], nu_dot=out[:, law.NU_DOT],
-        z_dot=out[:, [law.Z1_DOT, law.Z2_DOT]], w_dot=out[:, [law.W1_DOT, law.W2_DOT]],
-        u_c=out[:, [law.UC_X, law.UC_Y]], uf=out[:, [law.UF_X, law.UF_Y]],
-        u_d=out[:, [law.UD_X, law.UD_Y]], velocity=out[:, [law.V_X, law.V_Y]],
-    )  # fmt: skip
+        lam_est=out[:, law.LAM],
+        nu_dot=out[:, law.NU_DOT],
+        z_dot=out[:, [law.Z1_DOT, law.Z2_DOT]],
+        w_dot=out[:, [law.W1_DOT, law.W2_DOT]],
+        u_c=out[:, [law.UC_X, law.UC_Y]],
+        uf=out[:, [law.UF_X, law.UF_Y]],
+        u_d=out[:, [law.UD_X, law.UD_Y]],
+        velocity=out[:, [law.V_X, law.V_Y]],
+    )

@@ -53,7 +53,8 @@ def child_pids(stderr):
 
 
 def alive(pid):
-    """True if ``pid`` is still one of our processes (a reused PID of another program does not count)."""
+    """True if ``pid`` is still one of our processes (a reused PID of another program does not
+    count)."""
     try:
         with open(f"/proc/{pid}/cmdline", "rb") as fh:
             return b"conn_maint" in fh.read()

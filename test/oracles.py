@@ -6,7 +6,8 @@ from conn_maint.core import graph
 
 
 def lambda2_gradient_fd(p, radio_range, s2, h=1e-6):
-    """d lambda2 / d p by central differences of the eigenvalue itself (no Fiedler-vector formula)."""
+    """d lambda2 / d p by central differences of the eigenvalue itself (no Fiedler-vector
+    formula)."""
     out = np.zeros_like(p)
     for i in range(p.shape[0]):
         for k in range(2):

@@ -1,6 +1,7 @@
-"""A rogue node for the fault tests: joins a mission's domain and publishes malformed, non-finite, stale,
-future, off-grid, foreign-run and unknown-robot messages on every topic the nodes subscribe to, until
-killed. It follows /clock so its stale and future stamps sit just around the mission's current step.
+"""A rogue node for the fault tests: joins a mission's domain and publishes malformed, non-finite,
+stale, future, off-grid, foreign-run and unknown-robot messages on every topic the nodes subscribe
+to, until killed. It follows /clock so its stale and future stamps sit just around the mission's
+current step.
 
 Usage: ROS_DOMAIN_ID=<the mission's> python rogue.py ROBOTS DT
 """
@@ -74,7 +75,7 @@ class Rogue(Node):
     def round(self):
         k, dt_ns, n = self.k, self.dt_ns, self.n
         now = messages.step_time(k, dt_ns)
-        for which, stamp in zip(("stale", "future", "off_grid"), self._stamps()):
+        for which, stamp in zip(("stale", "future", "off_grid"), self._stamps(), strict=True):
             for i in range(n):
                 m = messages.twist(0, dt_ns, [0.1, 0.1])
                 m.header.stamp = stamp
@@ -99,7 +100,8 @@ class Rogue(Node):
             self._send(gt.robot(i, "u_c"), messages.vector(k, dt_ns, [NAN, 0.0]))
             self._send(gt.robot(i, "lambda2_estimate"), Float64(data=NAN))
             self._send(gt.robot(i, "lambda2_estimate"), Float64(data=-INF))
-            # radio: another run, an unknown robot, wrong lengths, NaN, seq that disagrees with the stamp
+            # radio: another run, an unknown robot, wrong lengths, NaN, seq that disagrees with the
+            # stamp
             self._send(
                 gt.robot(i, "packet"),
                 messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"),

@@ -1,11 +1,13 @@
-"""The core, simulator, recording and CLI never import rclpy: only the future ``ros`` package may."""
+"""The core, simulator, recording and CLI never import rclpy: only the future ``ros`` package
+may."""
 
 import subprocess
 import sys
 
 
 def non_ros_modules():
-    """Every module of the package outside conn_maint.ros (found by walking it, so new ones are covered)."""
+    """Every module of the package outside conn_maint.ros (found by walking it, so new ones are
+    covered)."""
     import pkgutil
 
     import conn_maint

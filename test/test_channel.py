@@ -76,8 +76,18 @@ def deliver(scope_link, nu, p_fail, eta, step=10, seed=1):
     n = len(nu)
     arrived, value, noise = np.zeros((n, n), bool), np.zeros((n, n)), np.zeros((n, n))
     a = np.ones((n, n)) - np.eye(n)
-    channel.deliver(*key, step, np.asarray(nu, float), a, scope_link, p_fail, np.sqrt(eta),
-                    arrived, value, noise)  # fmt: skip
+    channel.deliver(
+        *key,
+        step,
+        np.asarray(nu, float),
+        a,
+        scope_link,
+        p_fail,
+        np.sqrt(eta),
+        arrived,
+        value,
+        noise,
+    )
     return arrived, value, noise
 
 

@@ -1,4 +1,5 @@
-"""Process group: output prefixed, graded shutdown (SIGINT, SIGTERM, SIGKILL), worst exit code, by PID."""
+"""Process group: output prefixed, graded shutdown (SIGINT, SIGTERM, SIGKILL), worst exit code, by
+PID."""
 
 import io
 import os
@@ -10,12 +11,19 @@ import pytest
 from conn_maint.launch.children import ProcessGroup
 from conn_maint.ros.supervisor import DomainLease, SupervisorError
 
-IGNORE_INT = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); print('up', flush=True); time.sleep(60)"
-IGNORE_BOTH = (
-    "import signal, time; [signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)]; "
+IGNORE_INT = (
+    "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
     "print('up', flush=True); time.sleep(60)"
 )
-POLITE = "import time\ntry:\n    print('up', flush=True); time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n"
+IGNORE_BOTH = (
+    "import signal, time; [signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, "
+    "signal.SIGTERM)]; "
+    "print('up', flush=True); time.sleep(60)"
+)
+POLITE = (
+    "import time\ntry:\n    print('up', flush=True); time.sleep(60)\n"
+    "except KeyboardInterrupt:\n    print('bye')\n"
+)
 
 
 def wait_up(group, n):

@@ -1,4 +1,5 @@
-"""conn-maint sim end to end: JSON summary, exit code 2 on bad input, and the MCAP bag read back."""
+"""conn-maint sim end to end: JSON summary, exit code 2 on bad input, and the MCAP bag read
+back."""
 
 import json
 import subprocess
@@ -94,7 +95,9 @@ def test_mcap_round_trip(tmp_path):
     ]:
         assert len(by_topic[topic]) == n_steps, topic
     # the recorded lambda2 is the lambda2 of the recorded poses, at every recorded step
-    for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
+    for (t1, poses), (t2, l2) in zip(
+        by_topic["/world/poses"], by_topic["/monitor/lambda2"], strict=True
+    ):
         assert t1 == t2 == poses.header.stamp.sec * 10**9 + poses.header.stamp.nanosec
         p = np.array([[q.position.x, q.position.y] for q in poses.poses])
         assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(

@@ -1,4 +1,5 @@
-"""Configuration: defaults, the YAML file, overrides, and every kind of bad input named precisely."""
+"""Configuration: defaults, the YAML file, overrides, and every kind of bad input named
+precisely."""
 
 import math
 import os
@@ -109,7 +110,8 @@ def test_parse_set():
     "text, value", [("1e12", 1e12), ("5E-4", 5e-4), ("-2.5e+3", -2500.0), (".5e1", 5.0)]
 )
 def test_exponents_without_a_dot_are_numbers(tmp_path, text, value):
-    """YAML 1.1 (PyYAML) reads 1e12 as a string; on the command line and in scenario files it is a number."""
+    """YAML 1.1 (PyYAML) reads 1e12 as a string; on the command line and in scenario files it is a
+    number."""
     assert config.parse_set(f"control.gain_cap={text}") == ("control.gain_cap", value)
     f = tmp_path / "s.yaml"
     f.write_text(f"control:\n  uc_max: {text}\n")
@@ -134,10 +136,13 @@ def test_paper_preset_loads_with_its_literal_law():
 
 
 def test_lambda2_conditions_are_warnings_with_their_numbers_not_errors():
-    """k1, k3 > k2 lambda2 depend on the graph: a regime worth studying, so it loads, with a warning."""
+    """k1, k3 > k2 lambda2 depend on the graph: a regime worth studying, so it loads, with a
+    warning."""
     cfg = config.load(None, {"estimator.k1": 12.0})
-    assert any("estimator.k1 = 12.0 <= k2*robots = 20" in w and "lambda2 < k1/k2 = 3" in w
-               for w in cfg.warnings())  # fmt: skip
+    assert any(
+        "estimator.k1 = 12.0 <= k2*robots = 20" in w and "lambda2 < k1/k2 = 3" in w
+        for w in cfg.warnings()
+    )
     cfg = config.load(None, {"robots": 30})
     assert any("estimator.k3 = 60.0 <= k2*robots = 120" in w for w in cfg.warnings())
     assert any("forward Euler may lose accuracy" in w for w in cfg.warnings())
@@ -174,7 +179,8 @@ def test_non_utf8_directories_fifos_and_huge_files_are_refused_with_one_line(tmp
 
 
 def _open_nonblocking(path):
-    """A FIFO would block open() until a writer appears: a writer is opened first, then the reader."""
+    """A FIFO would block open() until a writer appears: a writer is opened first, then the
+    reader."""
     fd = os.open(path, os.O_RDWR | os.O_NONBLOCK)
     try:
         return config.read_scenario_text(path)

@@ -1,4 +1,5 @@
-"""Estimator: convergence to the true lambda2 and Fiedler direction on fixed graphs; PI consensus."""
+"""Estimator: convergence to the true lambda2 and Fiedler direction on fixed graphs; PI
+consensus."""
 
 import numpy as np
 import pytest
@@ -19,9 +20,29 @@ def rates(a, nu, z, w, prm=GAINS, a_nu=None):
     nb_nu = np.broadcast_to(nu[None, :], (n, n)).copy()
     zeros, out = np.zeros((n, 2)), np.zeros((n, law.OUT_LEN))
     for i in range(n):
-        law.robot_law(prm, i, zeros, nu, z, w, zeros, zeros, np.full(n, n), sender, zeros, z, w,
-                      zeros, nb_a, nb_nu, use, np.zeros((0, 2)), np.zeros((n, 1), np.int64),
-                      np.zeros(n, np.int64), out)  # fmt: skip
+        law.robot_law(
+            prm,
+            i,
+            zeros,
+            nu,
+            z,
+            w,
+            zeros,
+            zeros,
+            np.full(n, n),
+            sender,
+            zeros,
+            z,
+            w,
+            zeros,
+            nb_a,
+            nb_nu,
+            use,
+            np.zeros((0, 2)),
+            np.zeros((n, 1), np.int64),
+            np.zeros(n, np.int64),
+            out,
+        )
     return out[:, law.NU_DOT], out[:, [law.Z1_DOT, law.Z2_DOT]], out[:, [law.W1_DOT, law.W2_DOT]]
 
 
@@ -66,8 +87,10 @@ GRAPHS["geometric"] = geo
 WEAK = pytest.mark.xfail(
     strict=True,
     reason=(
-        "known limit of the default gains: on this path graph (lambda2 = 0.25) the PI consensus disagreement "
-        "decays at ~0.7/s, slower than nu's normalisation mode (~2*k3), so the timescale separation the "
+        "known limit of the default gains: on this path graph (lambda2 = 0.25) the PI consensus "
+        "disagreement "
+        "decays at ~0.7/s, slower than nu's normalisation mode (~2*k3), so the timescale "
+        "separation the "
         "estimator needs fails and it does not settle (docs/PARAMETERS.md)"
     ),
 )
@@ -80,9 +103,9 @@ def test_converges_to_true_lambda2_and_fiedler_direction(name):
     vals, vecs = scipy.linalg.eigh(lap)
     l2, v2 = vals[1], vecs[:, 1]
     nu0 = np.random.default_rng(0).uniform(-1, 1, len(a))
-    # Convergence is slow on purpose-chosen weak graphs: nu aligns at rate k2*(lambda3 - lambda2) and the
-    # PI consensus disagreement decays at about ki^2 lambda2^2 / (gamma + kp lambda2) (docs/PARAMETERS.md);
-    # 30 s covers more than ten time constants of the slowest graph here.
+    # Convergence is slow on purpose-chosen weak graphs: nu aligns at rate k2*(lambda3 - lambda2)
+    # and the PI consensus disagreement decays at about ki^2 lambda2^2 / (gamma + kp lambda2)
+    # (docs/PARAMETERS.md); 30 s covers more than ten time constants of the slowest graph here.
     nu, z, _ = run_fixed(a, nu0, 30.0, dt=1e-3)
     est = lambda2_estimate(z)
     assert est == pytest.approx(np.full(len(a), l2), rel=1e-3)

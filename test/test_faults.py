@@ -44,7 +44,8 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, relia
         f"{victim} killed with SIGKILL mid-mission",
         "the supervisor stops the mission within seconds, "
         "says why, exits non-zero; the MCAP is finalised up to that point, under <out>.partial",
-        f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no process left; "
+        f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no "
+        "process left; "
         "MCAP finalised and marked incomplete, nothing at --out",
     )
 
@@ -86,7 +87,8 @@ def test_signal_mid_mission_stops_every_process_and_finalises_the_record(
     assert info["config"]["robots"] == 3
     reliability(
         f"{signal.Signals(sig).name} to the supervisor mid-mission",
-        f"every child gone within 10 s, MCAP finalised under <out>.partial (never at --out), exit {code}",
+        "every child gone within 10 s, MCAP finalised under <out>.partial (never at --out), exit "
+        f"{code}",
         f"exit {proc.returncode}; no process left (checked by PID); {kept.name} finalised and "
         "marked incomplete; no file at --out",
     )
@@ -139,11 +141,15 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(
     )  # ERROR, recorded
     t = s["robot_failures"][0]["t"]
     reliability(
-        f"robot process SIGKILLed mid-mission ({'with' if allow else 'without'} --allow-robot-failures)",
-        "within ros.robot_timeout the world declares it failed: it stops, leaves the graph, the others "
+        f"robot process SIGKILLed mid-mission ({'with' if allow else 'without'} "
+        "--allow-robot-failures)",
+        "within ros.robot_timeout the world declares it failed: it stops, leaves the graph, the "
+        "others "
         "go on; event in the MCAP and summary; exit non-zero unless --allow-robot-failures",
-        f"exit {proc.returncode}; robot_2 out of the graph from t = {t:.3f} s (/world/robot_status, "
-        f"summary `robot_failures`), frozen after; the 3 others ran all 2000 steps; recorded lambda2 = "
+        f"exit {proc.returncode}; robot_2 out of the graph from t = {t:.3f} s "
+        "(/world/robot_status, "
+        "summary `robot_failures`), frozen after; the 3 others ran all 2000 steps; recorded "
+        "lambda2 = "
         "the live robots' (1e-12); no process left",
     )
 
@@ -179,7 +185,8 @@ def test_a_disk_too_small_is_refused_before_any_process_starts(tmp_path, reliabi
     reliability(
         "output on a disk too small for the run",
         "a clear error before the mission starts",
-        f"exit 2, `{r.stderr.strip().splitlines()[-1].replace(str(tmp_path), '<tmp>')}`, no process started",
+        f"exit 2, `{r.stderr.strip().splitlines()[-1].replace(str(tmp_path), '<tmp>')}`, no "
+        "process started",
     )
 
 

@@ -1,8 +1,10 @@
-"""The formation law as the paper writes it (seed eqs. 13-16): p_dot = -L_bar p + u^d, u^d = -L* p + b.
+"""The formation law as the paper writes it (seed eqs. 13-16): p_dot = -L_bar p + u^d, u^d = -L* p
++ b.
 
-In exact formation, with ideal agents, no migration and no obstacles, the bias cancels u^c while every
-estimate is above k*epsilon, so the team is at rest; below k*epsilon the bias freezes at a_bar(k*epsilon).
-Expected values are written from the equations here, not taken from the code under test.
+In exact formation, with ideal agents, no migration and no obstacles, the bias cancels u^c while
+every estimate is above k*epsilon, so the team is at rest; below k*epsilon the bias freezes at
+a_bar(k*epsilon). Expected values are written from the equations here, not taken from the code
+under test.
 """
 
 import math
@@ -25,7 +27,8 @@ AT_REST = {
 
 
 def formation_team(n, rng):
-    """Offsets of a regular n-gon turned by a random angle, and the team placed on them, shifted."""
+    """Offsets of a regular n-gon turned by a random angle, and the team placed on them,
+    shifted."""
     theta = rng.uniform(0.0, 2.0 * np.pi)
     rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
     offsets = scenario.ngon_offsets(n, AT_REST["formation.radius"]) @ rot.T
@@ -41,7 +44,8 @@ def estimator_state(cfg, n, lam, rng):
 
 
 def abar_expected(cfg, p, nu, lam_hat):
-    """a_bar_ij(lam_hat_i) = kappa csch^2(lam_hat_i - eps) (nu_i - nu_j)^2 a_ij / sigma^2, in range."""
+    """a_bar_ij(lam_hat_i) = kappa csch^2(lam_hat_i - eps) (nu_i - nu_j)^2 a_ij / sigma^2, in
+    range."""
     c, s2 = cfg.control, cfg.sigma2
     d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
     a = np.where((d2 > 0) & (d2 <= cfg.radio.range**2), np.exp(-d2 / (2 * s2)), 0.0)

@@ -1,4 +1,5 @@
-"""Graph: Laplacian properties (hypothesis), lambda2 against analytic values and scipy, the gradient."""
+"""Graph: Laplacian properties (hypothesis), lambda2 against analytic values and scipy, the
+gradient."""
 
 import math
 
@@ -108,7 +109,8 @@ def test_lambda2_matches_scipy_on_random_batches():
 
 @pytest.mark.parametrize("n", [2, 3, 6, 12])
 def test_deflated_laplacian_holds_the_spectrum_orthogonal_to_one(n):
-    """The (N-1) x (N-1) block of H L H has eigenvalues lambda2..lambdaN of L (scipy on L itself)."""
+    """The (N-1) x (N-1) block of H L H has eigenvalues lambda2..lambdaN of L (scipy on L
+    itself)."""
     rng = np.random.default_rng(n)
     a = graph.weights(rng.uniform(-8, 8, (30, n, 2)), 16.0, graph.sigma2(16.0, 0.2))
     b = np.zeros((n - 1, n - 1))

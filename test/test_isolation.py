@@ -1,7 +1,7 @@
 """Isolation: a rogue node inside a mission's domain, and two missions at once on one machine.
 
-Both compare the recorded trajectory with the batch simulator's for the same scenario: any foreign or
-malformed message that got into a node's computation would break the 1e-9 agreement.
+Both compare the recorded trajectory with the batch simulator's for the same scenario: any foreign
+or malformed message that got into a node's computation would break the 1e-9 agreement.
 """
 
 import json
@@ -84,7 +84,8 @@ def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliab
         )  # nothing the rogue sent reached a computation or the record
     total = sum(v for per_node in rejected.values() for v in per_node.values())
     reliability(
-        "a rogue node in the mission's domain publishes NaN/inf, wrong lengths, unknown robot ids, "
+        "a rogue node in the mission's domain publishes NaN/inf, wrong lengths, unknown robot "
+        "ids, "
         "another run's id, stale, future and off-grid stamps on every subscribed topic",
         "every node drops and counts them (MCAP and summary), never crashes, no non-finite value "
         "reaches the estimator or controller; inboxes only from this run's relay",
@@ -101,7 +102,7 @@ def test_two_missions_at_once_never_see_each_other(tmp_path, reliability):
         runs.append(start_mission(d, "--json", "--seed", str(seed), robots="3", duration="1"))
     results = [(proc, out, *proc.communicate(timeout=400)) for proc, out in runs]
     domains = []
-    for (proc, out, stdout, err), seed in zip(results, (1, 2)):
+    for (proc, out, stdout, err), seed in zip(results, (1, 2), strict=True):
         assert proc.returncode == 0, err[-3000:]
         assert not any(alive(p) for p in child_pids(err))
         domains.append(re.search(r"ROS_DOMAIN_ID=(\d+)", err).group(1))
@@ -112,6 +113,7 @@ def test_two_missions_at_once_never_see_each_other(tmp_path, reliability):
     reliability(
         "two missions started at once (automatic domain selection)",
         "neither sees the other's messages; each MCAP holds only its own run",
-        f"domains {domains[0]} and {domains[1]}; no message rejected in either; each recording equals "
+        f"domains {domains[0]} and {domains[1]}; no message rejected in either; each recording "
+        "equals "
         "the batch simulator of its own seed (1e-9)",
     )

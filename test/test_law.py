@@ -1,5 +1,6 @@
-"""The compiled per-robot law: gradient direction, gains, saturation, filter, obstacles, and the same
-answer whether one robot calls it on its inbox (a robot node) or the batch kernel on the whole run."""
+"""The compiled per-robot law: gradient direction, gains, saturation, filter, obstacles, and the
+same answer whether one robot calls it on its inbox (a robot node) or the batch kernel on the whole
+run."""
 
 import math
 
@@ -7,15 +8,21 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import lambda2_gradient_fd
 
 from conn_maint.core import channel, config, graph, law, receivers, scenario
 from conn_maint.sim import batch
-from oracles import lambda2_gradient_fd
 
 S2 = graph.sigma2(16.0, 0.2)
-QUIET = {"migration.vx": 0.0, "obstacles.count": 0, "control.lowpass": False,
-         "formation.gain": 0.0, "control.uc_max": "none", "control.gain_cap": "none",
-         "control.u_max": 1e9}  # fmt: skip
+QUIET = {
+    "migration.vx": 0.0,
+    "obstacles.count": 0,
+    "control.lowpass": False,
+    "formation.gain": 0.0,
+    "control.uc_max": "none",
+    "control.gain_cap": "none",
+    "control.u_max": 1e9,
+}
 
 
 def prm_of(**sets):
@@ -33,8 +40,15 @@ def test_connectivity_control_is_kappa_gain_times_lambda2_gradient():
     _, v = graph.fiedler(graph.weights(p, 16.0, S2))
     prm = prm_of(**{"control.kappa": 0.5})
     lam = prm.epsilon + math.asinh(1 / math.sqrt(2.0))  # csch^2(lambda2_i - eps) = 2
-    out = law.team_law(prm, p, v, z_for_estimate(prm, lam, 5), np.zeros((5, 2)), np.zeros((5, 2)),
-                       np.zeros((5, 2)))  # fmt: skip
+    out = law.team_law(
+        prm,
+        p,
+        v,
+        z_for_estimate(prm, lam, 5),
+        np.zeros((5, 2)),
+        np.zeros((5, 2)),
+        np.zeros((5, 2)),
+    )
     u_c = out[:, [law.UC_X, law.UC_Y]]
     assert u_c == pytest.approx(0.5 * 2.0 * lambda2_gradient_fd(p, 16.0, S2), rel=1e-5, abs=1e-9)
 
@@ -99,11 +113,26 @@ def test_lowpass_step_response_is_exact():
 
 
 def repulsion(prm, p, obstacles):
-    out = law.row_law(prm, law.Row(np.array([p], float), np.zeros(1), z_for_estimate(prm, 2, 1),
-                                   np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2))),
-                      law.Inbox(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)),
-                                np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool)),
-                      np.asarray(obstacles, float))  # fmt: skip
+    out = law.row_law(
+        prm,
+        law.Row(
+            np.array([p], float),
+            np.zeros(1),
+            z_for_estimate(prm, 2, 1),
+            np.zeros((1, 2)),
+            np.zeros((1, 2)),
+            np.zeros((1, 2)),
+        ),
+        law.Inbox(
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            np.zeros(0),
+            np.zeros(0, bool),
+        ),
+        np.asarray(obstacles, float),
+    )
     return out[[law.UD_X, law.UD_Y]]
 
 
@@ -142,7 +171,8 @@ def random_team(rng, n):
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 9), lowpass=st.booleans())
 def test_a_robot_nodes_call_equals_the_team_call(seed, n, lowpass):
-    """A robot node passes its own row and its inbox; the batch passes the run and sender indices."""
+    """A robot node passes its own row and its inbox; the batch passes the run and sender
+    indices."""
     rng = np.random.default_rng(seed)
     cfg = config.load(None, {"robots": n, "control.lowpass": lowpass})
     prm = law.LawParams.from_config(cfg)
@@ -153,20 +183,37 @@ def test_a_robot_nodes_call_equals_the_team_call(seed, n, lowpass):
     a = graph.weights(p, cfg.radio.range, cfg.sigma2)
     for i in range(n):
         nb = np.nonzero(a[i])[0]
-        row = law.Row(p[i : i + 1].copy(), nu[i : i + 1].copy(), z[i : i + 1].copy(),
-                      w[i : i + 1].copy(), uf[i : i + 1].copy(), off[i : i + 1].copy())  # fmt: skip
+        row = law.Row(
+            p[i : i + 1].copy(),
+            nu[i : i + 1].copy(),
+            z[i : i + 1].copy(),
+            w[i : i + 1].copy(),
+            uf[i : i + 1].copy(),
+            off[i : i + 1].copy(),
+        )
         inbox = law.Inbox(p[nb], z[nb], w[nb], off[nb], recv[i, nb], usable[i, nb])
         np.testing.assert_array_equal(law.row_law(prm, row, inbox, obstacles), full[i])
 
 
 @settings(max_examples=10, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 8), policy=st.sampled_from(
-    ["paper", "hold", "drop", "lqe"]))  # fmt: skip
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 8),
+    policy=st.sampled_from(["paper", "hold", "drop", "lqe"]),
+)
 def test_the_batch_kernels_rows_equal_the_robot_nodes_call(seed, n, policy):
-    """One step of the batch kernel on a random disturbed team: every robot's row of its output is what
-    that robot's own call (inbox as the radio delivered it, its policy applied) gives."""
-    cfg = config.load(None, {"robots": n, "channel.p_fail": 0.3, "channel.noise_var": 0.2,
-                             "receiver.policy": policy, "duration": 0.002})  # fmt: skip
+    """One step of the batch kernel on a random disturbed team: every robot's row of its output is
+    what that robot's own call (inbox as the radio delivered it, its policy applied) gives."""
+    cfg = config.load(
+        None,
+        {
+            "robots": n,
+            "channel.p_fail": 0.3,
+            "channel.noise_var": 0.2,
+            "receiver.policy": policy,
+            "duration": 0.002,
+        },
+    )
     res = batch.simulate(cfg, [seed % 1000], record_runs=[0], record_every=1)
     sc = res.scenarios[0]
     prm = law.LawParams.from_config(cfg)
@@ -181,12 +228,26 @@ def test_the_batch_kernels_rows_equal_the_robot_nodes_call(seed, n, policy):
         nb = np.nonzero(a[i])[0]
         links = np.zeros((1, n, receivers.STATE_WIDTH))
         receivers.reset_all(rp, links)
-        used = [receivers.receive(rp, links, 0, int(j), arrived[i, j], value[i, j], noise[i, j],
-                                  0.2) for j in nb]  # fmt: skip
-        inbox = law.Inbox(p[nb], z[nb], w[nb], sc.offsets[nb], np.array([u for u, _ in used]),
-                          np.array([ok for _, ok in used], bool))  # fmt: skip
-        row = law.Row(p[i : i + 1].copy(), nu[i : i + 1], z[i : i + 1], w[i : i + 1],
-                      np.zeros((1, 2)), sc.offsets[i : i + 1])  # fmt: skip
+        used = [
+            receivers.receive(rp, links, 0, int(j), arrived[i, j], value[i, j], noise[i, j], 0.2)
+            for j in nb
+        ]
+        inbox = law.Inbox(
+            p[nb],
+            z[nb],
+            w[nb],
+            sc.offsets[nb],
+            np.array([u for u, _ in used]),
+            np.array([ok for _, ok in used], bool),
+        )
+        row = law.Row(
+            p[i : i + 1].copy(),
+            nu[i : i + 1],
+            z[i : i + 1],
+            w[i : i + 1],
+            np.zeros((1, 2)),
+            sc.offsets[i : i + 1],
+        )
         out = law.row_law(prm, row, inbox, sc.obstacles)
         assert res.trace.u_c[0, 0, i] == pytest.approx(out[[law.UC_X, law.UC_Y]], abs=0)
         assert res.trace.estimates[0, 0, i] == out[law.LAM]

@@ -1,4 +1,5 @@
-"""Message layouts and the checks every node applies before using a message (no ROS graph needed)."""
+"""Message layouts and the checks every node applies before using a message (no ROS graph
+needed)."""
 
 import math
 

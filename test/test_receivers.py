@@ -1,4 +1,5 @@
-"""Receiver policies: what a robot makes of what its radio delivered, each against its definition."""
+"""Receiver policies: what a robot makes of what its radio delivered, each against its
+definition."""
 
 import math
 
@@ -45,7 +46,8 @@ def test_drop_leaves_a_lost_link_out():
 
 
 def test_lqe_random_walk_is_the_scalar_kalman_filter():
-    """Prediction P += q tau, gain K = P / (P + r), update x += K (y - x), P = (1 - K) P, written out."""
+    """Prediction P += q tau, gain K = P / (P + r), update x += K (y - x), P = (1 - K) P, written
+    out."""
     q, r, tau = 50.0, 0.2, 1e-3
     rp = params("lqe", lqe_q=q, lqe_r=r)._replace(tick=tau)
     st = link_state(rp)

@@ -1,4 +1,5 @@
-"""conn-maint replay: a recording republished and received back by an rclpy subscriber, same bytes, same order."""
+"""conn-maint replay: a recording republished and received back by an rclpy subscriber, same bytes,
+same order."""
 
 import subprocess
 import sys
@@ -51,7 +52,8 @@ def test_replay_round_trip(tmp_path):
             node.create_subscription(
                 replay.message_class(chans[t][0]), t, got[t].append, chans[t][1], raw=True
             )
-        # --delay: the listener must also have matched the player; on a loaded machine that takes a while
+        # --delay: the listener must also have matched the player; on a loaded machine that takes a
+        # while
         proc = subprocess.Popen(
             [
                 sys.executable,

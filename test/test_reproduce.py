@@ -60,8 +60,8 @@ def test_reproduce_quick(tmp_path):
 
 
 def test_paired_study_sees_no_effect_where_nu_cannot_reach_the_motion():
-    """With kappa = 0, nu enters neither u^c nor the formation bias, so failures and the filter cannot change
-    a run: the paired comparison must find no discordant seed at all."""
+    """With kappa = 0, nu enters neither u^c nor the formation bias, so failures and the filter
+    cannot change a run: the paired comparison must find no discordant seed at all."""
     from conn_maint.studies import paper_table
 
     c = paper_table.paired({**paper_table.STRESS, "duration": 0.3}, 6, 0.0)

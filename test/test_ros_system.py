@@ -1,7 +1,8 @@
-"""The distributed system end to end: real processes started by the supervisor, the bag opened after.
+"""The distributed system end to end: real processes started by the supervisor, the bag opened
+after.
 
-Each run picks its own free ROS_DOMAIN_ID with localhost-only discovery, so these tests can run twice
-at once on one machine.
+Each run picks its own free ROS_DOMAIN_ID with localhost-only discovery, so these tests can run
+twice at once on one machine.
 """
 
 import json
@@ -57,7 +58,8 @@ def test_three_robot_mission(tmp_path):
     ]
     for topic in reliable:
         assert counts.get(topic) == steps + 1, topic
-    # radio topics are best effort: whatever did not reach the recorder is counted in the bag, never silent
+    # radio topics are best effort: whatever did not reach the recorder is counted in the bag,
+    # never silent
     from mcap.reader import make_reader
 
     with open(out, "rb") as fh:
@@ -89,7 +91,9 @@ def test_three_robot_mission(tmp_path):
         assert len(first.poses) == 3
     # the recorded true lambda2 is the lambda2 of the recorded poses, step by step
     cfg = config.from_dict(info["config"])
-    for (t1, poses), (t2, l2) in zip(by_topic["/world/poses"], by_topic["/monitor/lambda2"]):
+    for (t1, poses), (t2, l2) in zip(
+        by_topic["/world/poses"], by_topic["/monitor/lambda2"], strict=True
+    ):
         assert t1 == t2
         p = np.array([[q.position.x, q.position.y] for q in poses.poses])
         assert graph.lambda2(graph.weights(p, cfg.radio.range, cfg.sigma2)) == pytest.approx(
@@ -159,6 +163,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
         "monitor killed with SIGKILL",
         "the MCAP so far is recoverable up to at most the last second of "
         "sim time; `conn-maint report` reads it and says it was cut short",
-        f"supervisor exit {proc.returncode} naming the monitor; report recovered {summ['steps_recorded']} "
+        f"supervisor exit {proc.returncode} naming the monitor; report recovered "
+        f"{summ['steps_recorded']} "
         "steps and says `was cut short`",
     )

@@ -1,4 +1,5 @@
-"""Batch simulator: equal to the per-robot reference, deterministic per seed, streaming spectrum exact."""
+"""Batch simulator: equal to the per-robot reference, deterministic per seed, streaming spectrum
+exact."""
 
 import numpy as np
 import pytest
@@ -9,24 +10,41 @@ from conn_maint.sim import batch, reference
 CASES = [
     {},
     {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
-    {"channel.p_fail": 0.4, "channel.scope": "link", "receiver.policy": "hold",
-     "channel.noise_var": 0.1},
-    {"channel.p_fail": 0.5, "receiver.policy": "drop", "control.lowpass": False,
-     "control.below_epsilon": "saturate"},
+    {
+        "channel.p_fail": 0.4,
+        "channel.scope": "link",
+        "receiver.policy": "hold",
+        "channel.noise_var": 0.1,
+    },
+    {
+        "channel.p_fail": 0.5,
+        "receiver.policy": "drop",
+        "control.lowpass": False,
+        "control.below_epsilon": "saturate",
+    },
     {"channel.p_fail": 0.3, "channel.noise_var": 0.3, "receiver.policy": "lqe"},
-    {"channel.p_fail": 0.3, "channel.noise_var": 0.3, "receiver.policy": "lqe", "receiver.lqe_r": 0.1,
-     "receiver.lqe_model": "constant_velocity"},
+    {
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.3,
+        "receiver.policy": "lqe",
+        "receiver.lqe_r": 0.1,
+        "receiver.lqe_model": "constant_velocity",
+    },
     {"robots": 4, "channel.p_fail": 0.2, "channel.noise_var": 1.0, "obstacles.count": 400},
     {"obstacles.count": 0},
     # obstacles from the start and long enough for the robots to outrun their candidate lists
     {"duration": 0.6, "obstacles.x_min": -6.0, "obstacles.count": 300, "channel.p_fail": 0.2},
     # the paper's literal law: no caps, one common first estimate
-    {"control.gain_cap": "none", "control.uc_max": "none", "estimator.init": "common",
-     "channel.p_fail": 0.2},
+    {
+        "control.gain_cap": "none",
+        "control.uc_max": "none",
+        "estimator.init": "common",
+        "channel.p_fail": 0.2,
+    },
     # a radio that ticks every 7 steps: neighbours' values held in between
     {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
     {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("overrides", CASES)
@@ -76,7 +94,8 @@ def test_hf_ratio_of_pure_tones():
 
 
 def test_hf_bins_equal_the_fft_of_the_series():
-    """The kernel's accumulated low DFT bins give hf_ratio_from_fft's value (here from a known series)."""
+    """The kernel's accumulated low DFT bins give hf_ratio_from_fft's value (here from a known
+    series)."""
     rng = np.random.default_rng(0)
     steps, dt = 1234, 1e-3
     u = (
@@ -142,8 +161,9 @@ def test_mixed_channel_batch_equals_separate_runs():
 
 
 def test_negative_before_split_matches_the_recorded_estimates():
-    """batch.negative_before_split, kept on the fly, equals what the full trace shows: some robot's estimate
-    below zero within NEGATIVE_WINDOW before (and including) the step at which lambda2 reached zero."""
+    """batch.negative_before_split, kept on the fly, equals what the full trace shows: some robot's
+    estimate below zero within NEGATIVE_WINDOW before (and including) the step at which lambda2
+    reached zero."""
     cfg = config.load(None, {"formation.gain": 0.0, "obstacles.gain": 30.0})
     seeds = [
         10,

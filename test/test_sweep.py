@@ -62,7 +62,7 @@ def test_sweep_rows_equal_sim_and_resume_skips_finished_cells(tmp_path):
         ).stdout
     )
     cell = [r for r in first if r["channel.p_fail"] == "0.3" and r["robots"] == "4"]
-    for r, s in zip(sorted(cell, key=lambda r: int(r["seed"])), sim["runs"]):
+    for r, s in zip(sorted(cell, key=lambda r: int(r["seed"])), sim["runs"], strict=True):
         assert float(r["min_lambda2"]) == pytest.approx(s["min_lambda2"], abs=1e-9)
         assert float(r["estimate_final"]) == pytest.approx(s["estimate_final"], abs=1e-9)
     # a wider grid over the same keys runs only the new cells
@@ -199,8 +199,20 @@ def test_interrupt_loses_only_batches_in_flight(tmp_path):
 
 
 def sweep_cli(out, *extra):
-    return cli("sweep", "--grid", "channel.p_fail=0,0.3", "--seeds", "3", "--duration", "0.05",
-               "--out", str(out), "--workers", "1", *extra)  # fmt: skip
+    return cli(
+        "sweep",
+        "--grid",
+        "channel.p_fail=0,0.3",
+        "--seeds",
+        "3",
+        "--duration",
+        "0.05",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        *extra,
+    )
 
 
 def test_a_torn_last_line_and_a_short_cell_are_repaired_and_rerun(tmp_path, reliability):
@@ -234,10 +246,25 @@ def test_a_malformed_row_is_refused_with_its_line(tmp_path):
 def test_a_second_writer_is_refused_while_the_first_holds_the_file(tmp_path):
     out = tmp_path / "s.csv"
     first = subprocess.Popen(
-        [sys.executable, "-m", "conn_maint.cli.main", "sweep", "--grid",
-         "channel.p_fail=0,0.1,0.2,0.3", "--seeds", "40", "--duration", "1", "--out", str(out),
-         "--workers", "1"], stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.cli.main",
+            "sweep",
+            "--grid",
+            "channel.p_fail=0,0.1,0.2,0.3",
+            "--seeds",
+            "40",
+            "--duration",
+            "1",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = __import__("time").monotonic() + 60
         while not (tmp_path / "s.csv.lock").exists() and __import__("time").monotonic() < deadline:
@@ -252,8 +279,17 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(tmp_path):
 def test_cells_made_with_other_fixed_settings_are_refused(tmp_path):
     out = tmp_path / "s.csv"
     assert sweep_cli(out).returncode == 0
-    r = cli("sweep", "--grid", "channel.p_fail=0,0.3", "--seeds", "3", "--duration", "0.06",
-            "--out", str(out))  # fmt: skip
+    r = cli(
+        "sweep",
+        "--grid",
+        "channel.p_fail=0,0.3",
+        "--seeds",
+        "3",
+        "--duration",
+        "0.06",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 2 and "other fixed settings" in r.stderr, r.stderr
 
 
@@ -264,8 +300,18 @@ def test_a_grid_key_given_twice_is_refused(tmp_path):
 
 def test_diverged_runs_keep_their_rows_and_are_counted_apart(tmp_path):
     out = tmp_path / "d.csv"
-    r = cli("sweep", "--grid", "channel.noise_var=0,1e6", "--seeds", "2", "--duration", "0.05",
-            "--out", str(out), "--summary")  # fmt: skip
+    r = cli(
+        "sweep",
+        "--grid",
+        "channel.noise_var=0,1e6",
+        "--seeds",
+        "2",
+        "--duration",
+        "0.05",
+        "--out",
+        str(out),
+        "--summary",
+    )
     assert r.returncode == 0, r.stderr
     table = {float(s["channel.noise_var"]): s for s in rows(tmp_path / "d_summary.csv")}
     assert table[1e6]["diverged"] == "2" and table[1e6]["p_disconnect"] == ""

@@ -1,6 +1,6 @@
-"""conn-maint bench sim: throughput of the batch simulator against the per-robot reference, the projected
-time of the paper's full grid on this machine, and peak memory of a large batch. Figures are measured
-side by side in one invocation (machines here are noisy); nothing is asserted."""
+"""conn-maint bench sim: throughput of the batch simulator against the per-robot reference, the
+projected time of the paper's full grid on this machine, and peak memory of a large batch. Figures
+are measured side by side in one invocation (machines here are noisy); nothing is asserted."""
 
 from __future__ import annotations
 
@@ -167,12 +167,15 @@ def main(args) -> int:
         print(json.dumps(out))
     else:
         print(
-            f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, {cfg.obstacles.count} obstacles)"
+            f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, "
+            f"{cfg.obstacles.count} obstacles)"
         )
         print(f"reference: {ref_rate:12.0f} robot-steps/s   ratio {batch_rate / ref_rate:.0f}x")
         print(
-            f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {args.seeds_per_cell} seeds, "
-            f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: {grid_seconds / 60:.1f} min"
+            f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x "
+            f"{args.seeds_per_cell} seeds, "
+            f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: "
+            f"{grid_seconds / 60:.1f} min"
         )
         print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
     return 0
@@ -229,7 +232,8 @@ def main_ros(args) -> int:
     limit = _pingpong_rate(3, 2000)
     out = {"loopback_limit_steps_per_s": limit, "hops_per_step": 3}
     with tempfile.TemporaryDirectory() as tmp:
-        # N5_rclpy_spin: the same mission with rclpy's stock executor in every node instead of lean_spin
+        # N5_rclpy_spin: the same mission with rclpy's stock executor in every node instead of
+        # lean_spin
         for key, n, stock in (("N5", 5, False), ("N10", 10, False), ("N5_rclpy_spin", 5, True)):
             cfg = config.load(None, {"robots": n, "duration": args.ros_duration})
             if stock:
@@ -260,7 +264,8 @@ def main_ros(args) -> int:
         for key, label in (("N5", "N=5"), ("N10", "N=10"), ("N5_rclpy_spin", "N=5, rclpy.spin")):
             r = out[key]
             print(
-                f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s ({100 * r['share_of_limit']:.0f} % of "
+                f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s "
+                f"({100 * r['share_of_limit']:.0f} % of "
                 f"the limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}"
             )
     return 0

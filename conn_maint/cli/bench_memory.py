@@ -1,8 +1,9 @@
 """conn-maint bench memory: resident memory of every process of a long lockstep mission.
 
-Samples each child's VmRSS while the mission runs; growth is measured from the end of warm-up (the first
-WARMUP share of the steps: imports done, DDS matched, queues and the recorder's buffers at their working
-size) to the end. Target: no process grows by more than 10 %. Prints figures, asserts nothing.
+Samples each child's VmRSS while the mission runs; growth is measured from the end of warm-up (the
+first WARMUP share of the steps: imports done, DDS matched, queues and the recorder's buffers at
+their working size) to the end. Target: no process grows by more than 10 %. Prints figures, asserts
+nothing.
 """
 
 from __future__ import annotations
@@ -106,14 +107,17 @@ def main(args) -> int:
         print(json.dumps(out))
     else:
         print(
-            f"{cfg.steps} lockstep steps, N = {robots}, {res.wall_s:.0f} s; RSS after warm-up (step {warm_step}) "
+            f"{cfg.steps} lockstep steps, N = {robots}, {res.wall_s:.0f} s; RSS after warm-up "
+            f"(step {warm_step}) "
             f"-> midway -> end:"
         )
         for name, g in per_process.items():
             if g["growth"] is not None:
                 print(
-                    f"  {name:10s} {g['warm_mib']:7.1f} -> {g['mid_mib']:7.1f} -> {g['end_mib']:7.1f} MiB "
-                    f"({100 * g['growth']:+.1f} %; second half {100 * g['growth_second_half']:+.1f} %)"
+                    f"  {name:10s} {g['warm_mib']:7.1f} -> {g['mid_mib']:7.1f} -> "
+                    f"{g['end_mib']:7.1f} MiB "
+                    f"({100 * g['growth']:+.1f} %; second half "
+                    f"{100 * g['growth_second_half']:+.1f} %)"
                 )
         print(
             f"worst growth {100 * worst:+.1f} % (target <= +10 %)"

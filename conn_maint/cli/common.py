@@ -63,8 +63,11 @@ def resolve_config(args) -> tuple[config.Config, str | None]:
             if getattr(args, attr) is not None:
                 if key in overrides and overrides[key] != getattr(args, attr):
                     flag = "--" + attr.replace("_", "-")
-                    print(f"warning: {flag} {getattr(args, attr)} overrides --set "
-                          f"{key}={overrides[key]}", file=sys.stderr)  # fmt: skip
+                    print(
+                        f"warning: {flag} {getattr(args, attr)} overrides --set "
+                        f"{key}={overrides[key]}",
+                        file=sys.stderr,
+                    )
                 overrides[key] = getattr(args, attr)
         if args.ideal:
             overrides["control.lowpass"] = False
@@ -92,10 +95,11 @@ def check_writable(path: str) -> Path:
 
 
 def check_space(path: Path, needed: int) -> None:
-    """Fail before the work starts if the output's file system cannot hold about ``needed`` bytes."""
+    """Fail before the work starts if the output's file system cannot hold about ``needed``
+    bytes."""
     parent = path.parent if str(path.parent) else Path(".")
-    # an earlier file at the final name is only replaced once the new one is complete (files.py), so
-    # its space does not count as free
+    # an earlier file at the final name is only replaced once the new one is complete (files.py),
+    # so its space does not count as free
     free = shutil.disk_usage(parent).free
     if free < needed:
         raise UsageError(

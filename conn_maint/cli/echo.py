@@ -12,8 +12,9 @@ HELP = "print messages of a topic from a recording (ros2 topic echo's YAML layou
 def add_arguments(parser) -> None:
     parser.add_argument("bag", help="an MCAP recorded by conn-maint run or sim --out")
     parser.add_argument("topic")
-    parser.add_argument("--first", type=common.non_negative_int, default=0,
-                        help="index of the first message")  # fmt: skip
+    parser.add_argument(
+        "--first", type=common.non_negative_int, default=0, help="index of the first message"
+    )
     parser.add_argument("--count", type=common.positive_int, default=1, help="how many messages")
 
 
@@ -30,10 +31,15 @@ def main(args) -> int:
     print(text)
     verdict = status.verdict()
     if verdict in ("corrupt", "truncated"):
-        print(f"conn-maint echo: {args.bag} is {verdict} ({status['error']}): shown as far as it "
-              "reads", file=sys.stderr)  # fmt: skip
+        print(
+            f"conn-maint echo: {args.bag} is {verdict} ({status['error']}): shown as far as it "
+            "reads",
+            file=sys.stderr,
+        )
         return EXIT_DAMAGED
     if verdict == "incomplete":
-        print(f"conn-maint echo: {args.bag} is incomplete (its recorder said topics are short)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"conn-maint echo: {args.bag} is incomplete (its recorder said topics are short)",
+            file=sys.stderr,
+        )
     return 0

@@ -9,7 +9,7 @@ import sys
 from ..errors import ConnMaintError
 from . import common
 
-VERBS = ("sim", "run", "sweep", "reproduce", "report", "replay", "echo", "bench")
+VERBS = ("sim", "run", "sweep", "calibrate", "reproduce", "report", "replay", "echo", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,8 +37,8 @@ EXIT_FAILED = 1  # a failure conn_maint reports (not bad input): a run stopped, 
 
 
 def main(argv=None) -> int:
-    """Dispatch; every error conn_maint raises on purpose becomes one line and an exit code (2 for bad
-    input, 1 otherwise); anything else is a bug and keeps its traceback."""
+    """Dispatch; every error conn_maint raises on purpose becomes one line and an exit code (2 for
+    bad input, 1 otherwise); anything else is a bug and keeps its traceback."""
     args = build_parser().parse_args(argv)
     try:
         return args._main(args)

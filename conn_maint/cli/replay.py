@@ -1,4 +1,5 @@
-"""conn-maint replay: republish a recording on its original topics (timing, QoS) for echo, Foxglove, RViz."""
+"""conn-maint replay: republish a recording on its original topics (timing, QoS) for echo,
+Foxglove, RViz."""
 
 from __future__ import annotations
 
@@ -34,10 +35,14 @@ def add_arguments(parser) -> None:
         metavar="S",
         help="settle this long after discovery before the first message",
     )
-    parser.add_argument("--domain-id", type=common.domain_id,
-                        help="ROS_DOMAIN_ID (default: the environment's)")  # fmt: skip
-    parser.add_argument("--damaged-ok", action="store_true",
-                        help="replay a corrupt or cut recording as far as it reads (default: refuse)")  # fmt: skip
+    parser.add_argument(
+        "--domain-id", type=common.domain_id, help="ROS_DOMAIN_ID (default: the environment's)"
+    )
+    parser.add_argument(
+        "--damaged-ok",
+        action="store_true",
+        help="replay a corrupt or cut recording as far as it reads (default: refuse)",
+    )
 
 
 EXIT_DAMAGED = 1  # the recording is corrupt or cut and --damaged-ok was not given
@@ -51,12 +56,16 @@ def _check_recording(args) -> int:
     verdict = status.verdict()
     if verdict in ("corrupt", "truncated"):
         action = "replaying what reads (--damaged-ok)" if args.damaged_ok else "not replayed"
-        print(f"conn-maint replay: {args.bag} is {verdict} ({status['error']}): {action}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"conn-maint replay: {args.bag} is {verdict} ({status['error']}): {action}",
+            file=sys.stderr,
+        )
         return 0 if args.damaged_ok else EXIT_DAMAGED
     if verdict == "incomplete":
-        print(f"conn-maint replay: {args.bag} is incomplete (its recorder said topics are short)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"conn-maint replay: {args.bag} is incomplete (its recorder said topics are short)",
+            file=sys.stderr,
+        )
     return 0
 
 

@@ -22,9 +22,8 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    from ..studies import report
-
     from .. import files
+    from ..studies import report
 
     try:
         summ = report.build(files.check_regular(args.bag, "recording"), args.out, instants=args.at)

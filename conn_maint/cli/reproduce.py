@@ -1,4 +1,5 @@
-"""conn-maint reproduce: the paper's study, with figures and the Monte Carlo grid, into one directory."""
+"""conn-maint reproduce: the paper's study, with figures and the Monte Carlo grid, into one
+directory."""
 
 from __future__ import annotations
 

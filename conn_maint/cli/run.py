@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 from .. import files
 from . import common
@@ -83,7 +82,8 @@ def main(args) -> int:
         )
         for f in summary["robot_failures"]:
             print(
-                f"robot_{f['robot']} failed: out of the graph from t = {f['t']:.3f} s ({f['reason']})"
+                f"robot_{f['robot']} failed: out of the graph from t = {f['t']:.3f} s "
+                f"({f['reason']})"
             )
         print(f"record:  {out}")
         if args.summary_out:

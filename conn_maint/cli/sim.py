@@ -61,8 +61,9 @@ def main(args) -> int:
     every = args.record_every or max(1, int(round(0.01 / cfg.dt)))
     samples = len(batch.record_steps(cfg.steps, every))
     for p in outs:
-        common.check_space(common.check_writable(str(p)),
-                           topics.sim_record_bytes(cfg.robots, samples))  # fmt: skip
+        common.check_space(
+            common.check_writable(str(p)), topics.sim_record_bytes(cfg.robots, samples)
+        )
     if args.summary_out:
         common.check_writable(args.summary_out)
     common.check_memory(cfg, len(seeds), recorded=len(outs), samples=samples)
@@ -86,8 +87,10 @@ def main(args) -> int:
         if args.summary_out:
             files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
     except OSError as exc:
-        raise common.UsageError(f"writing the results: {exc.strerror or exc} ({exc.filename}); "
-                                "nothing was left under a final name half written") from None  # fmt: skip
+        raise common.UsageError(
+            f"writing the results: {exc.strerror or exc} ({exc.filename}); "
+            "nothing was left under a final name half written"
+        ) from None
     if args.json:
         print(text)
     else:
@@ -108,8 +111,10 @@ def _print_table(summary) -> None:
         status = "diverged" if r["diverged"] else str(r["connected"])
         metrics = [r["min_lambda2"], r["t_disconnect"], r["lambda2_final"], r["estimate_final"]]
         row = " ".join(f"{_cell(x):>7}" for x in metrics)
-        print(f"{r['seed']:>6} {status:>9} {row} {_cell(r['formation_error_final']):>8} "
-              f"{_cell(r['hf_power_ratio']):>7}")  # fmt: skip
+        print(
+            f"{r['seed']:>6} {status:>9} {row} {_cell(r['formation_error_final']):>8} "
+            f"{_cell(r['hf_power_ratio']):>7}"
+        )
     print(p_disconnect_line(summary["p_disconnect"]))
     for rec in summary.get("records", []):
         print(f"recorded seed {rec['seed']}: {rec['path']} ({rec['messages']} messages)")
@@ -122,8 +127,10 @@ def p_disconnect_line(pd: dict) -> str:
     if pd["estimate"] is None:
         return f"P(disconnect) undefined: no run with a finite state{diverged}"
     lo, hi = pd["ci95"]
-    return (f"P(disconnect) = {pd['estimate']:.3f}  95% CI [{lo:.3f}, {hi:.3f}]  "
-            f"({pd['disconnected']}/{pd['runs']} runs{diverged})")  # fmt: skip
+    return (
+        f"P(disconnect) = {pd['estimate']:.3f}  95% CI [{lo:.3f}, {hi:.3f}]  "
+        f"({pd['disconnected']}/{pd['runs']} runs{diverged})"
+    )
 
 
 def report_divergence(summary: dict, verb: str = "sim") -> None:
@@ -132,5 +139,8 @@ def report_divergence(summary: dict, verb: str = "sim") -> None:
     if bad:
         seeds = ", ".join(str(r["seed"]) for r in bad[:10]) + (" ..." if len(bad) > 10 else "")
         first = min(r["t_diverged"] for r in bad)
-        print(f"{verb}: {len(bad)} run(s) diverged (state not finite, first at t = {first:.4f} s; "
-              f"seeds {seeds}): counted apart, not as disconnections", file=sys.stderr)  # fmt: skip
+        print(
+            f"{verb}: {len(bad)} run(s) diverged (state not finite, first at t = {first:.4f} s; "
+            f"seeds {seeds}): counted apart, not as disconnections",
+            file=sys.stderr,
+        )

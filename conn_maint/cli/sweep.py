@@ -1,4 +1,5 @@
-"""conn-maint sweep: a Monte Carlo grid over config keys, in parallel, resumable, one CSV row per run."""
+"""conn-maint sweep: a Monte Carlo grid over config keys, in parallel, resumable, one CSV row per
+run."""
 
 from __future__ import annotations
 
@@ -8,7 +9,10 @@ import time
 
 from . import common
 
-HELP = "run a grid of scenarios x seeds in parallel (local processes or a Dask cluster); resumable CSV"
+HELP = (
+    "run a grid of scenarios x seeds in parallel (local processes or a Dask cluster); "
+    "resumable CSV"
+)
 
 
 def add_arguments(parser) -> None:
@@ -53,7 +57,8 @@ def _progress(done_cells, total_cells, runs, t0):
     rate = runs / el if el > 0 else 0.0
     left = (el / done_cells * (total_cells - done_cells)) if done_cells else float("nan")
     sys.stderr.write(
-        f"\rcells {done_cells}/{total_cells} (this run)  {rate:7.1f} runs/s  time left {left:6.0f} s   "
+        f"\rcells {done_cells}/{total_cells} (this run)  {rate:7.1f} runs/s  time left "
+        f"{left:6.0f} s   "
     )
     sys.stderr.flush()
 
@@ -93,26 +98,44 @@ def main(args) -> int:
     t0 = time.monotonic()
     try:
         runs = sweep.run(
-            allcells, keys, args.out, args.workers, args.executor, args.scheduler,
+            allcells,
+            keys,
+            args.out,
+            args.workers,
+            args.executor,
+            args.scheduler,
             on_progress=lambda done, total, runs: _progress(done, total, runs, t0),
-        )  # fmt: skip
+        )
     except (sweep.GridError, results.ResultsError) as exc:
         raise common.UsageError(str(exc)) from None
     except KeyboardInterrupt:
-        print(f"\nsweep: interrupted; the cells finished so far are in {args.out} (rerun the same "
-              "command to resume)", file=sys.stderr)  # fmt: skip
+        print(
+            f"\nsweep: interrupted; the cells finished so far are in {args.out} (rerun the same "
+            "command to resume)",
+            file=sys.stderr,
+        )
         return 130
     if sys.stderr.isatty():
         sys.stderr.write("\n")
-    print(f"sweep: {len(allcells)} cells done ({runs} runs this time, "
-          f"{time.monotonic() - t0:.1f} s): {args.out}", file=sys.stderr)  # fmt: skip
+    print(
+        f"sweep: {len(allcells)} cells done ({runs} runs this time, "
+        f"{time.monotonic() - t0:.1f} s): {args.out}",
+        file=sys.stderr,
+    )
     if args.summary:
         _write_summary(args.out, keys)
     return 0
 
 
-SUMMARY_COLUMNS = ["runs", "diverged", "p_disconnect", "ci95_lo", "ci95_hi", "min_lambda2_median",
-                   "est_err_median"]  # fmt: skip
+SUMMARY_COLUMNS = [
+    "runs",
+    "diverged",
+    "p_disconnect",
+    "ci95_lo",
+    "ci95_hi",
+    "min_lambda2_median",
+    "est_err_median",
+]
 
 
 def _write_summary(path, keys):

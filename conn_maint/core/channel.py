@@ -40,7 +40,8 @@ def run_key(seed: int) -> np.ndarray:
 
 @jit
 def philox4x32(c0, c1, c2, c3, k0, k1):
-    """Philox4x32-10 of one counter (four words < 2^32) under a key (two words): four uint64 words."""
+    """Philox4x32-10 of one counter (four words < 2^32) under a key (two words): four uint64
+    words."""
     c0, c1, c2, c3 = np.uint64(c0), np.uint64(c1), np.uint64(c2), np.uint64(c3)
     k0, k1 = np.uint64(k0), np.uint64(k1)
     for r in range(10):
@@ -73,11 +74,13 @@ def receiver_word(link_scope, receiver):
 
 @inline_jit
 def transmit(key0, key1, step, sender, rx_word, nu_sent, p_fail, noise_sd):
-    """One nu value through the paper's channel: (arrived, value as received, the noise of the link).
+    """One nu value through the paper's channel: (arrived, value as received, the noise of the
+    link).
 
-    The value enters the channel corrupted by noise_sd * Z (seed eq. 18) and is lost with probability
-    p_fail (eq. 17). The noise sample is returned for lost values too: the paper's receiver assumes
-    upsilon* + Z for them (eq. 20), with this link's Z. An undisturbed channel draws nothing.
+    The value enters the channel corrupted by noise_sd * Z (seed eq. 18) and is lost with
+    probability p_fail (eq. 17). The noise sample is returned for lost values too: the paper's
+    receiver assumes upsilon* + Z for them (eq. 20), with this link's Z. An undisturbed channel
+    draws nothing.
     """
     if p_fail <= 0.0 and noise_sd <= 0.0:
         return True, nu_sent, 0.0
@@ -89,8 +92,8 @@ def transmit(key0, key1, step, sender, rx_word, nu_sent, p_fail, noise_sd):
 @jit
 def deliver(key0, key1, step, nu, a, link_scope, p_fail, noise_sd, arrived, value, noise):
     """The radio of step k for a team: for every link (receiver i, sender j) with a[i, j] > 0 (in
-    range), ``transmit`` nu[j]; fills ``arrived``, ``value``, ``noise`` (N, N). With scope sender one
-    transmission serves every receiver of a sender, so it is drawn once."""
+    range), ``transmit`` nu[j]; fills ``arrived``, ``value``, ``noise`` (N, N). With scope sender
+    one transmission serves every receiver of a sender, so it is drawn once."""
     n = nu.shape[0]
     for j in range(n):
         if not link_scope:
@@ -118,15 +121,20 @@ def _draws_flat(key0, key1, step, sender, receiver, u_out, g_out):
 
 
 def draws(key, step, sender, receiver):
-    """(loss uniform, standard normal) for broadcastable step, sender and receiver index arrays (tests,
-    analysis); the compiled callers use ``link_draws`` one link at a time."""
+    """(loss uniform, standard normal) for broadcastable step, sender and receiver index arrays
+    (tests, analysis); the compiled callers use ``link_draws`` one link at a time."""
     step, sender, receiver = np.broadcast_arrays(
         np.asarray(step, np.uint64), np.asarray(sender, np.uint64), np.asarray(receiver, np.uint64)
     )
     u = np.empty(step.shape)
     g = np.empty(step.shape)
     _draws_flat(
-        np.uint64(key[0]), np.uint64(key[1]), step.ravel(), sender.ravel(), receiver.ravel(),
-        u.reshape(-1), g.reshape(-1),
-    )  # fmt: skip
+        np.uint64(key[0]),
+        np.uint64(key[1]),
+        step.ravel(),
+        sender.ravel(),
+        receiver.ravel(),
+        u.reshape(-1),
+        g.reshape(-1),
+    )
     return (u[()], g[()]) if u.ndim == 0 else (u, g)

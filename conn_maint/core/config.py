@@ -50,8 +50,9 @@ def _f(
 ):
     """A dataclass field with its documentation and allowed range in metadata.
 
-    ``special`` maps words to the non-finite float they stand for ({"none": inf} for a cap that may be
-    switched off, {"auto": nan} for a value derived elsewhere); the first word is how it is written.
+    ``special`` maps words to the non-finite float they stand for ({"none": inf} for a cap that may
+    be switched off, {"auto": nan} for a value derived elsewhere); the first word is how it is
+    written.
     """
     meta = dict(
         help=help,
@@ -353,7 +354,8 @@ class Config:
         return json.dumps(self.to_dict(), sort_keys=True)
 
     def replace(self, **changes: Any) -> Config:
-        """A copy with dotted keys changed, validated: ``cfg.replace(**{"channel.p_fail": 0.3})``."""
+        """A copy with dotted keys changed, validated: ``cfg.replace(**{"channel.p_fail":
+        0.3})``."""
         return from_dict(_set_dotted(self.to_dict(), changes)).validate()
 
 
@@ -377,7 +379,8 @@ def _words(obj) -> dict:
     return out
 
 
-# --- validation ---------------------------------------------------------------------------------------
+# --- validation
+# ---------------------------------------------------------------------------------------
 
 
 def _describe_range(meta) -> str:
@@ -442,7 +445,8 @@ def _validate_cross(cfg: Config) -> None:
             f"{ros.radio_timeout} and ros.step_timeout = {ros.step_timeout} (exclusive)"
         )
     # Forward Euler is stable below dt*rate = 2; we ask for < 1 so the slower modes stay accurate.
-    # Unstable with no neighbour at all is meaningless arithmetic: an error. On a dense graph: a warning.
+    # Unstable with no neighbour at all is meaningless arithmetic: an error. On a dense graph: a
+    # warning.
     alone, _ = _rates(cfg)
     if cfg.dt * alone >= 1.0:
         raise ConfigError(
@@ -503,12 +507,13 @@ def _stability_warnings(cfg: Config) -> list[str]:
     return out
 
 
-# --- loading ------------------------------------------------------------------------------------------
+# --- loading
+# ------------------------------------------------------------------------------------------
 
 
 def _coerce(key: str, f: dataclasses.Field, value: Any):
-    """Check a raw YAML/CLI value against the declared type; no silent conversions except int -> float
-    and the field's special words (``none`` for a cap that is off, ``auto``)."""
+    """Check a raw YAML/CLI value against the declared type; no silent conversions except int ->
+    float and the field's special words (``none`` for a cap that is off, ``auto``)."""
     typ = f.type if isinstance(f.type, str) else f.type.__name__
     special = f.metadata.get("special", {})
     if special and (value is None or isinstance(value, str)):
@@ -587,9 +592,9 @@ def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML as PyYAML's safe loader reads it, plus exponents without a dot (1e12, 5E-4), which YAML 1.1
-    leaves as strings but YAML 1.2 and every user read as numbers, and minus duplicate keys, which it
-    would silently resolve to the last one."""
+    """YAML as PyYAML's safe loader reads it, plus exponents without a dot (1e12, 5E-4), which YAML
+    1.1 leaves as strings but YAML 1.2 and every user read as numbers, and minus duplicate keys,
+    which it would silently resolve to the last one."""
 
 
 def _mapping_without_duplicates(loader, node, deep=False):
@@ -621,7 +626,8 @@ def _yaml(text: str):
 
 
 def parse_set(item: str) -> tuple[str, Any]:
-    """Parse ``key=value`` from the command line; the value is read as YAML (so 0.3, true, link work)."""
+    """Parse ``key=value`` from the command line; the value is read as YAML (so 0.3, true, link
+    work)."""
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected key=value")
     key, raw = item.split("=", 1)
@@ -681,7 +687,8 @@ def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = N
 
 
 def constraints() -> dict[str, str]:
-    """Dotted key -> its allowed values in words ("(0, 1)", ">= 2", "one of ..."), for keys that have any."""
+    """Dotted key -> its allowed values in words ("(0, 1)", ">= 2", "one of ..."), for keys that
+    have any."""
     out = {}
 
     def walk(cls, prefix):
@@ -702,7 +709,8 @@ def constraints() -> dict[str, str]:
 
 
 def describe() -> list[tuple[str, Any, str, str]]:
-    """(dotted key, default, unit, help) for every field: used for docs and ROS parameter declarations."""
+    """(dotted key, default, unit, help) for every field: used for docs and ROS parameter
+    declarations."""
     out = []
 
     def walk(obj, prefix):

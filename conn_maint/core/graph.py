@@ -1,4 +1,5 @@
-"""The communication graph for analysis: weight matrices, Laplacian, lambda2, Fiedler vector, gradient.
+"""The communication graph for analysis: weight matrices, Laplacian, lambda2, Fiedler vector,
+gradient.
 
 The edge weight is ``core.law.edge_weight`` (the compiled equation the robots and the batch use);
 these are numpy conveniences around it for the monitor node, the relay, reports and tests.
@@ -56,7 +57,8 @@ def fiedler(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lambda2_gradient(p: np.ndarray, a: np.ndarray, v2: np.ndarray, s2: float) -> np.ndarray:
-    """d lambda2 / d p_i = -sum_j a_ij (v_i - v_j)^2 (p_i - p_j) / sigma^2 for a unit Fiedler vector.
+    """d lambda2 / d p_i = -sum_j a_ij (v_i - v_j)^2 (p_i - p_j) / sigma^2 for a unit Fiedler
+    vector.
 
     Valid where lambda2 is simple and no pair sits exactly at the range edge.
     """

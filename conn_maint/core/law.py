@@ -5,23 +5,27 @@ Equations (docs/PARAMETERS.md has every symbol, its value and its source):
 - weights   a_ij = exp(-|p_i - p_j|^2 / (2 sigma^2)) for 0 < |p_i - p_j| <= R, else 0
 - estimator (Yang et al. with the PI consensus of Freeman, Yang & Lynch), forward Euler outside:
       nu_dot_i   = -k1 z1_i - k2 sum_j a~_ij (nu_i - nu'_j) - k3 (z2_i - 1) nu_i
-      z_dot_i^a  = gamma (s_i^a - z_i^a) - K_P sum_j a_ij (z_i^a - z_j^a) + K_I sum_j a_ij (w_i^a - w_j^a)
+      z_dot_i^a  = gamma (s_i^a - z_i^a) - K_P sum_j a_ij (z_i^a - z_j^a)
+                   + K_I sum_j a_ij (w_i^a - w_j^a)
       w_dot_i^a  = -K_I sum_j a_ij (z_i^a - z_j^a),     s_i = (nu_i, nu_i^2)
       lambda2_i  = (k3 / k2) (1 - z2_i)
-- connectivity u^c_i = -(kappa / sigma^2) g(lambda2_i) sum_j a~_ij (nu_i - nu'_j)^2 (p_i - p_j), with
-  g = csch^2(lambda2_i - eps), capped at ``gain_cap`` (inf: the paper's law), |u^c| <= ``uc_max``
-- formation (seed eqs. 15-16) u^f_i = g_f [-sum_{j in N_i} (e_i - e_j) + sum_j a_bar_ij (pbar_i - pbar_j)],
-  e = p - pbar, a_bar_ij = kappa csch^2(lambda_hat_i - eps) (nu_i - nu'_j)^2 a~_ij / sigma^2,
-  lambda_hat_i = max(lambda2_i, k eps)
+- connectivity u^c_i = -(kappa / sigma^2) g(lambda2_i) sum_j a~_ij (nu_i - nu'_j)^2 (p_i - p_j),
+  with g = csch^2(lambda2_i - eps), capped at ``gain_cap`` (inf: the paper's law), |u^c| <=
+  ``uc_max``
+- formation (seed eqs. 15-16) u^f_i = g_f [-sum_{j in N_i} (e_i - e_j) + sum_j a_bar_ij (pbar_i -
+  pbar_j)], e = p - pbar, a_bar_ij = kappa csch^2(lambda_hat_i - eps) (nu_i - nu'_j)^2 a~_ij /
+  sigma^2, lambda_hat_i = max(lambda2_i, k eps)
 - obstacles u^o_i = g_o sum_o (1 - d_io / r_s)^2 (p_i - o) / d_io for 0 < d_io < r_s
-- u^d_i = sat(u^f_i + v_ref + u^o_i, u_max); filter u_f <- u_f + alpha (u^c - u_f) (alpha = 1: ideal)
+- u^d_i = sat(u^f_i + v_ref + u^o_i, u_max); filter u_f <- u_f + alpha (u^c - u_f) (alpha = 1:
+  ideal)
 - p_dot_i = u_f,i + u^d_i
 
-nu'_j is the neighbour's nu as the receiver's policy made of what the radio delivered, and a~_ij is a_ij
-where that value is usable (0 where the policy drops the link); z, w and positions travel clean.
+nu'_j is the neighbour's nu as the receiver's policy made of what the radio delivered, and a~_ij is
+a_ij where that value is usable (0 where the policy drops the link); z, w and positions travel
+clean.
 
-Neighbours are given as arrays of at least ``m`` rows (the first ``m`` are used), so the batch kernel
-passes preallocated buffers and a robot node passes what its inbox held.
+Neighbours are given as arrays of at least ``m`` rows (the first ``m`` are used), so the batch
+kernel passes preallocated buffers and a robot node passes what its inbox held.
 """
 
 from __future__ import annotations
@@ -76,29 +80,48 @@ class LawParams(NamedTuple):
         alpha = lowpass_coefficient(c.lowpass_bandwidth, cfg.dt) if c.lowpass else 1.0
         x_cap = math.asinh(1.0 / math.sqrt(c.gain_cap))
         return cls(
-            e.k1, e.k2, e.k3, e.gamma, e.kp, e.ki,
-            cfg.radio.range, cfg.sigma2,
-            c.kappa, c.epsilon, c.gain_cap, 1.0 if c.below_epsilon == "saturate" else 0.0, x_cap,
-            c.uc_max, c.bias_k, c.u_max,
-            cfg.formation.gain, cfg.migration.vx, cfg.migration.vy,
-            cfg.obstacles.sensing_radius, cfg.obstacles.gain,
-            alpha, cfg.dt,
-        )  # fmt: skip
+            e.k1,
+            e.k2,
+            e.k3,
+            e.gamma,
+            e.kp,
+            e.ki,
+            cfg.radio.range,
+            cfg.sigma2,
+            c.kappa,
+            c.epsilon,
+            c.gain_cap,
+            1.0 if c.below_epsilon == "saturate" else 0.0,
+            x_cap,
+            c.uc_max,
+            c.bias_k,
+            c.u_max,
+            cfg.formation.gain,
+            cfg.migration.vx,
+            cfg.migration.vy,
+            cfg.obstacles.sensing_radius,
+            cfg.obstacles.gain,
+            alpha,
+            cfg.dt,
+        )
 
     @property
     def speed_bound(self) -> float:
-        """No robot moves faster than this (|u^c| <= uc_max, so its filtered value, and |u^d| <= u_max)."""
+        """No robot moves faster than this (|u^c| <= uc_max, so its filtered value, and |u^d| <=
+        u_max)."""
         return self.uc_max + self.u_max
 
 
 def lowpass_coefficient(bandwidth: float, dt: float) -> float:
-    """Exact zero-order-hold discretisation of H(s) = b/(s+b): u_f <- u_f + (1 - e^(-b dt))(u - u_f)."""
+    """Exact zero-order-hold discretisation of H(s) = b/(s+b): u_f <- u_f + (1 - e^(-b dt))(u -
+    u_f)."""
     return 1.0 - math.exp(-bandwidth * dt)
 
 
 @inline_jit
 def edge_weight(d2, radio_range, s2):
-    """a_ij from the squared distance: exp(-d2 / (2 sigma^2)) within range, 0 outside and at d = 0."""
+    """a_ij from the squared distance: exp(-d2 / (2 sigma^2)) within range, 0 outside and at d =
+    0."""
     if d2 > 0.0 and d2 <= radio_range * radio_range:
         return math.exp(-d2 / (2.0 * s2))
     return 0.0
@@ -119,8 +142,9 @@ def lambda2_estimate(prm, z2):
 
 @inline_jit
 def connectivity_gain(prm, lam):
-    """csch^2(lambda2_i - eps), capped at gain_cap. Below eps csch^2 is even, so the gain weakens as the
-    estimate falls further (the paper's law); ``saturate_below`` holds the cap there instead."""
+    """csch^2(lambda2_i - eps), capped at gain_cap. Below eps csch^2 is even, so the gain weakens
+    as the estimate falls further (the paper's law); ``saturate_below`` holds the cap there
+    instead."""
     x = lam - prm.epsilon
     if prm.saturate_below > 0.0 and x <= prm.x_cap:
         return prm.gain_cap
@@ -129,14 +153,15 @@ def connectivity_gain(prm, lam):
 
 @inline_jit
 def bias_gain(prm, lam):
-    """csch^2(lambda_hat_i - eps) with lambda_hat_i = max(lambda2_i, k eps): bounded whatever lambda2_i."""
+    """csch^2(lambda_hat_i - eps) with lambda_hat_i = max(lambda2_i, k eps): bounded whatever
+    lambda2_i."""
     return csch2(max(lam, prm.bias_k * prm.epsilon) - prm.epsilon)
 
 
 @inline_jit
 def gains(prm, lam):
-    """(connectivity_gain, bias_gain) of an estimate; one csch^2 serves both while lambda2_i >= k eps,
-    where their arguments are the same."""
+    """(connectivity_gain, bias_gain) of an estimate; one csch^2 serves both while lambda2_i >= k
+    eps, where their arguments are the same."""
     if lam >= prm.bias_k * prm.epsilon and not (
         prm.saturate_below > 0.0 and lam - prm.epsilon <= prm.x_cap
     ):
@@ -157,7 +182,8 @@ def saturate(x, y, limit):
 
 @jit
 def obstacle_repulsion(prm, px, py, obst, cand, i, count):
-    """sum over the obstacles obst[cand[i, :count]] of g_o (1 - d/r_s)^2 (p - o)/d for 0 < d < r_s."""
+    """sum over the obstacles obst[cand[i, :count]] of g_o (1 - d/r_s)^2 (p - o)/d for 0 < d <
+    r_s."""
     ux = 0.0
     uy = 0.0
     radius = prm.sensing_radius
@@ -183,8 +209,8 @@ def neighbour_weight(prm, px, py, qx, qy):
 
 @jit
 def sense_obstacles(px, py, obst, radius, cand, i):
-    """Indices (ascending, into ``cand[i]``) of the obstacles ``obst (K, 2)`` closer than ``radius``
-    to (px, py); returns how many."""
+    """Indices (ascending, into ``cand[i]``) of the obstacles ``obst (K, 2)`` closer than
+    ``radius`` to (px, py); returns how many."""
     count = 0
     r2 = radius * radius
     for o in range(obst.shape[0]):
@@ -197,18 +223,39 @@ def sense_obstacles(px, py, obst, radius, cand, i):
 
 
 @inline_jit
-def robot_law(prm, i, p, nu, z, w, uf, off, nbrs, sender, src_p, src_z, src_w, src_off, nb_a,
-              nb_nu, nb_use, obst, cand, n_cand, out):  # fmt: skip
+def robot_law(
+    prm,
+    i,
+    p,
+    nu,
+    z,
+    w,
+    uf,
+    off,
+    nbrs,
+    sender,
+    src_p,
+    src_z,
+    src_w,
+    src_off,
+    nb_a,
+    nb_nu,
+    nb_use,
+    obst,
+    cand,
+    n_cand,
+    out,
+):
     """Rates and commands of robot i: fills ``out[i]`` (slots LAM .. V_Y, OUT_LEN of them).
 
     Own state, row i: p, z, w, uf (filter state), off (formation target) ``(., 2)``, nu ``(.,)``.
     Neighbours, slots q < nbrs[i]: neighbour j = sender[i, q] has its position, z, w and target in
-    row j of src_p, src_z, src_w, src_off ``(., 2)`` (as held since the last radio tick), its weight
-    nb_a[i, q] (``neighbour_weight``), its nu as the receiver's policy made it nb_nu[i, q], usable
-    nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]], any superset of those within the sensing
-    radius in ascending order (the others add exact zeros). Rows are indexed rather than sliced, so
-    no array view is made per call: the batch kernel passes a whole run, a robot node its own row as
-    row 0 and its inbox as the source rows.
+    row j of src_p, src_z, src_w, src_off ``(., 2)`` (as held since the last radio tick), its
+    weight nb_a[i, q] (``neighbour_weight``), its nu as the receiver's policy made it nb_nu[i, q],
+    usable nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]], any superset of those within the
+    sensing radius in ascending order (the others add exact zeros). Rows are indexed rather than
+    sliced, so no array view is made per call: the batch kernel passes a whole run, a robot node
+    its own row as row 0 and its inbox as the source rows.
     """
     px, py = p[i, 0], p[i, 1]
     nu_i, z1, z2 = nu[i], z[i, 0], z[i, 1]
@@ -284,10 +331,10 @@ def euler_step(i, p, nu, z, w, uf, out, dt):
 def initial_state(cfg, nu0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(nu, z, w) at t = 0 for ``nu0 (..., N)``; integral states start at zero.
 
-    ``estimator.init = own``: each z_i starts at its own input (nu_i, nu_i^2), so each robot's first
-    estimate is (k3/k2)(1 - nu_i^2). ``common``: every robot starts at the same z = (0, z2_0) with
-    z2_0 = 1 - k2 lambda_init / k3, so every estimate starts at ``estimator.lambda_init`` (the paper's
-    trace starts with one estimate, about 10.17).
+    ``estimator.init = own``: each z_i starts at its own input (nu_i, nu_i^2), so each robot's
+    first estimate is (k3/k2)(1 - nu_i^2). ``common``: every robot starts at the same z = (0, z2_0)
+    with z2_0 = 1 - k2 lambda_init / k3, so every estimate starts at ``estimator.lambda_init`` (the
+    paper's trace starts with one estimate, about 10.17).
     """
     e = cfg.estimator
     nu = np.array(nu0, dtype=float)
@@ -317,7 +364,8 @@ class Row(NamedTuple):
 
 
 class Inbox(NamedTuple):
-    """What a robot holds of its m neighbours: as the radio delivered them, nu as its policy made it."""
+    """What a robot holds of its m neighbours: as the radio delivered them, nu as its policy made
+    it."""
 
     p: np.ndarray  # (m, 2) positions
     z: np.ndarray  # (m, 2)
@@ -340,17 +388,35 @@ def row_law(prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray) -> np
     cand = np.arange(max(k, 1), dtype=np.int64)[None]
     out = np.zeros((1, OUT_LEN))
     robot_law(
-        prm, 0, row.p, row.nu, row.z, row.w, row.uf, row.off, nbrs, sender, inbox.p, inbox.z,
-        inbox.w, inbox.off, nb_a, np.asarray(inbox.nu, float).reshape(1, -1),
-        np.asarray(inbox.usable, np.bool_).reshape(1, -1), obst, cand, np.array([k], np.int64), out,
-    )  # fmt: skip
+        prm,
+        0,
+        row.p,
+        row.nu,
+        row.z,
+        row.w,
+        row.uf,
+        row.off,
+        nbrs,
+        sender,
+        inbox.p,
+        inbox.z,
+        inbox.w,
+        inbox.off,
+        nb_a,
+        np.asarray(inbox.nu, float).reshape(1, -1),
+        np.asarray(inbox.usable, np.bool_).reshape(1, -1),
+        obst,
+        cand,
+        np.array([k], np.int64),
+        out,
+    )
     return out[0]
 
 
 def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, obstacles=None):
     """``robot_law`` for every robot of a team at one instant, each with the neighbours in range at
-    these positions (analysis and tests): ``nu_recv``/``usable`` ``(N, N)`` (receiver, sender), clean
-    nu and every link usable by default. Returns ``out (N, OUT_LEN)``."""
+    these positions (analysis and tests): ``nu_recv``/``usable`` ``(N, N)`` (receiver, sender),
+    clean nu and every link usable by default. Returns ``out (N, OUT_LEN)``."""
     n = len(nu)
     p, z, w, uf, off = (np.ascontiguousarray(x, dtype=float) for x in (p, z, w, uf, off))
     nu = np.ascontiguousarray(nu, dtype=float)
@@ -374,7 +440,26 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
     out = np.zeros((n, OUT_LEN))
     for i in range(n):
         robot_law(
-            prm, i, p, nu, z, w, uf, off, nbrs, sender, p, z, w, off, nb_a, nb_nu, nb_use, obst,
-            np.ascontiguousarray(cand), np.full(n, len(obst), np.int64), out,
-        )  # fmt: skip
+            prm,
+            i,
+            p,
+            nu,
+            z,
+            w,
+            uf,
+            off,
+            nbrs,
+            sender,
+            p,
+            z,
+            w,
+            off,
+            nb_a,
+            nb_nu,
+            nb_use,
+            obst,
+            np.ascontiguousarray(cand),
+            np.full(n, len(obst), np.int64),
+            out,
+        )
     return out

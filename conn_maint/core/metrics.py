@@ -11,7 +11,8 @@ HF_CUTOFF_HZ = 10.0  # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's
 
 
 def finite_or_none(x) -> float | None:
-    """A metric for JSON: a float, or None where it is undefined (NaN, e.g. the spectrum of a zero u^c)."""
+    """A metric for JSON: a float, or None where it is undefined (NaN, e.g. the spectrum of a zero
+    u^c)."""
     x = float(x)
     return x if math.isfinite(x) else None
 
@@ -24,7 +25,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    # The bounds are exactly 0 (no successes) and 1 (all successes); don't let rounding say otherwise.
+    # The bounds are exactly 0 (no successes) and 1 (all successes); don't let rounding say
+    # otherwise.
     lo = 0.0 if successes == 0 else max(0.0, centre - half)
     hi = 1.0 if successes == n else min(1.0, centre + half)
     return (lo, hi)
@@ -43,7 +45,8 @@ def low_bins(steps: int, dt: float, cutoff: float = HF_CUTOFF_HZ) -> int:
 
 
 def power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(frequencies [Hz], one-sided periodogram |DFT|^2 summed over every channel) of ``u (T, ...)``."""
+    """(frequencies [Hz], one-sided periodogram |DFT|^2 summed over every channel) of ``u (T,
+    ...)``."""
     n = u.shape[0]
     spec = (np.abs(np.fft.rfft(u.reshape(n, -1), axis=0)) ** 2).sum(axis=1)
     return np.fft.rfftfreq(n, dt), spec
@@ -69,7 +72,8 @@ def _low_power(power: np.ndarray, n: int, k: int) -> np.ndarray:
 
 def hf_ratio_from_bins(re, im, energy, steps: int, dt: float) -> np.ndarray:
     """``hf_ratio_from_fft`` per run from accumulated DFT bins: ``re, im (R, N, 2, B)`` of bins
-    0..B-1 (B - 1 = low_bins), ``energy (R, N, 2)`` the sum of squares (Parseval gives the total)."""
+    0..B-1 (B - 1 = low_bins), ``energy (R, N, 2)`` the sum of squares (Parseval gives the
+    total)."""
     k = re.shape[-1] - 1
     low = _low_power(re**2 + im**2, steps, k).reshape(len(re), -1).sum(axis=1)
     total = steps * energy.reshape(len(energy), -1).sum(axis=1)
@@ -78,12 +82,13 @@ def hf_ratio_from_bins(re, im, energy, steps: int, dt: float) -> np.ndarray:
 
 
 def p_disconnect(runs: list[dict]) -> dict:
-    """P(disconnect) of run summaries with its 95 % Wilson interval. Diverged runs (non-finite state)
-    are no result: they are counted on their own and left out of the proportion."""
+    """P(disconnect) of run summaries with its 95 % Wilson interval. Diverged runs (non-finite
+    state) are no result: they are counted on their own and left out of the proportion."""
     diverged = sum(bool(r.get("diverged")) for r in runs)
     valid = [r for r in runs if not r.get("diverged")]
     n = len(valid)
     k = sum(not r["connected"] for r in valid)
     lo, hi = wilson_interval(k, n)
-    return dict(estimate=k / n if n else None, ci95=[lo, hi], disconnected=k, runs=n,
-                diverged=diverged)  # fmt: skip
+    return dict(
+        estimate=k / n if n else None, ci95=[lo, hi], disconnected=k, runs=n, diverged=diverged
+    )

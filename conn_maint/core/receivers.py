@@ -13,7 +13,8 @@ and whether the link takes part in the nu exchange at all:
 Interface (one implementation per policy, the batch kernel and the robot node call the same ones):
 ``reset(rp, state)`` gives a link its initial state, ``receive(rp, state, arrived, value, noise,
 noise_var) -> (value used, usable)`` updates the state in place. ``state`` is one link's row of
-``STATE_WIDTH`` floats. Only links in range at a radio tick are passed; the others keep their state.
+``STATE_WIDTH`` floats. Only links in range at a radio tick are passed; the others keep their
+state.
 """
 
 from __future__ import annotations
@@ -46,8 +47,15 @@ class ReceiverParams(NamedTuple):
     def from_config(cls, cfg) -> ReceiverParams:
         rc = cfg.receiver
         r = float("nan") if rc.lqe_r == "auto" else float(rc.lqe_r)
-        return cls(POLICIES[rc.policy], rc.default_value, LQE_MODELS[rc.lqe_model], rc.lqe_q, r,
-                   rc.lqe_v0, cfg.radio_tick)  # fmt: skip
+        return cls(
+            POLICIES[rc.policy],
+            rc.default_value,
+            LQE_MODELS[rc.lqe_model],
+            rc.lqe_q,
+            r,
+            rc.lqe_v0,
+            cfg.radio_tick,
+        )
 
 
 @jit

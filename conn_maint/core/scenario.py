@@ -1,7 +1,8 @@
-"""Scenario generation from a run's seed: obstacles, the initial placement, the initial nu, the N-gon.
+"""Scenario generation from a run's seed: obstacles, the initial placement, the initial nu, the
+N-gon.
 
-Each quantity has its own child stream of the seed, so that changing (say) the obstacle count does not
-move the robots' initial positions.
+Each quantity has its own child stream of the seed, so that changing (say) the obstacle count does
+not move the robots' initial positions.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ class Scenario:
 
 
 def ngon_offsets(n: int, radius: float) -> np.ndarray:
-    """Vertices of a regular n-gon of circumradius ``radius``, robot 0 at the top, counter-clockwise."""
+    """Vertices of a regular n-gon of circumradius ``radius``, robot 0 at the top,
+    counter-clockwise."""
     ang = np.pi / 2 + 2.0 * np.pi * np.arange(n) / n
     return radius * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 

@@ -1,15 +1,17 @@
 """The true lambda2 of a team, step after step, exact and cheap (compiled): the monitor's equation.
 
 lambda2 of L = D - A is the smallest eigenvalue of L on the subspace orthogonal to 1. A Householder
-reflection H that maps 1/sqrt(N) to e_0 turns L into H L H, whose first row and column are zero; its
-trailing (N-1) x (N-1) block B holds lambda2..lambdaN. Each step:
+reflection H that maps 1/sqrt(N) to e_0 turns L into H L H, whose first row and column are zero;
+its trailing (N-1) x (N-1) block B holds lambda2..lambdaN. Each step:
 
 1. one Rayleigh-quotient-iteration step refines the unit vector x carried from the previous step
-   (solve (B - rho0 I) y = x, x <- y / |y|), and rho = x'Bx, an upper bound of lambda2 (Courant-Fischer);
-2. a Cholesky factorisation of B - (rho - tol) I that succeeds proves lambda2 >= rho - tol (Cholesky is
-   backward stable, so success means B - (rho - tol) I + E > 0 with |E| well below tol);
-3. where it fails (first step, a crossing of lambda2 and lambda3, a disconnection), a full symmetric
-   eigensolve gives lambda2 and restarts the vector.
+   (solve (B - rho0 I) y = x, x <- y / |y|), and rho = x'Bx, an upper bound of lambda2
+   (Courant-Fischer);
+2. a Cholesky factorisation of B - (rho - tol) I that succeeds proves lambda2 >= rho - tol
+   (Cholesky is backward stable, so success means B - (rho - tol) I + E > 0 with |E| well below
+   tol);
+3. where it fails (first step, a crossing of lambda2 and lambda3, a disconnection), a full
+   symmetric eigensolve gives lambda2 and restarts the vector.
 
 So every step's lambda2 is known to within ``tol`` (1e-13 relative, plus rounding of B) and the
 minimum over a run and the first step with lambda2 <= CONNECTED_TOL equal solving every step.
@@ -85,8 +87,8 @@ def _rayleigh(b, x):
 
 @jit
 def _rqi_step(b, x, rho, m, y):
-    """x <- (B - rho I)^-1 x / norm, by Gaussian elimination with partial pivoting. False (x kept) where
-    the system is exactly singular or the result is not finite."""
+    """x <- (B - rho I)^-1 x / norm, by Gaussian elimination with partial pivoting. False (x kept)
+    where the system is exactly singular or the result is not finite."""
     n = b.shape[0]
     for i in range(n):
         for j in range(n):
@@ -158,7 +160,8 @@ def _tolerance(b, rho):
 
 @jit
 def smallest_eigenpair(b, x):
-    """The smallest eigenvalue of symmetric ``b`` by a full eigensolve; its unit vector into ``x``."""
+    """The smallest eigenvalue of symmetric ``b`` by a full eigensolve; its unit vector into
+    ``x``."""
     vals, vecs = np.linalg.eigh(b)
     for i in range(b.shape[0]):
         x[i] = vecs[i, 0]
@@ -167,9 +170,10 @@ def smallest_eigenpair(b, x):
 
 @jit
 def track_lambda2(b, x, m, y):
-    """(lambda2, solved): lambda2 of the deflated Laplacian ``b`` to within the certified tolerance,
-    refining the carried unit vector ``x`` (length N-1; all zeros = none yet). ``solved`` says whether a
-    full eigensolve was needed. ``m (N-1, N-1)``, ``y (N-1,)`` are scratch."""
+    """(lambda2, solved): lambda2 of the deflated Laplacian ``b`` to within the certified
+    tolerance, refining the carried unit vector ``x`` (length N-1; all zeros = none yet).
+    ``solved`` says whether a full eigensolve was needed. ``m (N-1, N-1)``, ``y (N-1,)`` are
+    scratch."""
     n = b.shape[0]
     if n == 1:
         x[0] = 1.0

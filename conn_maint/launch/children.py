@@ -1,13 +1,14 @@
 """Start child processes, prefix their output with their names, stop them gracefully.
 
-Each child runs in its own session (its own process group), so a Ctrl-C at the terminal reaches only
-the supervisor, which then shuts the children down in order: SIGINT, SIGTERM after a grace period,
-SIGKILL after another. Children are addressed by PID only. Each child also gets SIGKILL from the
-kernel when the supervisor dies without shutting it down (``orphans``).
+Each child runs in its own session (its own process group), so a Ctrl-C at the terminal reaches
+only the supervisor, which then shuts the children down in order: SIGINT, SIGTERM after a grace
+period, SIGKILL after another. Children are addressed by PID only. Each child also gets SIGKILL
+from the kernel when the supervisor dies without shutting it down (``orphans``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -88,10 +89,8 @@ class ProcessGroup:
     def signal_all(self, sig: int) -> None:
         for c in self.children:
             if c.alive():
-                try:
+                with contextlib.suppress(ProcessLookupError):  # it ended in between
                     os.kill(c.pid, sig)
-                except ProcessLookupError:
-                    pass
 
     def wait_all(self, timeout: float) -> bool:
         end = time.monotonic() + timeout
@@ -114,7 +113,8 @@ class ProcessGroup:
                 break
             stuck = [f"{c.name} (pid {c.pid})" for c in self.children if c.alive()]
             self.write(
-                f"supervisor: still running {grace:g} s after {signal.Signals(sig).name}: {', '.join(stuck)}"
+                f"supervisor: still running {grace:g} s after {signal.Signals(sig).name}: "
+                f"{', '.join(stuck)}"
             )
         if any(c.alive() for c in self.children):
             self.signal_all(signal.SIGKILL)
@@ -124,9 +124,9 @@ class ProcessGroup:
                 c._reader.join(timeout=2.0)
 
     def worst_exit(self, ignore_signal_exits: bool = True, ignore: set[str] = frozenset()) -> int:
-        """The worst exit code, shell style (a death by signal s is 128 + s). Ends by the SIGINT or SIGTERM
-        of a graded shutdown count as clean; having to SIGKILL does not. Children named in ``ignore`` (whose
-        end the caller has already accounted for) do not count."""
+        """The worst exit code, shell style (a death by signal s is 128 + s). Ends by the SIGINT or
+        SIGTERM of a graded shutdown count as clean; having to SIGKILL does not. Children named in
+        ``ignore`` (whose end the caller has already accounted for) do not count."""
         worst = 0
         for c in self.children:
             if c.name in ignore:

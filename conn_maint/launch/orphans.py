@@ -1,8 +1,9 @@
 """Children that end when their parent dies, even by SIGKILL (Linux's parent-death signal).
 
-A supervisor or a sweep killed with kill -9 runs no cleanup, so its children must not rely on it: each
-child asks the kernel for SIGKILL when its parent exits (``prctl(PR_SET_PDEATHSIG)``), and checks once
-that the parent it was started by is still there (it may have died before the request was made).
+A supervisor or a sweep killed with kill -9 runs no cleanup, so its children must not rely on it:
+each child asks the kernel for SIGKILL when its parent exits (``prctl(PR_SET_PDEATHSIG)``), and
+checks once that the parent it was started by is still there (it may have died before the request
+was made).
 """
 
 from __future__ import annotations

@@ -17,12 +17,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import zstandard
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.exceptions import EndOfFile, McapError
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, Writer
-import zstandard
 from rosbags.typesys import Stores, get_typestore
 
 from .. import files
@@ -65,9 +65,10 @@ def header(t_ns: int, frame_id: str = "map"):
 class BagWriter:
     """Write a ROS 2 MCAP bag: ``add_topic`` once per topic, then ``write``; ``close`` finalises.
 
-    The bag grows under ``<path>.partial`` (synced by ``flush``) and ``close`` renames it to ``path``:
-    a writer that dies leaves a clearly partial file, and an earlier recording at ``path`` is only
-    replaced by a finished one. ``close`` is idempotent; ``abandon`` closes without the rename."""
+    The bag grows under ``<path>.partial`` (synced by ``flush``) and ``close`` renames it to
+    ``path``: a writer that dies leaves a clearly partial file, and an earlier recording at
+    ``path`` is only replaced by a finished one. ``close`` is idempotent; ``abandon`` closes
+    without the rename."""
 
     def __init__(self, path: str | Path, chunk_size: int = 1 << 20):
         self.path = Path(path)
@@ -82,8 +83,14 @@ class BagWriter:
         self._seq: dict[str, int] = {}
         self.counts: dict[str, int] = {}
 
-    def add_topic(self, topic: str, typename: str, reliable: bool = True, depth: int = 10,
-                  transient_local: bool = False) -> None:  # fmt: skip
+    def add_topic(
+        self,
+        topic: str,
+        typename: str,
+        reliable: bool = True,
+        depth: int = 10,
+        transient_local: bool = False,
+    ) -> None:
         if typename not in self._schemas:
             text, _ = TYPESTORE.generate_msgdef(typename, ros_version=2)
             self._schemas[typename] = self._w.register_schema(
@@ -126,7 +133,8 @@ class BagWriter:
         self.counts[topic] += 1
 
     def flush(self) -> None:
-        """Seal the chunk in progress and push it to disk: what is flushed survives a crash of the writer."""
+        """Seal the chunk in progress and push it to disk: what is flushed survives a crash of the
+        writer."""
         self._w.flush()
         self._fh.flush()
         os.fsync(self._fh.fileno())
@@ -231,8 +239,15 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
     ``("attachment", name, bytes)``. A truncated file is read up to the cut; ``status`` says so."""
     status = BagStatus() if status is None else status
     footer = is_complete(path)
-    status.update(complete=footer, truncated=not footer, corrupt=False, incomplete=False,
-                  error=None, messages=0, last_log_time=None)  # fmt: skip
+    status.update(
+        complete=footer,
+        truncated=not footer,
+        corrupt=False,
+        incomplete=False,
+        error=None,
+        messages=0,
+        last_log_time=None,
+    )
     if footer and not summary_crc_ok(path):
         status.update(complete=False, corrupt=True, error="summary section fails its CRC")
     schemas, channels = {}, {}
@@ -262,8 +277,16 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
 
 
 # What a damaged or cut MCAP raises while it is streamed (a bug elsewhere is not caught here).
-READ_ERRORS = (McapError, EOFError, struct.error, KeyError, ValueError, UnicodeDecodeError,
-               zstandard.ZstdError, RuntimeError)  # fmt: skip
+READ_ERRORS = (
+    McapError,
+    EOFError,
+    struct.error,
+    KeyError,
+    ValueError,
+    UnicodeDecodeError,
+    zstandard.ZstdError,
+    RuntimeError,
+)
 RECORD_LIMIT = 1 << 30  # no record of ours comes near this: a larger length is damage, not data
 
 
@@ -326,7 +349,8 @@ def read_messages(path: str | Path, topics=None) -> Iterator[tuple[str, int, Any
 
 
 def read_run_info(path: str | Path) -> dict:
-    """The ``conn_maint`` metadata (config as a dict), the scenario attachment and the read status."""
+    """The ``conn_maint`` metadata (config as a dict), the scenario attachment and the read
+    status."""
     meta, attachments, status = {}, {}, BagStatus()
     try:
         for rec in scan(path, topics=(), status=status):

@@ -1,9 +1,11 @@
-"""A few fields read straight from CDR bytes (little endian, as rclpy and rosbags write them), so the
-recorder can check every message of a run without building message objects (which cost it about half
-its CPU). Only the fixed layouts the run's topics use; anything else is deserialised the usual way.
+"""A few fields read straight from CDR bytes (little endian, as rclpy and rosbags write them), so
+the recorder can check every message of a run without building message objects (which cost it about
+half its CPU). Only the fixed layouts the run's topics use; anything else is deserialised the usual
+way.
 
 Offsets: a 4-byte encapsulation header, then the payload, aligned relative to the payload's start.
-A std_msgs/Header is stamp (int32 sec, uint32 nanosec) then frame_id (uint32 length incl. NUL, bytes).
+A std_msgs/Header is stamp (int32 sec, uint32 nanosec) then frame_id (uint32 length incl. NUL,
+bytes).
 """
 
 from __future__ import annotations

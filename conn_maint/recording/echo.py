@@ -1,5 +1,5 @@
-"""Render recorded messages as YAML in the layout of ``ros2 topic echo`` (nested field: value blocks,
-``---`` between messages), from any of our bags, without ROS."""
+"""Render recorded messages as YAML in the layout of ``ros2 topic echo`` (nested field: value
+blocks, ``---`` between messages), from any of our bags, without ROS."""
 
 from __future__ import annotations
 
@@ -47,7 +47,8 @@ def to_yaml(msg, indent: int = 0) -> str:
 
 
 def _yaml_str(v: str) -> str:
-    """A string as YAML shows it: quoted when bare it would read as something else ('' , '0', 'true')."""
+    """A string as YAML shows it: quoted when bare it would read as something else ('' , '0',
+    'true')."""
     if not v or not isinstance(yaml.safe_load(v), str) or v != v.strip():
         return "'" + v.replace("'", "''") + "'"
     return v
@@ -72,8 +73,10 @@ def echo(path, topic: str, first: int = 0, count: int = 1) -> tuple[str, bag.Bag
                 break
             out.append(to_yaml(bag.TYPESTORE.deserialize_cdr(data, schema)) + "\n---")
     except (SerdeError, KeyError, ValueError) as exc:  # bytes that are not the schema's message
-        raise EchoError(f"{path}: message {len(out) + first} on {topic} cannot be decoded "
-                        f"({type(exc).__name__}): the file is corrupt") from None  # fmt: skip
+        raise EchoError(
+            f"{path}: message {len(out) + first} on {topic} cannot be decoded "
+            f"({type(exc).__name__}): the file is corrupt"
+        ) from None
     except files.InputFileError as exc:
         raise EchoError(str(exc)) from None
     if not out:

@@ -1,12 +1,14 @@
-"""Reading the run's health topics (diagnostic_msgs/DiagnosticArray), from rclpy messages and from bag
-records alike (both have the same field names). No rclpy import: the summary uses it on recordings.
+"""Reading the run's health topics (diagnostic_msgs/DiagnosticArray), from rclpy messages and from
+bag records alike (both have the same field names). No rclpy import: the summary uses it on
+recordings.
 
-``/diagnostics``: each node, every second of sim time and at its last step, one status named after the node
-whose values are its counters plus ``run_id`` and ``step``.
+``/diagnostics``: each node, every second of sim time and at its last step, one status named after
+the node whose values are its counters plus ``run_id`` and ``step``.
 
-``/world/robot_status`` (latched): the world, at the start and whenever it declares a robot failed; one
-status per robot (name ``robot_<i>``); a failed one carries ``left_graph_at_step`` (the first step it is
-no longer in the radio graph; it stands still from the step before) and the reason in ``message``.
+``/world/robot_status`` (latched): the world, at the start and whenever it declares a robot failed;
+one status per robot (name ``robot_<i>``); a failed one carries ``left_graph_at_step`` (the first
+step it is no longer in the radio graph; it stands still from the step before) and the reason in
+``message``.
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ def _int(text: str, what: str) -> int:
 
 
 def counters_of(msg, run_id: str | None) -> tuple[str, int, dict[str, int]]:
-    """(node name, step, counters) of a /diagnostics message from this run (``None``: from a recording,
-    which holds only its run's)."""
+    """(node name, step, counters) of a /diagnostics message from this run (``None``: from a
+    recording, which holds only its run's)."""
     if len(msg.status) != 1:
         raise BadHealth(f"{len(msg.status)} statuses, expected 1")
     status = msg.status[0]

@@ -12,7 +12,8 @@ from . import bag, topics
 def write_run(
     path: str | Path, result, index: int, scenario_text: str | None = None
 ) -> dict[str, int]:
-    """Record run ``index`` of ``result.trace`` (a recorded run) to ``path``; returns messages per topic."""
+    """Record run ``index`` of ``result.trace`` (a recorded run) to ``path``; returns messages per
+    topic."""
     tr = result.trace.arrays()
     r = result.trace.runs.index(index)
     cfg = result.cfg.replace(seed=int(result.seeds[index]))

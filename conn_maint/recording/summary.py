@@ -1,13 +1,14 @@
 """The ``sim --json`` summary computed from a recording (the monitor's MCAP or ``sim --out``).
 
 Same definitions as the batch simulator: connected = true lambda2 > 1e-9 at every recorded step;
-estimate_final = mean of the robots' estimates at the last recorded step; hf_power_ratio from the raw
-u^c of every recorded step but the last (the last step's command is never applied). A recording of
-``sim --out`` is decimated (``--record-every``): its figures are those of the recorded samples.
+estimate_final = mean of the robots' estimates at the last recorded step; hf_power_ratio from the
+raw u^c of every recorded step but the last (the last step's command is never applied). A recording
+of ``sim --out`` is decimated (``--record-every``): its figures are those of the recorded samples.
 
-A robot the world declared failed has NaN estimates and u^c from the step it left the graph; the figures
-at the end (estimate, formation error) are over the robots still in the graph, the HF share over those
-that never failed. ``robot_failures`` lists who left when, ``rejected`` each node's dropped messages.
+A robot the world declared failed has NaN estimates and u^c from the step it left the graph; the
+figures at the end (estimate, formation error) are over the robots still in the graph, the HF share
+over those that never failed. ``robot_failures`` lists who left when, ``rejected`` each node's
+dropped messages.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ SERIES_TOPICS = ("lambda2_estimate", "u_c", "u_c_filtered")
 
 def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
     """Per-step arrays: t (T,), positions (T, N, 2), lambda2 (T,), estimates (T, N), u_c and
-    u_c_filtered (T, N, 2). Truncated files give what was recorded before the cut (see ``status``)."""
+    u_c_filtered (T, N, 2). Truncated files give what was recorded before the cut (see
+    ``status``)."""
     robot = {f"/robot_{i}/{k}": (i, k) for i in range(n_robots) for k in SERIES_TOPICS}
     want = ["/world/poses", "/monitor/lambda2", *robot]
     data = {t: [] for t in want}

@@ -1,4 +1,5 @@
-"""Topic names, types and QoS shared by every recorder (batch simulator now, monitor node later)."""
+"""Topic names, types and QoS shared by every recorder (batch simulator now, monitor node
+later)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ from . import bag
 QUEUE_DEPTH = (
     1000  # history depth of every run topic, batch recordings and distributed system alike
 )
-# The monitor's zstd-compressed bag takes about 350 bytes per robot and step (measured: N = 3 and 4, 1 and
-# 4 MB for 500 and 2000 steps); this estimate, with a margin, is what a mission must find free on disk.
+# The monitor's zstd-compressed bag takes about 350 bytes per robot and step (measured: N = 3 and
+# 4, 1 and 4 MB for 500 and 2000 steps); this estimate, with a margin, is what a mission must find
+# free on disk.
 RUN_BYTES_PER_ROBOT_STEP = 400
 RUN_BYTES_FIXED = 4 << 20  # chunk buffer, schemas, summary section
 CLOCK = "/clock"

@@ -1,4 +1,5 @@
-"""Building the health messages ``recording.health`` reads: /diagnostics counters and the robot status."""
+"""Building the health messages ``recording.health`` reads: /diagnostics counters and the robot
+status."""
 
 from __future__ import annotations
 

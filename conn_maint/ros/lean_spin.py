@@ -3,14 +3,15 @@
 rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node and wraps each
 callback in a Task on every wake-up; in a lockstep step each node wakes several times, and that
 bookkeeping was most of a robot's CPU. This loop serves exactly what the nodes have: subscriptions
-(message-only callbacks), timers, services (the parameter services, so ``ros2 param`` keeps working)
-and guard conditions. A node with clients or waitables is refused (``rclpy.spin`` serves those).
+(message-only callbacks), timers, services (the parameter services, so ``ros2 param`` keeps
+working) and guard conditions. A node with clients or waitables is refused (``rclpy.spin`` serves
+those).
 
-Signals: with rclpy's own handlers, Ctrl-C raises KeyboardInterrupt wherever Python happens to be, for
-instance halfway through the recorder writing a chunk, which left a corrupt record (seen about once in 20
-interrupted missions). ``stop_on_signals`` replaces them: SIGINT and SIGTERM only set a flag, which
-``spin`` checks between wake-ups, so no callback is ever cut in two. Initialise rclpy with
-``SignalHandlerOptions.NO`` to use it.
+Signals: with rclpy's own handlers, Ctrl-C raises KeyboardInterrupt wherever Python happens to be,
+for instance halfway through the recorder writing a chunk, which left a corrupt record (seen about
+once in 20 interrupted missions). ``stop_on_signals`` replaces them: SIGINT and SIGTERM only set a
+flag, which ``spin`` checks between wake-ups, so no callback is ever cut in two. Initialise rclpy
+with ``SignalHandlerOptions.NO`` to use it.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ WAKE_NS = 100_000_000  # how soon a stop request or a context shut down elsewher
 
 
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
-    """Make ``signals`` request a stop instead of raising; returns ``stopped()`` (the signal number or 0)."""
+    """Make ``signals`` request a stop instead of raising; returns ``stopped()`` (the signal number
+    or 0)."""
     received = {"signum": 0}
 
     def on_signal(signum, _frame) -> None:
@@ -38,10 +40,10 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
 
 
 class QuietEndpoints:
-    """Node mixin: publishers and subscriptions without rclpy's default QoS-event handlers (incompatible QoS
-    or type warnings). The executor adds each of them to its wait set on every wake-up; with the ~20
-    endpoints of a lockstep node that was most of a step's CPU. Our QoS all come from qos.py, so our own
-    endpoints always match."""
+    """Node mixin: publishers and subscriptions without rclpy's default QoS-event handlers
+    (incompatible QoS or type warnings). The executor adds each of them to its wait set on every
+    wake-up; with the ~20 endpoints of a lockstep node that was most of a step's CPU. Our QoS all
+    come from qos.py, so our own endpoints always match."""
 
     def create_publisher(self, *args, event_callbacks=None, **kwargs):
         return super().create_publisher(
@@ -109,7 +111,8 @@ def spin(node, until=None) -> None:
 
 
 def _serve(wait_set, ctx, subs, timers, services, guards) -> None:
-    """One wake-up: wait, then call what is ready (timers, subscriptions, services, guard conditions)."""
+    """One wake-up: wait, then call what is ready (timers, subscriptions, services, guard
+    conditions)."""
     wait_set.wait(WAKE_NS)
     if not ctx.ok():
         return

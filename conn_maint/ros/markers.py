@@ -1,6 +1,6 @@
 """/viz/markers: the scene as visualization_msgs/MarkerArray (robots, radio links shaded by weight,
-obstacles, formation targets; failed robots in red and without links), frame ``map``, for Foxglove and
-RViz, live and from the MCAP."""
+obstacles, formation targets; failed robots in red and without links), frame ``map``, for Foxglove
+and RViz, live and from the MCAP."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def scene(header, p: np.ndarray, sc, cfg, in_graph: np.ndarray | None = None) ->
     failed.points = _pts(p[~in_graph])
     a = graph.weights(p, cfg.radio.range, cfg.sigma2) * np.outer(in_graph, in_graph)
     links = _marker(header, "links", 0, Marker.LINE_LIST, 0.12, (0.2, 0.7, 0.2, 1.0))
-    for i, j in zip(*np.nonzero(np.triu(a))):
+    for i, j in zip(*np.nonzero(np.triu(a)), strict=True):
         links.points += _pts([p[i], p[j]])
         shade = ColorRGBA(r=0.2, g=0.3 + 0.7 * float(a[i, j]), b=0.2, a=0.3 + 0.7 * float(a[i, j]))
         links.colors += [shade, shade]

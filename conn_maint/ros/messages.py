@@ -1,18 +1,18 @@
 """Message <-> array conversions. Only standard interfaces; every radio value is labelled by name.
 
-Radio packet (``/robot_<i>/packet``, sensor_msgs/JointState): header.frame_id = ``robot_<i>/<run_id>``
-(sender and run), header.stamp = sim time of step k, name = PACKET_FIELDS, position = their values
-(``seq`` = k).
+Radio packet (``/robot_<i>/packet``, sensor_msgs/JointState): header.frame_id =
+``robot_<i>/<run_id>`` (sender and run), header.stamp = sim time of step k, name = PACKET_FIELDS,
+position = their values (``seq`` = k).
 
-Inbox (``/robot_<i>/inbox``, sensor_msgs/JointState): header.frame_id = ``relay/<run_id>``, header.stamp =
-step k, name = ``robot_<j>/<field>`` for every neighbour j in range and INBOX_FIELDS, position = values;
-``arrived`` is 1 where j's nu came through and 0 where the radio lost it, ``nu`` is the value as received
-(noise included; 0 where lost). The relay is the radio only: what a robot makes of a lost value is its
-receiver policy's business (``core.receivers``).
+Inbox (``/robot_<i>/inbox``, sensor_msgs/JointState): header.frame_id = ``relay/<run_id>``,
+header.stamp = step k, name = ``robot_<j>/<field>`` for every neighbour j in range and
+INBOX_FIELDS, position = values; ``arrived`` is 1 where j's nu came through and 0 where the radio
+lost it, ``nu`` is the value as received (noise included; 0 where lost). The relay is the radio
+only: what a robot makes of a lost value is its receiver policy's business (``core.receivers``).
 
-The run id (random per mission, chosen by the supervisor) lets a node tell its own run's radio traffic from
-a recording played back into the domain or another run sharing it; it is not a secret (see README,
-"What can and cannot be guaranteed").
+The run id (random per mission, chosen by the supervisor) lets a node tell its own run's radio
+traffic from a recording played back into the domain or another run sharing it; it is not a secret
+(see README, "What can and cannot be guaranteed").
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ FRAME = "map"
 
 
 class BadMessage(ConnMaintError, ValueError):
-    """A message this run must not use; ``reason`` is the counter it is filed under (REJECT_REASONS)."""
+    """A message this run must not use; ``reason`` is the counter it is filed under
+    (REJECT_REASONS)."""
 
     def __init__(self, reason: str, detail: str = ""):
         super().__init__(f"{reason}: {detail}" if detail else reason)
@@ -101,7 +102,8 @@ def step_of_ns(t: int, dt_ns: int) -> int:
     return k
 
 
-# --- radio -------------------------------------------------------------------------------------------
+# --- radio
+# -------------------------------------------------------------------------------------------
 
 
 def packet(i: int, k: int, dt_ns: int, nu: float, z, w, run_id: str = "") -> JointState:
@@ -114,8 +116,8 @@ def packet(i: int, k: int, dt_ns: int, nu: float, z, w, run_id: str = "") -> Joi
 
 
 def parse_packet(m: JointState, n_robots: int, run_id: str = "") -> tuple[int, int, np.ndarray]:
-    """(sender, seq, values[nu, z1, z2, w1, w2]); raises BadMessage unless the packet is well formed, from a
-    robot of this run, finite, and its seq is the step of its stamp."""
+    """(sender, seq, values[nu, z1, z2, w1, w2]); raises BadMessage unless the packet is well
+    formed, from a robot of this run, finite, and its seq is the step of its stamp."""
     if list(m.name) != list(PACKET_FIELDS) or len(m.position) != len(PACKET_FIELDS):
         raise BadMessage("malformed", f"packet fields {list(m.name)} != {list(PACKET_FIELDS)}")
     sender_name = m.header.frame_id.split("/", 1)[0]
@@ -138,8 +140,9 @@ def inbox(k: int, dt_ns: int, senders, rows: np.ndarray, run_id: str = "") -> Jo
 
 
 def parse_inbox(m: JointState, n_robots: int, run_id: str = ""):
-    """(senders (m,), rows (m, len(INBOX_FIELDS))); raises BadMessage unless it comes from this run's relay,
-    is laid out as ``inbox`` writes it, names each known robot at most once, and is finite."""
+    """(senders (m,), rows (m, len(INBOX_FIELDS))); raises BadMessage unless it comes from this
+    run's relay, is laid out as ``inbox`` writes it, names each known robot at most once, and is
+    finite."""
     check_frame(m.header.frame_id, "relay", run_id)
     f = len(INBOX_FIELDS)
     if len(m.name) != len(m.position) or len(m.name) % f:
@@ -165,7 +168,8 @@ def _robot_id(name: str, n_robots: int) -> int:
     return int(name[6:])
 
 
-# --- world -------------------------------------------------------------------------------------------
+# --- world
+# -------------------------------------------------------------------------------------------
 
 
 def _pose(x: float, y: float) -> Pose:
@@ -181,8 +185,9 @@ def pose_array(k: int, dt_ns: int, points: np.ndarray) -> PoseArray:
 
 
 def raw_stamped_xy(data: bytes, doubles: int, dt_ns: int) -> tuple[int, np.ndarray]:
-    """(step, the first two doubles) of serialised PoseStamped (7 doubles) or TwistStamped (6), read without
-    building the message (the hot subscriptions take raw bytes); BadMessage unless well formed and finite."""
+    """(step, the first two doubles) of serialised PoseStamped (7 doubles) or TwistStamped (6),
+    read without building the message (the hot subscriptions take raw bytes); BadMessage unless
+    well formed and finite."""
     try:
         values, t = cdr.stamped_doubles(data, doubles), cdr.stamp_ns(data)
     except (cdr.BadLayout, struct.error):
@@ -191,8 +196,8 @@ def raw_stamped_xy(data: bytes, doubles: int, dt_ns: int) -> tuple[int, np.ndarr
 
 
 def raw_points(data: bytes, dt_ns: int, count: int | None = None) -> tuple[int, np.ndarray]:
-    """(step, (n, 2) positions) of a serialised PoseArray; BadMessage unless well formed, of ``count`` poses
-    (if given) and finite."""
+    """(step, (n, 2) positions) of a serialised PoseArray; BadMessage unless well formed, of
+    ``count`` poses (if given) and finite."""
     try:
         poses, t = cdr.pose_array(data), cdr.stamp_ns(data)
     except (cdr.BadLayout, struct.error):

@@ -1,19 +1,21 @@
-"""monitor: ground truth and the record. Computes the true lambda2 of every /world/poses with the core
-function, publishes it on /monitor/lambda2, publishes /viz/markers, and writes every topic of the run
-into one MCAP file (a ROS 2 bag: the CDR bytes as received, each channel with its offered QoS).
+"""monitor: ground truth and the record. Computes the true lambda2 of every /world/poses with the
+core function, publishes it on /monitor/lambda2, publishes /viz/markers, and writes every topic of
+the run into one MCAP file (a ROS 2 bag: the CDR bytes as received, each channel with its offered
+QoS).
 
-Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check it
-(layout, finite values, run id, the step it must carry) and anything else is dropped and counted
-(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and step index x dt for
-the per-step unstamped ones (std_msgs/Float64).
+Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check
+it (layout, finite values, run id, the step it must carry) and anything else is dropped and counted
+(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and step index x
+dt for the per-step unstamped ones (std_msgs/Float64).
 
 The true lambda2 is that of the robots still in the graph: one the world declared failed
-(``/world/robot_status``) leaves it from the step given there; the monitor acknowledges each failure on
-/monitor/progress before the world publishes that step. Every second of sim time the current chunk is
-sealed and synced to disk, so a monitor killed mid-run leaves a file readable up to the last such second.
-The monitor ends itself (exit 0) once every per-step topic of the live robots holds one message per step,
-0..steps, and every live node has sent its last /diagnostics; it publishes /monitor/progress every
-qos.PROGRESS_EVERY steps, which the world uses as backpressure and the supervisor as its progress line.
+(``/world/robot_status``) leaves it from the step given there; the monitor acknowledges each
+failure on /monitor/progress before the world publishes that step. Every second of sim time the
+current chunk is sealed and synced to disk, so a monitor killed mid-run leaves a file readable up
+to the last such second. The monitor ends itself (exit 0) once every per-step topic of the live
+robots holds one message per step, 0..steps, and every live node has sent its last /diagnostics; it
+publishes /monitor/progress every qos.PROGRESS_EVERY steps, which the world uses as backpressure
+and the supervisor as its progress line.
 """
 
 from __future__ import annotations
@@ -57,8 +59,8 @@ FIXED_DOUBLES = {Vector3Stamped: 3, TwistStamped: 6, PoseStamped: 7}
 
 
 def numbers(msg) -> list[float]:
-    """Every floating-point value a deserialised run message carries (all must be finite to be recorded):
-    sensor_msgs/JointState's arrays; DiagnosticArray carries none."""
+    """Every floating-point value a deserialised run message carries (all must be finite to be
+    recorded): sensor_msgs/JointState's arrays; DiagnosticArray carries none."""
     if isinstance(msg, JointState):
         return [*msg.position, *msg.velocity, *msg.effort]
     return []
@@ -85,13 +87,19 @@ class MonitorNode(LockstepNode):
         )
         self.topics = gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS
         for t in self.topics:
-            self.writer.add_topic(t.name, t.typename, qos.is_reliable(t.qos), qos.DEPTH,
-                                  qos.is_transient_local(t.qos))  # fmt: skip
+            self.writer.add_topic(
+                t.name,
+                t.typename,
+                qos.is_reliable(t.qos),
+                qos.DEPTH,
+                qos.is_transient_local(t.qos),
+            )
         per_step = [
             t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_STEP or t.name in PER_STEP
         ]
-        # Completion waits for the reliable topics; best-effort (radio) ones may lose messages on the way to
-        # the recorder, which is counted (record_counts in the bag's metadata), never waited for.
+        # Completion waits for the reliable topics; best-effort (radio) ones may lose messages on
+        # the way to the recorder, which is counted (record_counts in the bag's metadata), never
+        # waited for.
         self.expected = {t.name: self.steps + 1 for t in per_step if qos.is_reliable(t.qos)}
         self.expected["/monitor/lambda2"] = self.steps + 1
         self.best_effort = {t.name: self.steps + 1 for t in per_step if not qos.is_reliable(t.qos)}
@@ -113,7 +121,8 @@ class MonitorNode(LockstepNode):
         self.write_error = None
         self.synced_ns = 0
 
-    # --- checking ------------------------------------------------------------------------------------
+    # --- checking
+    # ------------------------------------------------------------------------------------
 
     def _recorder(self, topic):
         name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
@@ -142,7 +151,8 @@ class MonitorNode(LockstepNode):
                     messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
                     if k <= self.last_step[name]:
                         raise messages.BadMessage("stale", f"{name} step {k}")
-                    # a packet is one step ahead of the world, which is at most MAX_LEAD ahead of this record
+                    # a packet is one step ahead of the world, which is at most MAX_LEAD ahead of
+                    # this record
                     if k > self.writer.counts["/world/poses"] + qos.MAX_LEAD or k > self.steps:
                         raise messages.BadMessage("future", f"{name} step {k}")
                     self.last_step[name] = k
@@ -171,9 +181,9 @@ class MonitorNode(LockstepNode):
 
     @staticmethod
     def _read(name: str, msg_type, data: bytes):
-        """(message or None, every float it carries, stamp in ns or None). The per-step geometry and
-        Float64 topics are read straight from their bytes: building message objects for each was half the
-        recorder's CPU. The rest (radio, health) is deserialised."""
+        """(message or None, every float it carries, stamp in ns or None). The per-step geometry
+        and Float64 topics are read straight from their bytes: building message objects for each
+        was half the recorder's CPU. The rest (radio, health) is deserialised."""
         if msg_type in FIXED_DOUBLES:
             return None, cdr.stamped_doubles(data, FIXED_DOUBLES[msg_type]), cdr.stamp_ns(data)
         if msg_type is PoseArray:
@@ -212,7 +222,8 @@ class MonitorNode(LockstepNode):
         if k == self.steps:
             self.final_diagnostics.add(node)
 
-    # --- ground truth and the record -------------------------------------------------------------------
+    # --- ground truth and the record
+    # -------------------------------------------------------------------
 
     def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
         try:
@@ -222,7 +233,8 @@ class MonitorNode(LockstepNode):
         except OSError as exc:
             self.write_error = exc
             self.fail(
-                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was synced "
+                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was "
+                "synced "
                 f"(sim time up to t = {self.synced_ns * 1e-9:.3f} s); stopping the run"
             )
         if flush:
@@ -288,7 +300,8 @@ class MonitorNode(LockstepNode):
             self.writer.abandon()
             print(
                 f"monitor: {self.writer.partial} cut short by a write error "
-                f"({self.write_error.strerror or self.write_error}); it holds what was synced, up to "
+                f"({self.write_error.strerror or self.write_error}); it holds what was synced, up "
+                "to "
                 f"t = {self.synced_ns * 1e-9:.3f} s",
                 flush=True,
             )

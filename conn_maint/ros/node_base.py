@@ -1,6 +1,6 @@
-"""What every conn_maint node shares: configuration from parameters, the ready/start handshake, counted
-rejections published on /diagnostics, and a ``main`` that treats Ctrl-C and external shutdown as a clean
-exit."""
+"""What every conn_maint node shares: configuration from parameters, the ready/start handshake,
+counted rejections published on /diagnostics, and a ``main`` that treats Ctrl-C and external
+shutdown as a clean exit."""
 
 from __future__ import annotations
 
@@ -26,8 +26,8 @@ EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
 
 
 class LockstepNode(lean_spin.QuietEndpoints, Node):
-    """A node that announces itself on /conn_maint/ready once each of its publishers has matched the
-    subscribers it expects, and begins when its run's /conn_maint/start arrives."""
+    """A node that announces itself on /conn_maint/ready once each of its publishers has matched
+    the subscribers it expects, and begins when its run's /conn_maint/start arrives."""
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
@@ -48,7 +48,8 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=self.steady)
 
     def expect(self, publisher, subscribers: int):
-        """Declare that ``publisher`` must reach ``subscribers`` matches before the run may start."""
+        """Declare that ``publisher`` must reach ``subscribers`` matches before the run may
+        start."""
         self._expect.append((publisher, subscribers))
         return publisher
 
@@ -115,7 +116,8 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
 
 
 def run(node_class, args=None) -> int:
-    """init, build the node, spin; Ctrl-C, SIGTERM, external shutdown and a finished node are clean exits.
+    """init, build the node, spin; Ctrl-C, SIGTERM, external shutdown and a finished node are clean
+    exits.
 
     With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
     developer's tool for finding where a lockstep step's time goes)."""
@@ -166,10 +168,11 @@ TEARDOWN_S = 3.0
 
 
 def _exit_if_teardown_hangs(code: int) -> None:
-    """Everything a node owns is flushed and reported by ``finish``; what remains is DDS teardown. That hung
-    (deaf to SIGTERM) in about 1 of 30 concurrent missions while lean_spin's wait set still held the
-    node's entities; since the wait set is released, 54 missions showed no hang. This stays as the safety
-    net: rather than leave the supervisor to SIGKILL a node whose work is done, exit with its code."""
+    """Everything a node owns is flushed and reported by ``finish``; what remains is DDS teardown.
+    That hung (deaf to SIGTERM) in about 1 of 30 concurrent missions while lean_spin's wait set
+    still held the node's entities; since the wait set is released, 54 missions showed no hang.
+    This stays as the safety net: rather than leave the supervisor to SIGKILL a node whose work is
+    done, exit with its code."""
 
     def bail() -> None:
         print(

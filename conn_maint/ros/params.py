@@ -1,10 +1,11 @@
 """ROS parameters declared from the configuration dataclasses.
 
 Every dotted config key is a read-only parameter (``ros2 param get /world channel.p_fail``). With a
-``scenario_file`` (the supervisor writes the resolved scenario there) the file is the run's truth: a
-``-p key:=value`` that contradicts it makes the node refuse to start, since every node of a run must
-share one configuration. Without one, ``--ros-args -p key:=value`` sets keys over the built-in defaults. All of a run's parameters are structural: changing one
-mid-run would break the lockstep's equality with the batch simulator, hence read-only.
+``scenario_file`` (the supervisor writes the resolved scenario there) the file is the run's truth:
+a ``-p key:=value`` that contradicts it makes the node refuse to start, since every node of a run
+must share one configuration. Without one, ``--ros-args -p key:=value`` sets keys over the built-in
+defaults. All of a run's parameters are structural: changing one mid-run would break the lockstep's
+equality with the batch simulator, hence read-only.
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ def declare_run_id(node) -> str:
         "run_id",
         "",
         ParameterDescriptor(
-            description="the mission's id (the supervisor draws one per run): radio frames and the start "
+            description="the mission's id (the supervisor draws one per run): radio frames and "
+            "the start "
             "signal carry it, and messages of another run are dropped",
             read_only=True,
         ),

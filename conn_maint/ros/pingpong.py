@@ -1,7 +1,7 @@
-"""Loopback limit of the lockstep: a message passed around a ring of processes, one rclpy participant
-each, through as many sequential hops as one lockstep step has (world -> relay -> robot -> world), with
-the same QoS per hop, a packet-sized sensor_msgs/JointState, and the nodes' own machinery (endpoints
-without QoS-event handlers, lean_spin).
+"""Loopback limit of the lockstep: a message passed around a ring of processes, one rclpy
+participant each, through as many sequential hops as one lockstep step has (world -> relay -> robot
+-> world), with the same QoS per hop, a packet-sized sensor_msgs/JointState, and the nodes' own
+machinery (endpoints without QoS-event handlers, lean_spin).
 
     python -m conn_maint.ros.pingpong --index I --hops 3 --rounds 2000
 

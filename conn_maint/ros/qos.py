@@ -4,12 +4,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..recording.topics import QUEUE_DEPTH
 
-DEPTH = QUEUE_DEPTH  # lockstep keeps a step or two in flight; the rest is headroom for the monitor (BACKLOG)
+# lockstep keeps a step or two in flight; the rest is headroom for the monitor (BACKLOG)
+DEPTH = QUEUE_DEPTH
 BACKLOG = (
     500  # the world waits while the monitor is more than this many steps behind (no silent drops)
 )
 PROGRESS_EVERY = 100  # the monitor reports its step this often
-# So the world is never more than this many steps ahead of the last /world/poses the monitor recorded.
+# So the world is never more than this many steps ahead of the last /world/poses the monitor
+# recorded.
 MAX_LEAD = BACKLOG + PROGRESS_EVERY
 
 # Lockstep control and telemetry: nothing may be lost.

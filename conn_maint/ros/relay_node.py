@@ -1,7 +1,7 @@
-"""relay: the radio. Knows the true positions, decides who hears whom (distance <= R), whether each nu
-value arrives and how corrupted (``core.channel``), and delivers to each robot the packets of its
-current neighbours, with their true positions and clean consensus variables. A lost nu is flagged
-(``arrived`` 0), never replaced: the robot's receiver policy decides what to make of it.
+"""relay: the radio. Knows the true positions, decides who hears whom (distance <= R), whether each
+nu value arrives and how corrupted (``core.channel``), and delivers to each robot the packets of
+its current neighbours, with their true positions and clean consensus variables. A lost nu is
+flagged (``arrived`` 0), never replaced: the robot's receiver policy decides what to make of it.
 
 Draws come from ``core.channel`` keyed by (seed, step, sender[, receiver]), so they equal the batch
 simulator's whatever the order in which packets arrive. A robot the world declared failed
@@ -107,7 +107,8 @@ class RelayNode(LockstepNode):
         return on_packet
 
     def _radio_deadline(self) -> None:
-        """A packet DDS lost (best effort) must not stall the lockstep: deliver without it, and count it."""
+        """A packet DDS lost (best effort) must not stall the lockstep: deliver without it, and
+        count it."""
         if self.waiting_since is None:
             return
         if (
@@ -139,19 +140,31 @@ class RelayNode(LockstepNode):
             self.publish_diagnostics(k, **self.counts)
         for i in members:
             nb = np.nonzero(in_range[i])[0]
-            rows = np.column_stack([np.full(len(nb), float(k)), arrived[i, nb], value[i, nb],
-                                    vals[nb, 1:5], p[nb]])  # fmt: skip
+            rows = np.column_stack(
+                [np.full(len(nb), float(k)), arrived[i, nb], value[i, nb], vals[nb, 1:5], p[nb]]
+            )
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
 
     def _transmit(self, k: int, nu: np.ndarray, in_range: np.ndarray):
         """(arrived, value as received) per (receiver, sender) link of step k, from
-        ``core.channel.deliver``, the batch simulator's radio; a lost value is sent as 0, flagged."""
+        ``core.channel.deliver``, the batch simulator's radio; a lost value is sent as 0,
+        flagged."""
         ch, n = self.cfg.channel, self.n
         arrived = np.zeros((n, n), np.bool_)
         value, noise = np.zeros((n, n)), np.zeros((n, n))
-        channel.deliver(*self.key, k, np.ascontiguousarray(nu), in_range.astype(float),
-                        ch.scope == "link", ch.p_fail, self.noise_sd, arrived, value, noise)  # fmt: skip
+        channel.deliver(
+            *self.key,
+            k,
+            np.ascontiguousarray(nu),
+            in_range.astype(float),
+            ch.scope == "link",
+            ch.p_fail,
+            self.noise_sd,
+            arrived,
+            value,
+            noise,
+        )
         self.counts["lost"] += int(np.sum(in_range & ~arrived))
         return arrived.astype(float), np.where(arrived, value, 0.0)
 

@@ -1,8 +1,9 @@
 """Replay a recording onto its original topics, with its original timing and QoS.
 
-The CDR bytes of the bag are published as they are (raw), each topic with the reliability, durability
-and depth its channel recorded in ``offered_qos_profiles``. Timing follows the log times (sim time),
-scaled by ``rate``; ``/clock`` is replayed like any topic, so nodes with ``use_sim_time`` follow it.
+The CDR bytes of the bag are published as they are (raw), each topic with the reliability,
+durability and depth its channel recorded in ``offered_qos_profiles``. Timing follows the log times
+(sim time), scaled by ``rate``; ``/clock`` is replayed like any topic, so nodes with
+``use_sim_time`` follow it.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ def message_class(typename: str):
 
 
 def qos_from_yaml(text: str) -> QoSProfile:
-    """The first profile of a channel's ``offered_qos_profiles`` (rosbag2's Jazzy string form or the
-    older integer enums)."""
+    """The first profile of a channel's ``offered_qos_profiles`` (rosbag2's Jazzy string form or
+    the older integer enums)."""
     prof = (yaml.safe_load(text) or [{}])[0]
 
     def pick(value, enum, names):
@@ -71,7 +72,8 @@ def replay(
     delay: float = 0.5,
     spin=None,
 ) -> int:
-    """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no pacing."""
+    """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no
+    pacing."""
     chans = channels(path)
     wanted = [t for t in chans if topics is None or t in topics]
     missing = sorted(set(topics or ()) - set(chans))
@@ -89,8 +91,8 @@ def replay(
         time.sleep(0.05)
         if spin:
             spin()
-    # A writer sees its reader before the reader has matched the writer; volatile samples sent in between are
-    # lost to it. Settle as `ros2 bag play --delay` does.
+    # A writer sees its reader before the reader has matched the writer; volatile samples sent in
+    # between are lost to it. Settle as `ros2 bag play --delay` does.
     settle = time.monotonic() + delay
     while time.monotonic() < settle:
         time.sleep(0.05)

@@ -1,13 +1,13 @@
-"""robot_<i>: one robot. Holds its nu, z, w and low-pass filter state and its receiver policy's state
-per link; sees only its own pose, the obstacles the world says it senses, and the inbox the relay
-delivers.
+"""robot_<i>: one robot. Holds its nu, z, w and low-pass filter state and its receiver policy's
+state per link; sees only its own pose, the obstacles the world says it senses, and the inbox the
+relay delivers.
 
 Per step k, once pose(k), obstacles(k) and inbox(k) are in: its receiver policy
-(``core.receivers.receive``) turns what arrived into the nu values it uses, then ``core.law.robot_law``
-on its own row (the function the batch kernel calls for every robot) -> publish cmd_vel(k),
-lambda2_estimate(k),
-u_c(k), u_c_filtered(k) -> forward-Euler update of nu, z, w -> publish its radio packet for step k+1.
-Sending packet(k+1) in the same callback as cmd_vel(k) keeps the radio off the world's critical path.
+(``core.receivers.receive``) turns what arrived into the nu values it uses, then
+``core.law.robot_law`` on its own row (the function the batch kernel calls for every robot) ->
+publish cmd_vel(k), lambda2_estimate(k), u_c(k), u_c_filtered(k) -> forward-Euler update of nu, z,
+w -> publish its radio packet for step k+1. Sending packet(k+1) in the same callback as cmd_vel(k)
+keeps the radio off the world's critical path.
 """
 
 from __future__ import annotations
@@ -38,8 +38,14 @@ class RobotNode(LockstepNode):
         self.prm = law.LawParams.from_config(cfg)
         self.rp = receivers.ReceiverParams.from_config(cfg)
         nu, z, w = law.initial_state(cfg, sc.nu0[self.i : self.i + 1])
-        self.row = law.Row(sc.positions[self.i : self.i + 1].copy(), nu, z, w, np.zeros((1, 2)),
-                           sc.offsets[self.i : self.i + 1].copy())  # fmt: skip
+        self.row = law.Row(
+            sc.positions[self.i : self.i + 1].copy(),
+            nu,
+            z,
+            w,
+            np.zeros((1, 2)),
+            sc.offsets[self.i : self.i + 1].copy(),
+        )
         self.links = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
         receivers.reset_all(self.rp, self.links)
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
@@ -81,7 +87,8 @@ class RobotNode(LockstepNode):
         )
 
     def _current_step(self, k: int, store: dict) -> int:
-        """The step of a (well-formed) message, which must be the one this robot is on and not yet seen."""
+        """The step of a (well-formed) message, which must be the one this robot is on and not yet
+        seen."""
         messages.check_step(k, self.k)
         if k in store:
             raise messages.BadMessage("duplicate", f"step {k}")
@@ -123,7 +130,8 @@ class RobotNode(LockstepNode):
         self._try_step()
 
     def _radio_deadline(self) -> None:
-        """An inbox DDS lost (best effort): after ros.radio_timeout, step as a robot that heard nobody."""
+        """An inbox DDS lost (best effort): after ros.radio_timeout, step as a robot that heard
+        nobody."""
         k = self.k
         if (
             self.pose_since is None
@@ -173,8 +181,9 @@ class RobotNode(LockstepNode):
         for q, j in enumerate(senders):
             arrived = rows[q, f["arrived"]] > 0.5
             noise = 0.0 if arrived else channel.link_noise(*self.key, k, int(j), rx, self.noise_sd)
-            nu[q], usable[q] = receivers.receive(self.rp, self.links, 0, int(j), arrived,
-                                                 rows[q, f["nu"]], noise, ch.noise_var)  # fmt: skip
+            nu[q], usable[q] = receivers.receive(
+                self.rp, self.links, 0, int(j), arrived, rows[q, f["nu"]], noise, ch.noise_var
+            )
             if not arrived:
                 self.received["lost"] += 1
                 self.received["substituted" if usable[q] else "dropped"] += 1
@@ -182,8 +191,10 @@ class RobotNode(LockstepNode):
             p=np.ascontiguousarray(rows[:, [f["x"], f["y"]]]),
             z=np.ascontiguousarray(rows[:, [f["z1"], f["z2"]]]),
             w=np.ascontiguousarray(rows[:, [f["w1"], f["w2"]]]),
-            off=np.ascontiguousarray(self.offsets[senders]), nu=nu, usable=usable,
-        )  # fmt: skip
+            off=np.ascontiguousarray(self.offsets[senders]),
+            nu=nu,
+            usable=usable,
+        )
 
     def finish(self) -> None:
         print(

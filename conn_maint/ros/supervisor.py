@@ -1,5 +1,5 @@
-"""The supervisor: starts world, relay, monitor and N robots as separate processes, waits until every
-node is discovered and ready, starts the lockstep, shows progress, and shuts everything down.
+"""The supervisor: starts world, relay, monitor and N robots as separate processes, waits until
+every node is discovered and ready, starts the lockstep, shows progress, and shuts everything down.
 
 Isolation: each run gets its own ROS_DOMAIN_ID (a free one, held by a lock file for the run's
 duration, unless ``--domain-id`` is given) and localhost-only discovery
@@ -52,7 +52,7 @@ class DomainLease:
         )
         self.fh = None
         for d in ids:
-            fh = open(DOMAIN_LOCK_DIR / f"{d}.lock", "w")
+            fh = open(DOMAIN_LOCK_DIR / f"{d}.lock", "w")  # noqa: SIM115 - held for the run
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
@@ -101,7 +101,8 @@ def new_run_id() -> str:
 def node_commands(
     cfg, scenario_file: str, out: str, run_id: str = ""
 ) -> list[tuple[str, list[str]]]:
-    """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS arguments."""
+    """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS
+    arguments."""
     py = [sys.executable, "-m"]
     common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
     cmds = [
@@ -172,12 +173,14 @@ def supervise(
     allow_robot_failures: bool = False,
     watch=None,
 ) -> MissionResult:
-    """Run one mission through the distributed system; ``result.code`` is the supervisor's exit code.
+    """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
+    code.
 
-    A robot process that dies mid-mission does not stop it: the world declares the robot failed after
-    ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
-    ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children, step)``, if
-    given, is called between spins during the mission (benchmarks sample the children's memory with it)."""
+    A robot process that dies mid-mission does not stop it: the world declares the robot failed
+    after ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
+    ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children,
+    step)``, if given, is called between spins during the mission (benchmarks sample the children's
+    memory with it)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
@@ -191,7 +194,8 @@ def supervise(
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     lease = DomainLease(domain_id)
-    # The children inherit these; the supervisor's own participant reads them at rclpy.init. Restored after.
+    # The children inherit these; the supervisor's own participant reads them at rclpy.init.
+    # Restored after.
     saved_env = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
     if localhost:
@@ -213,14 +217,15 @@ def supervise(
     try:
         log(
             f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
-            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} steps, "
+            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} "
+            "steps, "
             f"run id {result.run_id}"
         )
         for name, argv in node_commands(cfg, scenario_file, out, result.run_id):
             child = group.start(name, argv)
             log(f"supervisor: started {name} pid {child.pid}")
-        # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's own handler
-        # would shut the context down under it, so it is not installed.
+        # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's
+        # own handler would shut the context down under it, so it is not installed.
         rclpy.init(domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         rclpy_up = True
         node = Node("supervisor")
@@ -253,8 +258,10 @@ def supervise(
                 if all(g.robot != f.robot for g in result.robot_failures):
                     result.robot_failures.append(f)
                     log(
-                        f"supervisor: robot_{f.robot} declared failed by the world: left the graph at step "
-                        f"{f.left_graph_at_step} (t = {f.left_graph_at_step * cfg.dt:.3f} s): {f.reason}"
+                        f"supervisor: robot_{f.robot} declared failed by the world: left the "
+                        "graph at step "
+                        f"{f.left_graph_at_step} (t = {f.left_graph_at_step * cfg.dt:.3f} s): "
+                        f"{f.reason}"
                     )
 
         node.create_subscription(DiagnosticArray, health.ROBOT_STATUS, on_status, qos.LATCHED)
@@ -283,8 +290,10 @@ def supervise(
                 if c.name.startswith("robot_") and c.name not in robots_gone:
                     robots_gone.add(c.name)
                     log(
-                        f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the others go on "
-                        f"(the world declares it failed after ros.robot_timeout = {cfg.ros.robot_timeout} s)"
+                        f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the "
+                        "others go on "
+                        "(the world declares it failed after ros.robot_timeout = "
+                        f"{cfg.ros.robot_timeout} s)"
                     )
             others_failed = [
                 c
@@ -319,7 +328,8 @@ def supervise(
             )
         log(
             f"supervisor: mission complete: {cfg.steps} steps in {wall:.1f} s "
-            f"({cfg.steps / max(wall, 1e-9):.0f} steps/s, real-time factor {cfg.duration / max(wall, 1e-9):.2f})"
+            f"({cfg.steps / max(wall, 1e-9):.0f} steps/s, real-time factor "
+            f"{cfg.duration / max(wall, 1e-9):.2f})"
         )
         rclpy.spin_once(node, timeout_sec=0.05)  # the last status, if it is still on its way
         code = 0
@@ -386,7 +396,8 @@ def summary_json(path: str) -> dict:
 
 def progress_line(step, steps, dt, rate, l2, final=False):
     sys.stderr.write(
-        f"\rt = {step * dt:6.3f} s  step {step}/{steps}  {rate:7.0f} steps/s  lambda2 = {l2:.4f}   "
+        f"\rt = {step * dt:6.3f} s  step {step}/{steps}  {rate:7.0f} steps/s  lambda2 = {l2:.4f}  "
+        " "
     )
     if final:
         sys.stderr.write("\n")

@@ -1,15 +1,16 @@
 """world: owns simulated time and the robots' true positions; integrates p_dot = u.
 
 Lockstep: publishes step k (``/clock``, ``/world/poses``, each live robot's ``pose`` and sensed
-``obstacles``), then waits for every live robot's ``cmd_vel`` stamped k, integrates with forward Euler (as
-the batch simulator does) and publishes step k+1. After the last step it publishes the final poses and
-waits to be shut down.
+``obstacles``), then waits for every live robot's ``cmd_vel`` stamped k, integrates with forward
+Euler (as the batch simulator does) and publishes step k+1. After the last step it publishes the
+final poses and waits to be shut down.
 
-Robot failure: a robot whose cmd_vel(k) is ``ros.robot_timeout`` late while others answered is declared
-failed. It stands still from step k on (velocity 0), gets no more pose or obstacles, and leaves the radio
-graph from step k+1 (``/world/robot_status``, latched). Step k+1 is published only once the monitor has
-acknowledged the failure, so the relay and the monitor apply it from the same step. A step that no robot
-answers, or that waits on a recorder that stopped catching up, for ``ros.step_timeout`` aborts the run.
+Robot failure: a robot whose cmd_vel(k) is ``ros.robot_timeout`` late while others answered is
+declared failed. It stands still from step k on (velocity 0), gets no more pose or obstacles, and
+leaves the radio graph from step k+1 (``/world/robot_status``, latched). Step k+1 is published only
+once the monitor has acknowledged the failure, so the relay and the monitor apply it from the same
+step. A step that no robot answers, or that waits on a recorder that stopped catching up, for
+``ros.step_timeout`` aborts the run.
 """
 
 from __future__ import annotations
@@ -107,8 +108,9 @@ class WorldNode(LockstepNode):
         self._last_progress = self.steady.now()
 
     def _obstacles_msg(self, i: int, k: int, real: np.ndarray) -> PoseArray:
-        """Robot i's sensed obstacles at step k. The set changes rarely, and building a PoseArray in Python
-        costs more than publishing it, so the last one is kept and only restamped while it holds."""
+        """Robot i's sensed obstacles at step k. The set changes rarely, and building a PoseArray
+        in Python costs more than publishing it, so the last one is kept and only restamped while
+        it holds."""
         last = self._sensed_cache.get(i)
         if last is None or not np.array_equal(last[0], real):
             last = self._sensed_cache[i] = (real, messages.pose_array(k, self.dt_ns, real))
@@ -162,7 +164,8 @@ class WorldNode(LockstepNode):
             self.reject(messages.BadMessage("malformed", "monitor progress"))
             return
         step, failures = msg.position[0], msg.position[3]
-        # the monitor can be behind the world, never ahead; nor can it know more failures than were declared
+        # the monitor can be behind the world, never ahead; nor can it know more failures than were
+        # declared
         if not (
             np.isfinite(step)
             and np.isfinite(failures)
@@ -186,7 +189,8 @@ class WorldNode(LockstepNode):
         if self.held_back:
             if waited > ros.step_timeout:
                 self.fail(
-                    f"step {self.k}: the monitor is {self.k - self.monitor_k} steps behind and has not "
+                    f"step {self.k}: the monitor is {self.k - self.monitor_k} steps behind and "
+                    "has not "
                     f"caught up for {waited:.1f} s; aborting the run"
                 )
         elif got and missing and waited > ros.robot_timeout:
@@ -213,7 +217,8 @@ class WorldNode(LockstepNode):
             )
         if self.alive.sum() < 2:
             self.fail(
-                f"step {k}: only {int(self.alive.sum())} robot(s) left; a team needs 2; aborting the run"
+                f"step {k}: only {int(self.alive.sum())} robot(s) left; a team needs 2; aborting "
+                "the run"
             )
         self._publish_status()
         self._maybe_advance()
@@ -224,7 +229,8 @@ class WorldNode(LockstepNode):
             wall = (self._last_progress - self._t_first).nanoseconds * 1e-9
             rate = f"; lockstep {self.k / max(wall, 1e-9):.0f} steps/s"
         print(
-            f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots {sorted(self.failed)}; "
+            f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots "
+            f"{sorted(self.failed)}; "
             f"rejected {self.rejected_so_far()}{rate}",
             flush=True,
         )

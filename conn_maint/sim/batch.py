@@ -2,8 +2,9 @@
 
 ``simulate`` builds the runs' state from their seeds (scenario, channel keys), hands it to
 ``sim.kernel.advance`` in chunks of steps (so progress can be shown and Ctrl-C is honoured between
-chunks), and turns the kernel's accumulators into per-run metrics. The law is ``core.law.robot_law``,
-the one the robot nodes call; the plain-Python ``sim.reference`` is the oracle the tests hold this to.
+chunks), and turns the kernel's accumulators into per-run metrics. The law is
+``core.law.robot_law``, the one the robot nodes call; the plain-Python ``sim.reference`` is the
+oracle the tests hold this to.
 """
 
 from __future__ import annotations
@@ -70,28 +71,40 @@ class BatchResult:
         return dict(runs=runs, p_disconnect=metrics.p_disconnect(runs))
 
 
-METRIC_FIELDS = ("min_lambda2", "t_disconnect", "lambda2_final", "estimate_final",
-                 "formation_error_final", "hf_power_ratio", "estimate_spread_mean")  # fmt: skip
+METRIC_FIELDS = (
+    "min_lambda2",
+    "t_disconnect",
+    "lambda2_final",
+    "estimate_final",
+    "formation_error_final",
+    "hf_power_ratio",
+    "estimate_spread_mean",
+)
 
 
 def run_summary(res: BatchResult, i: int) -> dict:
     """One run's summary: its metrics, or, for a diverged run, None in every metric."""
     diverged = bool(res.diverged[i])
-    out = dict(seed=int(res.seeds[i]), diverged=diverged,
-               t_diverged=metrics.finite_or_none(res.t_diverged[i]))  # fmt: skip
+    out = dict(
+        seed=int(res.seeds[i]),
+        diverged=diverged,
+        t_diverged=metrics.finite_or_none(res.t_diverged[i]),
+    )
     out["connected"] = None if diverged else bool(res.connected[i])
     for name in METRIC_FIELDS:
         out[name] = None if diverged else metrics.finite_or_none(getattr(res, name)[i])
     return out
 
 
-def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None,
-             noise_var=None) -> BatchResult:  # fmt: skip
-    """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices ``record_runs``.
+def simulate(
+    cfg, seeds, record_runs=(), record_every: int = 10, progress=None, p_fail=None, noise_var=None
+) -> BatchResult:
+    """Run every seed of ``seeds`` under ``cfg`` together; record the runs at indices
+    ``record_runs``.
 
-    ``p_fail``/``noise_var``, if given, are one value per run in place of the config's, so cells of a
-    sweep that differ only in the channel share one batch. Run i is then exactly the run of ``cfg``
-    with those two values and seed ``seeds[i]``.
+    ``p_fail``/``noise_var``, if given, are one value per run in place of the config's, so cells of
+    a sweep that differ only in the channel share one batch. Run i is then exactly the run of
+    ``cfg`` with those two values and seed ``seeds[i]``.
     """
     seeds = np.asarray(list(seeds), dtype=np.int64)
     scen = [scenario.generate(cfg, int(s)) for s in seeds]
@@ -111,8 +124,9 @@ def simulate(cfg, seeds, record_runs=(), record_every: int = 10, progress=None, 
 def _channel_per_run(cfg, n_runs, p_fail, noise_var):
     ch = cfg.channel
     pf = np.broadcast_to(np.asarray(ch.p_fail if p_fail is None else p_fail, float), (n_runs,))
-    nv = np.broadcast_to(np.asarray(ch.noise_var if noise_var is None else noise_var, float),
-                         (n_runs,))  # fmt: skip
+    nv = np.broadcast_to(
+        np.asarray(ch.noise_var if noise_var is None else noise_var, float), (n_runs,)
+    )
     if not (np.all((pf >= 0) & (pf <= 1)) and np.all(nv >= 0) and np.all(np.isfinite(nv))):
         raise ValueError("per-run p_fail must lie in [0, 1] and noise_var be finite and >= 0")
     return np.ascontiguousarray(pf), np.ascontiguousarray(nv)
@@ -122,13 +136,33 @@ def _initial_state(cfg, seeds, scen, pf, nv, record_runs, record_every):
     """The kernel's (radio, team, links, sensing, monitor, stats, trace) at t = 0."""
     n_runs, n = len(seeds), cfg.robots
     nu, z, w = law.initial_state(cfg, np.stack([s.nu0 for s in scen]))
-    team = kernel.Team(np.stack([s.positions for s in scen]), nu, z, w, np.zeros((n_runs, n, 2)),
-                       np.stack([s.offsets for s in scen]))  # fmt: skip
+    team = kernel.Team(
+        np.stack([s.positions for s in scen]),
+        nu,
+        z,
+        w,
+        np.zeros((n_runs, n, 2)),
+        np.stack([s.offsets for s in scen]),
+    )
     keys = np.stack([channel.run_key(int(s)) for s in seeds]).astype(np.uint64)
-    radio = kernel.Radio(np.ascontiguousarray(keys[:, 0]), np.ascontiguousarray(keys[:, 1]), pf,
-                         np.sqrt(nv), nv, cfg.channel.scope == "link", cfg.radio_steps)  # fmt: skip
-    return (radio, team, _links(cfg, n_runs), _sensing(cfg, scen), _monitor(n_runs, n),
-            _stats(cfg, n_runs), _trace(cfg, n_runs, record_runs, record_every))  # fmt: skip
+    radio = kernel.Radio(
+        np.ascontiguousarray(keys[:, 0]),
+        np.ascontiguousarray(keys[:, 1]),
+        pf,
+        np.sqrt(nv),
+        nv,
+        cfg.channel.scope == "link",
+        cfg.radio_steps,
+    )
+    return (
+        radio,
+        team,
+        _links(cfg, n_runs),
+        _sensing(cfg, scen),
+        _monitor(n_runs, n),
+        _stats(cfg, n_runs),
+        _trace(cfg, n_runs, record_runs, record_every),
+    )
 
 
 def _links(cfg, n_runs):
@@ -137,24 +171,37 @@ def _links(cfg, n_runs):
     rp = receivers.ReceiverParams.from_config(cfg)
     receivers.reset_all(rp, state)
     return kernel.Links(
-        np.zeros((n_runs, n), np.int64), np.zeros((n_runs, n, n), np.int64),
-        np.zeros((n_runs, n, n)), np.zeros((n_runs, n, n), np.bool_), np.zeros((n_runs, n, 2)),
-        np.zeros((n_runs, n, 2)), np.zeros((n_runs, n, 2)), state,
-    )  # fmt: skip
+        np.zeros((n_runs, n), np.int64),
+        np.zeros((n_runs, n, n), np.int64),
+        np.zeros((n_runs, n, n)),
+        np.zeros((n_runs, n, n), np.bool_),
+        np.zeros((n_runs, n, 2)),
+        np.zeros((n_runs, n, 2)),
+        np.zeros((n_runs, n, 2)),
+        state,
+    )
 
 
 def _sensing(cfg, scen):
     n_runs, n, k = len(scen), cfg.robots, cfg.obstacles.count
     obst = np.stack([s.obstacles for s in scen]) if k else np.zeros((n_runs, 0, 2))
-    return kernel.Sensing(np.ascontiguousarray(obst), np.zeros((n_runs, n, max(k, 1)), np.int64),
-                          np.full((n_runs, n), -1, np.int64), np.zeros((n_runs, n, 2)),
-                          SENSING_REACH)  # fmt: skip
+    return kernel.Sensing(
+        np.ascontiguousarray(obst),
+        np.zeros((n_runs, n, max(k, 1)), np.int64),
+        np.full((n_runs, n), -1, np.int64),
+        np.zeros((n_runs, n, 2)),
+        SENSING_REACH,
+    )
 
 
 def _monitor(n_runs, n):
-    return kernel.Monitor(np.zeros((n_runs, n - 1)), np.full(n_runs, np.inf),
-                          np.full(n_runs, np.nan), np.zeros(n_runs, np.int64),
-                          np.zeros(n_runs, np.int64))  # fmt: skip
+    return kernel.Monitor(
+        np.zeros((n_runs, n - 1)),
+        np.full(n_runs, np.inf),
+        np.full(n_runs, np.nan),
+        np.zeros(n_runs, np.int64),
+        np.zeros(n_runs, np.int64),
+    )
 
 
 def _stats(cfg, n_runs):
@@ -162,12 +209,19 @@ def _stats(cfg, n_runs):
     bins = metrics.low_bins(steps, cfg.dt) + 1
     m = np.arange(steps)
     return kernel.Stats(
-        np.zeros((n_runs, n, 2, bins)), np.zeros((n_runs, n, 2, bins)), np.zeros((n_runs, n, 2)),
-        np.zeros((n_runs, bins), np.int64), np.cos(2.0 * np.pi * m / steps),
-        np.sin(2.0 * np.pi * m / steps), np.zeros(n_runs), np.full(n_runs, -np.inf),
-        np.zeros(n_runs, np.bool_), np.full(n_runs, np.nan), np.full(n_runs, np.nan),
+        np.zeros((n_runs, n, 2, bins)),
+        np.zeros((n_runs, n, 2, bins)),
+        np.zeros((n_runs, n, 2)),
+        np.zeros((n_runs, bins), np.int64),
+        np.cos(2.0 * np.pi * m / steps),
+        np.sin(2.0 * np.pi * m / steps),
+        np.zeros(n_runs),
+        np.full(n_runs, -np.inf),
+        np.zeros(n_runs, np.bool_),
         np.full(n_runs, np.nan),
-    )  # fmt: skip
+        np.full(n_runs, np.nan),
+        np.full(n_runs, np.nan),
+    )
 
 
 def memory_bytes(cfg, runs: int, recorded: int = 0, samples: int = 0) -> int:
@@ -191,17 +245,29 @@ def _trace(cfg, n_runs, record_runs, every):
     slot = np.full(n_runs, -1, np.int64)
     slot[np.asarray(record_runs, dtype=np.int64)] = np.arange(len(record_runs))
     s, t = len(record_runs), len(record_steps(cfg.steps, every))
-    return kernel.Trace(slot, int(every), np.zeros((s, t, n, 2)), np.zeros((s, t)),
-                        np.zeros((s, t, n)), np.zeros((s, t, n, 2)), np.zeros((s, t, n, 2)))  # fmt: skip
+    return kernel.Trace(
+        slot,
+        int(every),
+        np.zeros((s, t, n, 2)),
+        np.zeros((s, t)),
+        np.zeros((s, t, n)),
+        np.zeros((s, t, n, 2)),
+        np.zeros((s, t, n, 2)),
+    )
 
 
 def _trace_of(cfg, tr, record_runs, record_every) -> Trace | None:
     if not record_runs:
         return None
-    return Trace(runs=record_runs, t=record_steps(cfg.steps, record_every) * cfg.dt,
-                 positions=tr.p.swapaxes(0, 1), lambda2=tr.lambda2.swapaxes(0, 1),
-                 estimates=tr.estimates.swapaxes(0, 1), u_c=tr.u_c.swapaxes(0, 1),
-                 u_c_filtered=tr.u_c_filtered.swapaxes(0, 1))  # fmt: skip
+    return Trace(
+        runs=record_runs,
+        t=record_steps(cfg.steps, record_every) * cfg.dt,
+        positions=tr.p.swapaxes(0, 1),
+        lambda2=tr.lambda2.swapaxes(0, 1),
+        estimates=tr.estimates.swapaxes(0, 1),
+        u_c=tr.u_c.swapaxes(0, 1),
+        u_c_filtered=tr.u_c_filtered.swapaxes(0, 1),
+    )
 
 
 def _result(cfg, seeds, scen, state, record_runs, record_every) -> BatchResult:
@@ -209,13 +275,21 @@ def _result(cfg, seeds, scen, state, record_runs, record_every) -> BatchResult:
     diverged = ~np.isnan(stats.t_diverged)
     hf = metrics.hf_ratio_from_bins(stats.re, stats.im, stats.energy, cfg.steps, cfg.dt)
     return BatchResult(
-        cfg=cfg, seeds=seeds, scenarios=scen, connected=np.isnan(monitor.t_split) & ~diverged,
-        diverged=diverged, t_diverged=stats.t_diverged, min_lambda2=monitor.min,
-        t_disconnect=monitor.t_split, lambda2_final=stats.lambda2_final,
+        cfg=cfg,
+        seeds=seeds,
+        scenarios=scen,
+        connected=np.isnan(monitor.t_split) & ~diverged,
+        diverged=diverged,
+        t_diverged=stats.t_diverged,
+        min_lambda2=monitor.min,
+        t_disconnect=monitor.t_split,
+        lambda2_final=stats.lambda2_final,
         estimate_final=stats.estimate_final,
-        formation_error_final=metrics.formation_error(team.p, team.off), hf_power_ratio=hf,
+        formation_error_final=metrics.formation_error(team.p, team.off),
+        hf_power_ratio=hf,
         estimate_spread_mean=stats.spread / cfg.steps,
         negative_before_split=stats.negative_before_split,
-        eigensolves=int(monitor.solves.sum()), monitored_steps=int(monitor.tracked.sum()),
+        eigensolves=int(monitor.solves.sum()),
+        monitored_steps=int(monitor.tracked.sum()),
         trace=_trace_of(cfg, tr, record_runs, record_every),
-    )  # fmt: skip
+    )

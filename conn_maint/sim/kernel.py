@@ -1,15 +1,16 @@
-"""The batch simulator's compiled kernel: every run's whole time loop, runs in parallel (numba prange).
+"""The batch simulator's compiled kernel: every run's whole time loop, runs in parallel (numba
+prange).
 
 Per run and step k (t_k = k dt), with M = the radio period in steps:
 1. the weights of the true positions p_k (also the monitor's);
 2. at a radio tick (k % M == 0): for each receiver i and each sender j in range, the radio
-   (``core.channel.transmit``) decides whether nu_j arrived and how corrupted, and i's receiver policy
-   (``core.receivers.receive``) decides the value it uses; i keeps that and j's position, z, w and
-   formation target until the next tick (zero-order hold);
+   (``core.channel.transmit``) decides whether nu_j arrived and how corrupted, and i's receiver
+   policy (``core.receivers.receive``) decides the value it uses; i keeps that and j's position, z,
+   w and formation target until the next tick (zero-order hold);
 3. every robot's law (``core.law.robot_law``) on its own current state and what it holds;
 4. the true lambda2 (``core.spectrum.track_lambda2``), the metrics, the recorded runs' trace;
-5. forward Euler for every robot (``core.law.euler_step``); a run whose state is no longer finite stops
-   there and is marked diverged.
+5. forward Euler for every robot (``core.law.euler_step``); a run whose state is no longer finite
+   stops there and is marked diverged.
 At k = steps the law is evaluated once more without integrating, so a recording ends with the final
 state, as the distributed system's does (robots answer that step too).
 
@@ -42,8 +43,8 @@ class Team(NamedTuple):
 class Links(NamedTuple):
     """What each receiver holds from the last radio tick, slot q < count[r, i] for sender[r, i, q].
 
-    Position, z and w of every robot are held once per run as of the tick (``p``, ``z``, ``w``); with a
-    radio tick every step they are the team's own arrays and not copied."""
+    Position, z and w of every robot are held once per run as of the tick (``p``, ``z``, ``w``);
+    with a radio tick every step they are the team's own arrays and not copied."""
 
     count: np.ndarray  # (R, N)
     sender: np.ndarray  # (R, N, N)
@@ -66,7 +67,8 @@ class Radio(NamedTuple):
 
 
 class Sensing(NamedTuple):
-    """Per robot, the obstacles within sensing radius + reach of p_ref (exact while |p - p_ref| <= reach)."""
+    """Per robot, the obstacles within sensing radius + reach of p_ref (exact while |p - p_ref| <=
+    reach)."""
 
     obst: np.ndarray  # (R, K, 2)
     cand: np.ndarray  # (R, N, K) obstacle indices, ascending
@@ -112,7 +114,8 @@ class Trace(NamedTuple):
 
 @parallel_jit
 def advance(k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
-    """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final state)."""
+    """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final
+    state)."""
     for r in prange(team.nu.shape[0]):
         _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace)
 
@@ -120,8 +123,8 @@ def advance(k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats,
 @jit
 def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
     """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
-    per-step helpers get plain arrays: a named tuple of arrays passed to a function, or a row sliced
-    per call, costs reference counting (atomic operations) that dominated the step."""
+    per-step helpers get plain arrays: a named tuple of arrays passed to a function, or a row
+    sliced per call, costs reference counting (atomic operations) that dominated the step."""
     p, nu, z, w, uf, off = team.p[r], team.nu[r], team.z[r], team.w[r], team.uf[r], team.off[r]
     nbrs, sender, nb_nu, nb_use = links.count[r], links.sender[r], links.nu[r], links.usable[r]
     link_state = links.state[r]
@@ -144,8 +147,14 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
     acc[2] = 1.0 if stats.negative_before_split[r] else 0.0
     acc[3] = stats.t_diverged[r]
     slot, every = trace.slot[r], trace.every
-    channel_run = (radio.key0[r], radio.key1[r], radio.p_fail[r], radio.noise_sd[r],
-                   radio.noise_var[r], radio.link_scope)  # fmt: skip
+    channel_run = (
+        radio.key0[r],
+        radio.key1[r],
+        radio.p_fail[r],
+        radio.noise_sd[r],
+        radio.noise_var[r],
+        radio.link_scope,
+    )
     n = nu.shape[0]
     a = np.zeros((n, n))
     b = np.zeros((n - 1, n - 1))
@@ -165,8 +174,21 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
         spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
         tick = k % radio.period == 0
         if tick:
-            _radio_tick(k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state,
-                        arrived, value, noise)  # fmt: skip
+            _radio_tick(
+                k,
+                a,
+                rp,
+                channel_run,
+                nu,
+                nbrs,
+                sender,
+                nb_nu,
+                nb_use,
+                link_state,
+                arrived,
+                value,
+                noise,
+            )
             if held:
                 src_p[:] = p
                 src_z[:] = z
@@ -174,23 +196,63 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
         for i in range(n):
             _refresh_sensing(i, p, obst, cand, n_cand, p_ref, prm.sensing_radius, sensing.reach)
             _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a)
-            law.robot_law(prm, i, p, nu, z, w, uf, off, nbrs, sender, src_p, src_z, src_w, off,
-                          nb_a, nb_nu, nb_use, obst, cand, n_cand, out)  # fmt: skip
+            law.robot_law(
+                prm,
+                i,
+                p,
+                nu,
+                z,
+                w,
+                uf,
+                off,
+                nbrs,
+                sender,
+                src_p,
+                src_z,
+                src_w,
+                off,
+                nb_a,
+                nb_nu,
+                nb_use,
+                obst,
+                cand,
+                n_cand,
+                out,
+            )
         spectrum.deflated_laplacian(a, b, work)
         intact = math.isnan(t_split[0])
         recording = slot >= 0 and (k % every == 0 or k == steps)
         l2 = math.nan
         if intact:
-            l2 = _monitor_step(k, b, x, prm.dt, recording or k == steps, run_min, t_split, solves,
-                               tracked, scratch_m, scratch_y)  # fmt: skip
+            l2 = _monitor_step(
+                k,
+                b,
+                x,
+                prm.dt,
+                recording or k == steps,
+                run_min,
+                t_split,
+                solves,
+                tracked,
+                scratch_m,
+                scratch_y,
+            )
         split_now = intact and not math.isnan(t_split[0])
         _estimate_stats(k, steps, split_now, out, prm.dt, acc)
         if recording:
             if math.isnan(l2):
                 l2 = spectrum.smallest_eigenpair(b, scratch_y)
             t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
-            _record(trace.p[slot, t], trace.lambda2[slot, t : t + 1], trace.estimates[slot, t],
-                    trace.u_c[slot, t], trace.u_c_filtered[slot, t], l2, p, out)  # fmt: skip
+            _record(
+                trace.p[slot, t],
+                trace.lambda2[slot, t : t + 1],
+                trace.estimates[slot, t],
+                trace.u_c[slot, t],
+                trace.u_c_filtered[slot, t],
+                l2,
+                p,
+                out,
+            )
         if k == steps:
             if math.isnan(l2):
                 l2 = spectrum.smallest_eigenpair(b, scratch_y)
@@ -208,8 +270,9 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
 
 
 @jit
-def _radio_tick(k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state, arrived, value,
-                noise):  # fmt: skip
+def _radio_tick(
+    k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state, arrived, value, noise
+):
     """Each receiver's inbox of step k: the radio (``core.channel.deliver``) decides arrival and
     corruption, the receiver's policy (``core.receivers.receive``) the value it uses."""
     n = a.shape[0]
@@ -230,8 +293,8 @@ def _radio_tick(k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_sta
 
 @jit
 def _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a):
-    """a_ij of robot i's held neighbours: from the team's matrix at a tick (the same positions), else
-    from its own current position and the positions held since the tick."""
+    """a_ij of robot i's held neighbours: from the team's matrix at a tick (the same positions),
+    else from its own current position and the positions held since the tick."""
     for q in range(nbrs[i]):
         j = sender[i, q]
         if tick:
@@ -242,7 +305,8 @@ def _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a):
 
 @jit
 def _refresh_sensing(i, p, obst, cand, n_cand, p_ref, radius, reach):
-    """Rebuild robot i's obstacle candidates when it has moved more than ``reach`` since the last list."""
+    """Rebuild robot i's obstacle candidates when it has moved more than ``reach`` since the last
+    list."""
     dx = p[i, 0] - p_ref[i, 0]
     dy = p[i, 1] - p_ref[i, 1]
     if n_cand[i] >= 0 and dx * dx + dy * dy <= reach * reach:
@@ -255,8 +319,8 @@ def _refresh_sensing(i, p, obst, cand, n_cand, p_ref, radius, reach):
 @jit
 def _monitor_step(k, b, x, dt, exact, run_min, t_split, solves, tracked, m, y):
     """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
-    run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor a
-    split) and ``exact`` is not asked; a split is recorded at its first step."""
+    run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor
+    a split) and ``exact`` is not asked; a split is recorded at its first step."""
     if not exact and run_min[0] < math.inf and spectrum.positive_definite(b, run_min[0], m):
         return math.nan
     l2, solved = spectrum.track_lambda2(b, x, m, y)
@@ -271,8 +335,9 @@ def _monitor_step(k, b, x, dt, exact, run_min, t_split, solves, tracked, m, y):
 
 @jit
 def _estimate_stats(k, steps, split_now, out, dt, acc):
-    """acc[0] += the std over robots of the estimates (steps < steps), acc[1] = the last time one was
-    negative, acc[2] = 1 if the split of this step followed such a time by NEGATIVE_WINDOW or less."""
+    """acc[0] += the std over robots of the estimates (steps < steps), acc[1] = the last time one
+    was negative, acc[2] = 1 if the split of this step followed such a time by NEGATIVE_WINDOW or
+    less."""
     n = out.shape[0]
     mean = 0.0
     lowest = math.inf

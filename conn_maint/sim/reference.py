@@ -3,8 +3,8 @@
 Written from the equations (docs/PARAMETERS.md) with ``math`` on floats, independently of the
 compiled ``core`` functions; it shares only the scenario generator and the configuration. Its
 Philox is a scalar implementation on Python ints, each receiver policy is written out here again,
-and lambda2 is numpy's eigvalsh of the whole Laplacian at every step. Tests hold the batch simulator
-to this to 1e-12. It is deliberately naive: one long function, read top to bottom.
+and lambda2 is numpy's eigvalsh of the whole Laplacian at every step. Tests hold the batch
+simulator to this to 1e-12. It is deliberately naive: one long function, read top to bottom.
 """
 
 from __future__ import annotations
@@ -195,7 +195,8 @@ def simulate(cfg, seed):
                 pull[0] += a_nu * dnu * dnu * dx
                 pull[1] += a_nu * dnu * dnu * dy
                 abar = c.kappa * gbias * dnu * dnu * a_nu / s2
-                # u^d = -L* p + b, b_i = sum (1 + abar)(pbar_i - pbar_j): seed eqs. 15-16 as written
+                # u^d = -L* p + b, b_i = sum (1 + abar)(pbar_i - pbar_j): seed eqs. 15-16 as
+                # written
                 bx, by = off[i][0] - off[j][0], off[i][1] - off[j][1]
                 uform[0] += cfg.formation.gain * (-dx + (1.0 + abar) * bx)
                 uform[1] += cfg.formation.gain * (-dy + (1.0 + abar) * by)

@@ -107,11 +107,12 @@ def _discordant(after: np.ndarray, before: np.ndarray) -> dict:
 
 
 def paired(base, seeds, kappa) -> dict:
-    """The same seeds with and without failures (p_fail 0 and 0.4), filtered and ideal, at gain ``kappa``.
+    """The same seeds with and without failures (p_fail 0 and 0.4), filtered and ideal, at gain
+    ``kappa``.
 
-    Seed s is the same scenario in all four cases, so the cases can be compared run by run: a split that
-    happens only with failures (or only with the filter) is counted against one that happens only without.
-    That is far more sensitive than comparing two independent proportions."""
+    Seed s is the same scenario in all four cases, so the cases can be compared run by run: a split
+    that happens only with failures (or only with the filter) is counted against one that happens
+    only without. That is far more sensitive than comparing two independent proportions."""
     split, negative = {}, {}
     for lowpass in (True, False):
         cfg = config.load(None, {**base, "control.kappa": kappa, "control.lowpass": lowpass})

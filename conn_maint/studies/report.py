@@ -30,7 +30,8 @@ def _plt():
 
 
 def build(path: str | Path, out_dir: str | Path, instants=None) -> dict:
-    """Write the report into ``out_dir``; returns the summary (with ``complete`` and ``status``)."""
+    """Write the report into ``out_dir``; returns the summary (with ``complete`` and
+    ``status``)."""
     info = bag.read_run_info(path)
     cfg = config.from_dict(info["config"]).validate()
     status = bag.BagStatus()
@@ -97,7 +98,7 @@ def _trajectories(plt, s, cfg, sc, dest, instants=None):
         ax.plot(p[:, i, 0], p[:, i, 1], lw=0.7, alpha=0.6)
     for k in idx:
         a = graph.weights(p[k], cfg.radio.range, cfg.sigma2)
-        for i, j in zip(*np.nonzero(np.triu(a))):
+        for i, j in zip(*np.nonzero(np.triu(a)), strict=True):
             ax.plot(p[k, [i, j], 0], p[k, [i, j], 1], color="g", lw=0.3 + 2 * a[i, j], alpha=0.6)
         ax.plot(p[k, :, 0], p[k, :, 1], "o", color="C3", ms=4)
         target = p[k].mean(axis=0) - sc.offsets.mean(axis=0) + sc.offsets
@@ -140,8 +141,10 @@ def damage_line(summ: dict) -> str:
     st = summ["status"]
     last = st["last_log_time"] * 1e-9 if st["last_log_time"] else 0.0
     why = f" ({st['error']})" if st.get("error") else ""
-    return (f"{DAMAGE[summ['verdict']]}{why}: shown is what it holds, up to t = {last:.3f} s, "
-            f"{summ['steps_recorded']} of {summ['steps_expected']} steps")  # fmt: skip
+    return (
+        f"{DAMAGE[summ['verdict']]}{why}: shown is what it holds, up to t = {last:.3f} s, "
+        f"{summ['steps_recorded']} of {summ['steps_expected']} steps"
+    )
 
 
 def _pages(path, cfg, summ, out):
@@ -163,7 +166,10 @@ def _pages(path, cfg, summ, out):
     )
     files.write_text(
         out / "index.html",
-        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(Path(path).name)}</title></head>"
-        f"<body><h1>Report: {html.escape(Path(path).name)}</h1><p>{html.escape(warn)}</p><table>{table}</table>"
-        f"{body}<h2>Configuration</h2><pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>",
+        "<!doctype html><html><head><meta "
+        f"charset='utf-8'><title>{html.escape(Path(path).name)}</title></head>"
+        "<body><h1>Report: "
+        f"{html.escape(Path(path).name)}</h1><p>{html.escape(warn)}</p><table>{table}</table>"
+        f"{body}<h2>Configuration</h2>"
+        f"<pre>{html.escape(json.dumps(cfg.to_dict(), indent=2))}</pre></body></html>",
     )

@@ -1,5 +1,5 @@
-"""The paper's study in one command: findings with verdicts, the paper's figures from single runs, and
-what the paper could not show, P(disconnect) over (p_fail, eta) for N = 3..10 by Monte Carlo.
+"""The paper's study in one command: findings with verdicts, the paper's figures from single runs,
+and what the paper could not show, P(disconnect) over (p_fail, eta) for N = 3..10 by Monte Carlo.
 
 Writes into one directory: REPRODUCTION.md, the figures, grid.csv (one row per run; resumable) and
 grid_summary.csv (one row per cell).
@@ -115,7 +115,8 @@ def grid_figures(summary_rows: list[dict], out: Path, prefix: str, title: str) -
         squeeze=False,
         layout="constrained",
     )
-    for ax, n in zip(axes.flat, robots):
+    # more axes than teams: the rest stay empty
+    for ax, n in zip(axes.flat, robots, strict=False):
         grid = np.full((len(eta), len(pf)), np.nan)
         for r in summary_rows:
             if int(r["robots"]) == n:
@@ -217,7 +218,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
     text += "\n".join(
         [
             "",
-            f"Whole command: {elapsed / 60:.1f} min ({'quick' if quick else 'full'} settings: {spec['seeds']} seeds per "
+            f"Whole command: {elapsed / 60:.1f} min ({'quick' if quick else 'full'} settings: "
+            f"{spec['seeds']} seeds per "
             f"cell, p_fail {spec['p_fail']}, eta {spec['noise']}, N {spec['robots']}).",
             "",
             "## The paper's figures (seed 0, N = 5, 150 obstacles)",
@@ -227,11 +229,13 @@ def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 2, log=pr
             "## Beyond single runs: P(disconnect) over (p_fail, eta) and team size",
             "",
             f"Reference scenario: {n_any} of {len(rows)} cells have any disconnection "
-            f"({spec['seeds']} seeds each; `grid.csv`, one row per run; `grid_summary.csv`, one row per cell).",
+            f"({spec['seeds']} seeds each; `grid.csv`, one row per run; `grid_summary.csv`, one "
+            "row per cell).",
             "",
             *[f"![{f}]({f})" for f in grid_figs],
             "",
-            f"Stress scenario (N = 5): {n_stress} of {len(stress_rows)} cells have any disconnection "
+            f"Stress scenario (N = 5): {n_stress} of {len(stress_rows)} cells have any "
+            "disconnection "
             "(`stress_grid.csv`, `stress_grid_summary.csv`).",
             "",
             *[f"![{f}]({f})" for f in stress_figs],

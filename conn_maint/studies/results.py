@@ -6,10 +6,10 @@ A reader can trust it:
   in the middle of a write) and the rows of cells left short by an interrupted run are removed by
   rewriting the file under a temporary name and renaming it, and those cells run again; a malformed
   row anywhere else is refused with its line number;
-- a cell of this sweep's grid values written with other fixed settings (another ``--duration``, say:
-  a different configuration hash) is refused, so two cells never pass as one;
-- a run whose state went non-finite has ``diverged = True`` and no metrics; summaries count it apart
-  and leave it out of P(disconnect).
+- a cell of this sweep's grid values written with other fixed settings (another ``--duration``,
+  say: a different configuration hash) is refused, so two cells never pass as one;
+- a run whose state went non-finite has ``diverged = True`` and no metrics; summaries count it
+  apart and leave it out of P(disconnect).
 """
 
 from __future__ import annotations
@@ -30,8 +30,17 @@ from .. import files
 from ..core import metrics
 from ..errors import ConnMaintError
 
-METRICS = ("diverged", "connected", "min_lambda2", "t_disconnect", "lambda2_final",
-           "estimate_final", "formation_error_final", "hf_power_ratio", "estimate_spread_mean")  # fmt: skip
+METRICS = (
+    "diverged",
+    "connected",
+    "min_lambda2",
+    "t_disconnect",
+    "lambda2_final",
+    "estimate_final",
+    "formation_error_final",
+    "hf_power_ratio",
+    "estimate_spread_mean",
+)
 
 
 class ResultsError(ConnMaintError):
@@ -67,8 +76,8 @@ def torn_tail(path: str | Path) -> bool:
 
 
 def rows(path: str | Path, fields: list[str] | None = None) -> Iterator[tuple[int, dict]]:
-    """(line number, row) of every complete row of a results file, streamed. A torn last line is not
-    yielded; a row with the wrong number of fields is a ResultsError."""
+    """(line number, row) of every complete row of a results file, streamed. A torn last line is
+    not yielded; a row with the wrong number of fields is a ResultsError."""
     torn = torn_tail(files.check_regular(path, "results file"))
     with open(path, newline="") as fh:
         reader = csv.reader(fh)
@@ -144,7 +153,8 @@ class ResultsFile:
         return finished
 
     def _rewrite_without(self, drop: set[str]) -> None:
-        """The file without the rows of ``drop`` and without a torn last line (temporary + rename)."""
+        """The file without the rows of ``drop`` and without a torn last line (temporary +
+        rename)."""
         with files.atomic_open(self.path, "w", newline="") as out:
             out.write(_csv_line(self.fields))
             for _, row in rows(self.path, self.fields):
@@ -201,12 +211,16 @@ def _number(text: str) -> float:
 
 
 def summarize(path: str | Path, grid_keys: list[str]) -> list[dict]:
-    """Per cell: runs, diverged, P(disconnect) over the runs that did not diverge with its 95 % Wilson
-    interval, min lambda2 and estimation error statistics (None where no run is left)."""
+    """Per cell: runs, diverged, P(disconnect) over the runs that did not diverge with its 95 %
+    Wilson interval, min lambda2 and estimation error statistics (None where no run is left)."""
     cells: dict[str, dict] = {}
     for _, row in rows(path):
-        c = cells.setdefault(row["config_hash"], dict(values={k: row[k] for k in grid_keys},
-                                                      runs=0, diverged=0, split=0, ml2=[], err=[]))  # fmt: skip
+        c = cells.setdefault(
+            row["config_hash"],
+            dict(
+                values={k: row[k] for k in grid_keys}, runs=0, diverged=0, split=0, ml2=[], err=[]
+            ),
+        )
         c["runs"] += 1
         if row["diverged"] == "True":
             c["diverged"] += 1
@@ -227,14 +241,20 @@ def _cell_summary(h: str, c: dict) -> dict:
     n = c["runs"] - c["diverged"]
     lo, hi = metrics.wilson_interval(c["split"], n)
     return dict(
-        config_hash=h, **c["values"], runs=c["runs"], diverged=c["diverged"],
-        p_disconnect=c["split"] / n if n else None, ci95_lo=lo if n else None,
+        config_hash=h,
+        **c["values"],
+        runs=c["runs"],
+        diverged=c["diverged"],
+        p_disconnect=c["split"] / n if n else None,
+        ci95_lo=lo if n else None,
         ci95_hi=hi if n else None,
-        min_lambda2_mean=_stat(c["ml2"], np.mean), min_lambda2_q05=_stat(c["ml2"], lambda a: np.quantile(a, 0.05)),
-        min_lambda2_median=_stat(c["ml2"], np.median), est_err_mean=_stat(c["err"], np.mean),
+        min_lambda2_mean=_stat(c["ml2"], np.mean),
+        min_lambda2_q05=_stat(c["ml2"], lambda a: np.quantile(a, 0.05)),
+        min_lambda2_median=_stat(c["ml2"], np.median),
+        est_err_mean=_stat(c["err"], np.mean),
         est_err_median=_stat(c["err"], np.median),
         est_err_q95=_stat(c["err"], lambda a: np.quantile(a, 0.95)),
-    )  # fmt: skip
+    )
 
 
 def write_summary(path: str | Path, keys: list[str]) -> tuple[list[dict], str]:

@@ -2,8 +2,8 @@
 
 Cells that differ only in ``channel.p_fail`` / ``channel.noise_var`` share one call of the batch
 simulator (one value per run), so a task is a group of cells x seeds. Tasks run on local processes
-(``concurrent.futures``) or on an existing Dask cluster. One result row per run is appended to a CSV
-file as each task finishes. A rerun reads the file and skips the cells already in it, so an
+(``concurrent.futures``) or on an existing Dask cluster. One result row per run is appended to a
+CSV file as each task finishes. A rerun reads the file and skips the cells already in it, so an
 interrupted sweep loses only the tasks that were in flight.
 """
 
@@ -79,7 +79,7 @@ def cells(base: config.Config, grid: list[tuple[str, list]], seeds: int) -> list
     out = []
     keys = [k for k, _ in grid]
     for combo in itertools.product(*[v for _, v in grid]):
-        values = tuple(zip(keys, combo))
+        values = tuple(zip(keys, combo, strict=True))
         try:
             cfg = base.replace(**dict(values))
         except config.ConfigError as exc:
@@ -92,8 +92,8 @@ TASK_RUNS = 600  # runs per batch: large enough for numpy, small enough to resum
 
 
 def tasks(todo: list[Cell], max_runs: int = TASK_RUNS) -> list[list[Cell]]:
-    """Group cells whose configurations differ only in the channel's p_fail and noise_var, in batches of
-    about ``max_runs`` runs (at least one cell)."""
+    """Group cells whose configurations differ only in the channel's p_fail and noise_var, in
+    batches of about ``max_runs`` runs (at least one cell)."""
     groups: dict[str, list[Cell]] = {}
     for c in todo:
         key = c.cfg.replace(**dict.fromkeys(CHANNEL_KEYS, 0.0)).to_json()
@@ -106,7 +106,8 @@ def tasks(todo: list[Cell], max_runs: int = TASK_RUNS) -> list[list[Cell]]:
 
 
 def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
-    """Run every (config, seed) of a task in one batch; returns rows per config. Picklable for workers."""
+    """Run every (config, seed) of a task in one batch; returns rows per config. Picklable for
+    workers."""
     from ..sim import batch
 
     base = cfgs[0]
@@ -118,7 +119,8 @@ def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
 
 
 def _worker_setup(parent: int, threads: int) -> None:
-    """A sweep worker ends with the sweep, even after kill -9 of it, and uses its share of cores."""
+    """A sweep worker ends with the sweep, even after kill -9 of it, and uses its share of
+    cores."""
     from ..launch import orphans
 
     orphans.die_with_parent(parent)
@@ -130,7 +132,8 @@ def _worker_setup(parent: int, threads: int) -> None:
 def execute(
     work: list[list[Cell]], executor: str = "local", workers: int = 1, scheduler: str | None = None
 ):
-    """Yield (cells, rows per cell) as tasks finish: local processes or an existing Dask cluster."""
+    """Yield (cells, rows per cell) as tasks finish: local processes or an existing Dask
+    cluster."""
     payload = [([c.cfg for c in group], group[0].seed_list) for group in work]
     if executor == "dask":
         from distributed import Client, as_completed
@@ -138,7 +141,7 @@ def execute(
         with Client(scheduler) as client:
             futures = {
                 client.submit(run_task, cfgs, seeds, pure=False): g
-                for g, (cfgs, seeds) in zip(work, payload)
+                for g, (cfgs, seeds) in zip(work, payload, strict=True)
             }
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
@@ -148,12 +151,17 @@ def execute(
     from concurrent.futures import as_completed as finished
 
     threads = max(1, (os.cpu_count() or 1) // workers)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=_worker_setup, initargs=(os.getpid(), threads))  # fmt: skip
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_setup,
+        initargs=(os.getpid(), threads),
+    )
     completed = False
     try:
         futures = {
-            pool.submit(run_task, cfgs, seeds): g for g, (cfgs, seeds) in zip(work, payload)
+            pool.submit(run_task, cfgs, seeds): g
+            for g, (cfgs, seeds) in zip(work, payload, strict=True)
         }
         for fut in finished(futures):
             yield futures[fut], fut.result()
@@ -177,14 +185,16 @@ def run(
     on_progress=None,
     log=None,
 ) -> int:
-    """Run the cells not yet complete in ``out`` (the sweep over grid ``keys``); returns the runs done
-    this time. The file is locked, validated and repaired first (``results.ResultsFile``).
+    """Run the cells not yet complete in ``out`` (the sweep over grid ``keys``); returns the runs
+    done this time. The file is locked, validated and repaired first (``results.ResultsFile``).
     ``on_progress(cells done now, cells to do now, runs done now)`` is called as batches finish."""
     log = log or (lambda s: print(s, file=sys.stderr))
     store = results.ResultsFile(out, keys, allcells, log=log)
     todo = [c for c in allcells if c.hash not in store.finished]
-    log(f"sweep: {len(allcells)} cells x {allcells[0].seeds if allcells else 0} seeds; "
-        f"{len(allcells) - len(todo)} already in {out}; {len(todo)} to run on {executor}")  # fmt: skip
+    log(
+        f"sweep: {len(allcells)} cells x {allcells[0].seeds if allcells else 0} seeds; "
+        f"{len(allcells) - len(todo)} already in {out}; {len(todo)} to run on {executor}"
+    )
     done, runs = 0, 0
     try:
         for group, rows in execute(tasks(todo), executor, workers, scheduler):

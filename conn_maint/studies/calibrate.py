@@ -1,0 +1,419 @@
+"""Calibration of the parameters the paper does not give against the numbers it prints.
+
+The paper (Battagello & Ribeiro) gives no gains, but it prints numbers read off two single runs,
+one
+with p_fail = 0.2 and one with eta = 0.5 (``PUBLISHED``). ``conn-maint calibrate`` searches the
+unknown parameters (``SPACE``, with the reason for each range) with optuna's TPE sampler for the
+parameter set whose runs, over many seeds, have medians closest to those numbers, in the paper's
+literal setting (``config/paper.yaml``: no caps, dt = 1e-4, filter on). The paper's runs are single
+draws, so the fit is to the distribution over seeds, not to one seed. Teams that split (or whose
+numbers diverge) are penalised: the paper's runs stayed connected.
+
+The study is resumable (an optuna journal file), shows progress on a terminal, evaluates candidates
+in parallel on local processes or a Dask cluster (ask/tell), and writes
+``config/paper_calibrated.yaml``
+and ``docs/CALIBRATION.md`` (each published number, ours with its 90 % range, the residual).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .. import files
+from ..core import config
+
+PAPER_PRESET = "config/paper.yaml"
+RECORD_EVERY = 10  # trace samples every 10 steps of dt = 1e-4: 1 ms, finer than any printed time
+SCENARIOS = {"pfail0.2": {"channel.p_fail": 0.2}, "eta0.5": {"channel.noise_var": 0.5}}
+
+
+@dataclass(frozen=True)
+class Target:
+    scenario: str
+    name: str  # the feature (see ``features``)
+    paper: float
+    what: str  # the paper's words
+    kind: str = "value"  # value (relative residual), time (seconds), log (decades)
+
+
+PUBLISHED = [
+    Target("pfail0.2", "l2_t0", 4.40, "lambda2 at t = 0"),
+    Target("pfail0.2", "l2_plateau", 2.32, "plateau of lambda2 from 0.44 to 1.07 s"),
+    Target("pfail0.2", "t_enter", 1.07, "agents start crossing the obstacles", "time"),
+    Target("pfail0.2", "l2_enter", 2.27, "lambda2 entering the obstacles"),
+    Target("pfail0.2", "t_leave", 3.91, "agents leave the obstacle region", "time"),
+    Target("pfail0.2", "l2_leave", 1.68, "lambda2 leaving the obstacles"),
+    Target("pfail0.2", "l2_min", 0.91, "minimum of lambda2"),
+    Target("pfail0.2", "t_min", 2.53, "time of the minimum", "time"),
+    Target("pfail0.2", "l2_final", 2.01, "lambda2 at t = 5 s"),
+    Target("pfail0.2", "est_final", 2.26, "estimates at t = 5 s"),
+    Target("pfail0.2", "est_t0", 10.17, "estimates at t = 0"),
+    Target("pfail0.2", "est_peak", 14.9, "peak of the estimates"),
+    Target("pfail0.2", "t_est_peak", 0.02, "time of the estimates' peak", "time"),
+    Target("eta0.5", "l2_t0", 4.00, "lambda2 at t = 0"),
+    Target("eta0.5", "l2_early_max", 4.52, "early maximum of lambda2"),
+    Target("eta0.5", "t_early_max", 0.13, "time of the early maximum", "time"),
+    Target("eta0.5", "t_enter", 1.04, "agents start crossing the obstacles", "time"),
+    Target("eta0.5", "l2_enter", 3.32, "lambda2 entering the obstacles"),
+    Target("eta0.5", "t_leave", 3.63, "agents finish crossing", "time"),
+    Target("eta0.5", "l2_leave", 3.88, "lambda2 leaving the obstacles"),
+    Target("eta0.5", "l2_final", 3.12, "lambda2 at t = 5 s"),
+    Target("eta0.5", "est_final_min", 0.62, "lowest estimate at t = 5 s"),
+    Target("eta0.5", "est_final_max", 6.89, "highest estimate at t = 5 s"),
+    Target("eta0.5", "est_max", 9.05, "highest estimate over the run"),
+    Target("eta0.5", "uc_early", 88.2, "local maximum of u^c near 0.07 s", "log"),
+    Target("eta0.5", "uc_max", 3069.0, "global maximum of u^c (near 0.52 s)", "log"),
+    Target("eta0.5", "uc_obstacles", 275.0, "local maximum of u^c near 3.13 s", "log"),
+    Target("eta0.5", "uc_late", 50.4, "local maximum of u^c near 4.98 s", "log"),
+]
+TIME_SCALE = 0.25  # [s] a time off by this much weighs as a value off by 100 %
+SPLIT_PENALTY = 20.0  # per unit of P(disconnect): the paper's runs stayed connected
+
+
+@dataclass(frozen=True)
+class Param:
+    key: str
+    lo: float
+    hi: float
+    log: bool
+    why: str
+
+
+SPACE = [
+    Param("estimator.k2", 1.0, 30.0, True, "Laplacian gain of nu: sets how fast nu aligns"),
+    Param(
+        "k3_over_k2", 14.9, 40.0, False, "estimates never exceed k3/k2; the paper's peak is 14.9"
+    ),
+    Param(
+        "estimator.k1", 5.0, 300.0, True, "mean-mode gain; k1 > k2 lambda2 is the decay condition"
+    ),
+    Param(
+        "estimator.gamma",
+        50.0,
+        2000.0,
+        True,
+        "consensus tracking rate; Euler at dt 1e-4 allows it",
+    ),
+    Param("estimator.kp", 1.0, 200.0, True, "PI consensus proportional gain"),
+    Param("estimator.ki", 1.0, 300.0, True, "PI consensus integral gain"),
+    Param("control.kappa", 0.05, 30.0, True, "gain of u^c (the paper's gamma_i, not printed)"),
+    Param("control.epsilon", 0.05, 1.0, True, "connectivity threshold (related code: 0.2..0.25)"),
+    Param("control.bias_k", 1.2, 5.0, False, "k > 1 of the frozen bias"),
+    Param("control.u_max", 5.0, 100.0, True, "bound of u^d (the paper: bounded, no value)"),
+    Param("formation.radius", 5.0, 9.0, False, "pentagon size: its lambda2 is the final lambda2"),
+    Param("init.spread", 4.0, 12.0, False, "initial square: lambda2 at t = 0 is about 4.0..4.4"),
+    Param("estimator.nu_init", 0.1, 2.0, True, "initial spread of nu: the estimates' first peak"),
+    Param(
+        "migration.vx",
+        4.0,
+        14.0,
+        False,
+        "migration speed: entering at ~1.05 s, leaving ~3.6..3.9 s",
+    ),
+    Param("obstacles.gain", 1.0, 50.0, True, "peak repulsion of one obstacle"),
+    Param("obstacles.sensing_radius", 0.5, 4.0, False, "avoidance radius"),
+]
+
+
+def candidate_config(base: config.Config, params: dict) -> config.Config:
+    """The preset with a candidate's values (k3 from its ratio to k2)."""
+    sets = {k: v for k, v in params.items() if k != "k3_over_k2"}
+    sets["estimator.k3"] = params["k3_over_k2"] * params["estimator.k2"]
+    return base.replace(**sets)
+
+
+def _first(mask: np.ndarray, t: np.ndarray) -> float:
+    idx = np.nonzero(mask)[0]
+    return float(t[idx[0]]) if len(idx) else math.nan
+
+
+def _at(t: np.ndarray, x: np.ndarray, when: float) -> float:
+    return float(x[np.argmin(np.abs(t - when))]) if math.isfinite(when) else math.nan
+
+
+def _window_max(t, x, lo, hi) -> float:
+    sel = (t >= lo) & (t <= hi)
+    return float(np.max(x[sel])) if np.any(sel) else math.nan
+
+
+def features(cfg: config.Config, t: np.ndarray, tr: dict, s: int) -> dict:
+    """The published quantities of run ``s`` of a trace (arrays of ``batch.Trace``)."""
+    l2 = tr["lambda2"][:, s]
+    est = tr["estimates"][:, s]
+    x = tr["positions"][:, s, :, 0]
+    uc = np.linalg.norm(tr["u_c"][:, s], axis=-1).max(axis=1)  # the largest robot's |u^c|
+    ob = cfg.obstacles
+    t_enter = _first(x.max(axis=1) >= ob.x_min, t)
+    t_leave = _first(x.min(axis=1) >= ob.x_max, t)
+    early = t <= 0.5
+    i_min = int(np.argmin(l2))
+    i_peak = int(np.argmax(est.max(axis=1)))
+    i_early = int(np.argmax(np.where(early, l2, -np.inf)))
+    return dict(
+        l2_t0=float(l2[0]),
+        l2_plateau=float(np.median(l2[(t >= 0.44) & (t <= 1.07)])),
+        t_enter=t_enter,
+        l2_enter=_at(t, l2, t_enter),
+        t_leave=t_leave,
+        l2_leave=_at(t, l2, t_leave),
+        l2_min=float(l2[i_min]),
+        t_min=float(t[i_min]),
+        l2_final=float(l2[-1]),
+        est_final=float(est[-1].mean()),
+        est_t0=float(est[0].mean()),
+        est_peak=float(est[i_peak].max()),
+        t_est_peak=float(t[i_peak]),
+        l2_early_max=float(l2[i_early]),
+        t_early_max=float(t[i_early]),
+        est_final_min=float(est[-1].min()),
+        est_final_max=float(est[-1].max()),
+        est_max=float(est.max()),
+        uc_early=_window_max(t, uc, 0.02, 0.2),
+        uc_max=float(uc.max()),
+        uc_obstacles=_window_max(t, uc, 2.8, 3.5),
+        uc_late=_window_max(t, uc, 4.7, 5.0),
+    )
+
+
+def evaluate(cfg_dict: dict, seeds: list[int]) -> dict:
+    """Every scenario of a candidate over ``seeds``: per feature the values over seeds, and the
+    share
+    of runs that split or diverged. Picklable (a worker process or a Dask task runs it)."""
+    from ..sim import batch
+
+    cfg = config.from_dict(cfg_dict).validate()
+    out = {}
+    for name, sets in SCENARIOS.items():
+        c = cfg.replace(**sets)
+        res = batch.simulate(c, seeds, record_runs=range(len(seeds)), record_every=RECORD_EVERY)
+        tr = res.trace.arrays()
+        feats = [features(c, tr["t"], tr, s) for s in range(len(seeds))]
+        bad = ~res.connected | res.diverged
+        out[name] = dict(
+            values={k: [f[k] for f in feats] for k in feats[0]}, split=float(np.mean(bad))
+        )
+    return out
+
+
+def residual(target: Target, ours: float) -> float:
+    if not math.isfinite(ours):
+        return 10.0
+    if target.kind == "time":
+        return (ours - target.paper) / TIME_SCALE
+    if target.kind == "log":
+        return math.log10(max(ours, 1e-6) / target.paper)
+    return (ours - target.paper) / max(abs(target.paper), 1.0)
+
+
+def median(values) -> float:
+    a = np.asarray(values, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(np.median(a)) if len(a) else math.nan
+
+
+def loss(evaluation: dict) -> float:
+    """Sum of squared residuals of the seeds' medians, plus SPLIT_PENALTY per unit of P(split)."""
+    total = 0.0
+    for tg in PUBLISHED:
+        total += residual(tg, median(evaluation[tg.scenario]["values"][tg.name])) ** 2
+    return total + SPLIT_PENALTY * sum(e["split"] for e in evaluation.values())
+
+
+def _distributions():
+    from optuna.distributions import FloatDistribution
+
+    return {p.key: FloatDistribution(p.lo, p.hi, log=p.log) for p in SPACE}
+
+
+def open_study(path: str | Path, seed: int = 0):
+    """The optuna study journalled in ``path`` (created, or resumed where it stopped)."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=20)
+    return optuna.create_study(
+        study_name="paper_calibration",
+        storage=storage,
+        sampler=sampler,
+        direction="minimize",
+        load_if_exists=True,
+    )
+
+
+def run_study(study, base: config.Config, trials: int, seeds: list[int], submit, progress=None):
+    """Ask, evaluate (``submit(cfg_dict, seeds) -> future``) and tell until ``trials`` trials are
+    complete; candidates in flight at once = the executor's workers."""
+    dists = _distributions()
+    done = len([t for t in study.trials if t.state.is_finished()])
+    t0 = time.monotonic()
+    while done < trials:
+        batch_size = min(submit.width, trials - done)
+        asked = [study.ask(dists) for _ in range(batch_size)]
+        futures = [submit(candidate_config(base, t.params).to_dict(), seeds) for t in asked]
+        for trial, fut in zip(asked, futures, strict=True):
+            ev = fut.result()
+            trial.set_user_attr("split", {k: v["split"] for k, v in ev.items()})
+            study.tell(trial, loss(ev))
+            done += 1
+            if progress:
+                progress(done, trials, study.best_value, (time.monotonic() - t0))
+    return study
+
+
+class LocalExecutor:
+    """Candidates evaluated in ``width`` worker processes (each with its share of the cores)."""
+
+    def __init__(self, width: int):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        from .sweep import _worker_setup
+
+        self.width = width
+        threads = max(1, (os.cpu_count() or 1) // width)
+        self.pool = ProcessPoolExecutor(
+            max_workers=width,
+            mp_context=mp.get_context("spawn"),
+            initializer=_worker_setup,
+            initargs=(os.getpid(), threads),
+        )
+
+    def __call__(self, cfg_dict, seeds):
+        return self.pool.submit(evaluate, cfg_dict, seeds)
+
+    def close(self):
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Candidates evaluated on an existing Dask cluster, ``width`` at a time."""
+
+    def __init__(self, scheduler: str, width: int):
+        from distributed import Client
+
+        self.client = Client(scheduler)
+        self.width = width
+
+    def __call__(self, cfg_dict, seeds):
+        return self.client.submit(evaluate, cfg_dict, seeds, pure=False)
+
+    def close(self):
+        self.client.close()
+
+
+def final_table(best_eval: dict) -> list[tuple]:
+    """(target, paper, median, q05, q95, residual) of every published number."""
+    rows = []
+    for tg in PUBLISHED:
+        v = np.asarray(best_eval[tg.scenario]["values"][tg.name], dtype=float)
+        v = v[np.isfinite(v)]
+        med = float(np.median(v)) if len(v) else math.nan
+        lo, hi = np.quantile(v, [0.05, 0.95]) if len(v) else (math.nan, math.nan)
+        rows.append((tg, tg.paper, med, float(lo), float(hi), residual(tg, med)))
+    return rows
+
+
+def write_config(path: str | Path, base_text: str, params: dict, header: str) -> None:
+    """The paper preset with the fitted values, as YAML (the preset's own keys kept)."""
+    data = yaml.safe_load(base_text) or {}
+    cfg = candidate_config(config.from_dict(data).validate(), params)
+    flat = config.flatten(cfg)
+    keys = [p.key for p in SPACE if p.key != "k3_over_k2"] + ["estimator.k3"]
+    for key in keys:
+        group, name = key.split(".")
+        data.setdefault(group, {})[name] = round(float(flat[key]), 6)
+    text = header + yaml.safe_dump(data, sort_keys=False)
+    config.from_dict(config.parse_scenario_text(text)).validate()  # what is written loads
+    files.write_text(path, text)
+
+
+def report(
+    rows,
+    best: dict,
+    study,
+    elapsed: float,
+    command: str,
+    seeds: int,
+    eval_seeds: int,
+    splits: dict,
+) -> str:
+    """docs/CALIBRATION.md."""
+    n_trials = len([t for t in study.trials if t.state.is_finished()])
+    lines = [
+        "# Calibration of the unknown parameters against the paper's published numbers",
+        "",
+        f"Generated by `{command}` ({elapsed / 60:.1f} min on this 2-core machine, {n_trials} "
+        f"evaluations of {seeds} seeds each; the best re-evaluated over {eval_seeds} seeds "
+        "below).",
+        "Preset: `config/paper.yaml` (the paper's literal law: no caps, dt = 1e-4, filter on, one "
+        "common first estimate) with the fitted values; output `config/paper_calibrated.yaml`.",
+        "",
+        "Objective: the sum of squared residuals of the seeds' medians (values: relative to the "
+        f"published number; times: in units of {TIME_SCALE} s; u^c peaks: in decades), plus "
+        f"{SPLIT_PENALTY:g} per unit of the share of runs that split or diverged (the paper's "
+        "runs "
+        "stayed connected). Sampler: optuna TPE (multivariate, seed 0), resumable journal.",
+        "",
+        "Features, as measured on a trace sampled every 1 ms: entering = the first robot reaches "
+        "the obstacle region's x_min, leaving = the last robot passes its x_max; u^c = the "
+        "largest "
+        "robot's raw |u^c|; windows for the local maxima of u^c: 0.02-0.2 s, 2.8-3.5 s, 4.7-5.0 "
+        "s.",
+        "",
+        f"Best objective {study.best_value:.3f}; share of runs that split: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in splits.items())
+        + ".",
+        "",
+        "| run | published number | paper | ours: median [5 %, 95 %] over seeds | residual |",
+        "|---|---|---|---|---|",
+    ]
+    for tg, paper, med, lo, hi, res in rows:
+        lines.append(
+            f"| {tg.scenario} | {tg.what} | {paper:g} | {med:.3g} [{lo:.3g}, {hi:.3g}] "
+            f"| {res:+.2f} |"
+        )
+    lines += [
+        "",
+        "## The fitted values and their ranges",
+        "",
+        "| key | fitted | range searched | why this range |",
+        "|---|---|---|---|",
+    ]
+    for p in SPACE:
+        lines.append(
+            f"| {p.key} | {best[p.key]:.4g} | [{p.lo:g}, {p.hi:g}]{' (log)' if p.log else ''}"
+            f" | {p.why} |"
+        )
+    lines += ["", "## What does not match, and why", "", *mismatch_notes(rows), ""]
+    return "\n".join(lines)
+
+
+def mismatch_notes(rows) -> list[str]:
+    """One line per published number the fit misses by more than a tolerance, computed."""
+    notes = []
+    for tg, paper, med, _, _, res in rows:
+        if abs(res) > 0.5:
+            notes.append(
+                f"- {tg.scenario}, {tg.what}: paper {paper:g}, ours {med:.3g} (residual "
+                f"{res:+.2f})."
+            )
+    return notes or ["- every published number is matched within half of its scale."]
+
+
+def progress_line(done, total, best, elapsed):
+    if not sys.stderr.isatty():
+        return
+    rate = elapsed / max(done, 1)
+    sys.stderr.write(f"\rcalibrate: trial {done}/{total}  best {best:.3f}  {rate:.1f} s/trial   ")
+    sys.stderr.flush()
