@@ -50,11 +50,19 @@ def warm_up_robot(cfg) -> None:
 
 def warm_up_relay(cfg) -> None:
     """The relay's radio: one delivery between two robots."""
-    key = tuple(np.uint64(x) for x in channel.run_key(0))
+    chp = channel.ChannelParams.from_config(cfg)
     n = 2
-    a = np.ones((n, n)) - np.eye(n)
-    out = np.zeros((n, n), np.bool_), np.zeros((n, n)), np.zeros((n, n))
-    channel.deliver(*key, 0, np.zeros(n), a, False, 0.1, 0.5, *out)
+    channel.deliver(
+        chp,
+        channel.run_key(0),
+        0,
+        cfg.radio_steps,
+        0.1,
+        0.5,
+        np.zeros((n, channel.PACKET)),
+        np.ones((n, n)) - np.eye(n),
+        channel.radio_state(n, chp),
+    )
 
 
 def warm_up_world(cfg) -> None:

@@ -31,6 +31,7 @@ def rates(a, nu, z, w, prm=GAINS, a_nu=None):
             zeros,
             np.full(n, n),
             sender,
+            sender,
             zeros,
             z,
             w,

@@ -101,23 +101,29 @@ def test_three_robot_mission(tmp_path):
         )
 
 
-@pytest.mark.parametrize("disturbed", [False, True], ids=["undisturbed", "p_fail=0.3,eta=0.5"])
-def test_distributed_run_equals_batch_simulator(tmp_path, disturbed):
-    sets = ["--set", "channel.p_fail=0.3", "--set", "channel.noise_var=0.5"] if disturbed else []
-    proc, out = run_mission(tmp_path, "--robots", "5", "--duration", "1.0", "--dt", "0.001", *sets)
+EQUALITY_CASES = {
+    "undisturbed": {},
+    "p_fail=0.3,eta=0.5": {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
+    # the radio models and policies the relay and the robots split between them
+    "burst,hold": {"channel.loss": "burst", "channel.p_fail": 0.3, "receiver.policy": "hold",
+                   "channel.noise_var": 0.2},
+    "delay,lqe,link": {"channel.delay": 3, "channel.delay_mode": "uniform", "channel.scope": "link",
+                       "channel.p_fail": 0.2, "channel.noise_var": 0.2, "receiver.policy": "lqe"},
+    "distance,drop": {"channel.loss": "distance", "channel.p_fail": 0.1, "channel.loss_mid": 0.5,
+                      "receiver.policy": "drop", "channel.noise_var": 0.1},
+}
+
+
+@pytest.mark.parametrize("case", list(EQUALITY_CASES))
+def test_distributed_run_equals_batch_simulator(tmp_path, case):
+    sets = {"robots": 5, "duration": 1.0, "dt": 0.001, **EQUALITY_CASES[case]}
+    args = [x for k, v in sets.items() for x in ("--set", f"{k}={v}")]
+    proc, out = run_mission(tmp_path, *args)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "dds_lost': 0" in proc.stderr, (
         "a radio message was lost in transport: the run cannot equal the batch"
     )
-    cfg = config.load(
-        None,
-        {
-            "robots": 5,
-            "duration": 1.0,
-            "dt": 0.001,
-            **({"channel.p_fail": 0.3, "channel.noise_var": 0.5} if disturbed else {}),
-        },
-    )
+    cfg = config.load(None, sets)
     ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
     ros = summary.series(out, 5)
     n = len(ref["t"])  # steps 0..steps, the final state included, in both

@@ -41,6 +41,18 @@ CASES = [
         "estimator.init": "common",
         "channel.p_fail": 0.2,
     },
+    # radios beyond the coin flip: loss rising with distance, bursts, delays (fixed and random)
+    {"channel.loss": "distance", "channel.p_fail": 0.1, "channel.loss_mid": 0.5,
+     "channel.noise_var": 0.2, "formation.radius": 9.0},
+    {"channel.loss": "burst", "channel.p_fail": 0.3, "channel.burst_length": 8.0,
+     "receiver.policy": "hold"},
+    {"channel.loss": "burst", "channel.p_fail": 0.4, "channel.scope": "link",
+     "channel.burst_length": 3.0},
+    {"channel.delay": 3, "channel.p_fail": 0.2, "channel.noise_var": 0.1},
+    {"channel.delay": 4, "channel.delay_mode": "uniform", "channel.scope": "link",
+     "channel.p_fail": 0.3, "receiver.policy": "lqe"},
+    {"channel.delay": 2, "channel.delay_mode": "uniform", "radio.period": 0.003,
+     "channel.noise_var": 0.3},
     # a radio that ticks every 7 steps: neighbours' values held in between
     {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
     {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},

@@ -17,6 +17,7 @@ replaced; what the receiver makes of it is its policy's business (``core.receive
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,46 +73,250 @@ def receiver_word(link_scope, receiver):
     return receiver if link_scope else SENDER_SCOPE
 
 
-@inline_jit
-def transmit(key0, key1, step, sender, rx_word, nu_sent, p_fail, noise_sd):
-    """One nu value through the paper's channel: (arrived, value as received, the noise of the
-    link).
+BERNOULLI, DISTANCE, BURST = 0, 1, 2
+LOSS_MODELS = {"bernoulli": BERNOULLI, "distance": DISTANCE, "burst": BURST}
+PACKET = 7  # what a robot broadcasts: nu, z1, z2, w1, w2 and (as the relay knows it) x, y
+NU, Z1, Z2, W1, W2, X, Y = range(PACKET)
+_BURST_STREAM = 1  # counter word 1 (the step's high word, 0 for any real step) of the burst draws
 
-    The value enters the channel corrupted by noise_sd * Z (seed eq. 18) and is lost with
-    probability p_fail (eq. 17). The noise sample is returned for lost values too: the paper's
-    receiver assumes upsilon* + Z for them (eq. 20), with this link's Z. An undisturbed channel
-    draws nothing.
-    """
-    if p_fail <= 0.0 and noise_sd <= 0.0:
-        return True, nu_sent, 0.0
-    u_loss, normal, _ = link_draws(key0, key1, step, sender, rx_word)
-    noise = noise_sd * normal if noise_sd > 0.0 else 0.0
-    return not (u_loss < p_fail), nu_sent + noise, noise
+
+class ChannelParams(NamedTuple):
+    """The radio model beyond p_fail and eta (which may differ per run of a batch)."""
+
+    link_scope: bool  # one draw per (sender, receiver) instead of per sender
+    loss: int  # BERNOULLI (the paper), DISTANCE or BURST
+    loss_mid: float  # distance loss: half-way between p_fail and 1 at this fraction of R
+    loss_width: float  # distance loss: logistic width, as a fraction of R
+    burst_leave: float  # burst loss: P(a bad link turns good) per tick, 1 / mean burst length
+    delay_max: int  # packets arrive up to this many radio ticks late
+    delay_random: bool  # delay uniform in 0..delay_max per packet (else always delay_max)
+    radio_range: float
+    s2: float  # sigma^2 of the weights (the distance model reads distances from them)
+
+    @classmethod
+    def from_config(cls, cfg) -> ChannelParams:
+        ch = cfg.channel
+        return cls(
+            ch.scope == "link",
+            LOSS_MODELS[ch.loss],
+            ch.loss_mid,
+            ch.loss_width,
+            1.0 / ch.burst_length,
+            ch.delay,
+            ch.delay_mode == "uniform",
+            cfg.radio.range,
+            cfg.sigma2,
+        )
+
+    @property
+    def direct(self) -> bool:
+        """No delay: every tick delivers the packets of that tick."""
+        return self.delay_max == 0
+
+
+def radio_state(n: int, chp: ChannelParams, runs: tuple = ()) -> tuple[np.ndarray, ...]:
+    """Empty (ring, last, bad, held) for a team of n (with leading ``runs`` axes): the packets sent
+    in the last delay_max + 1 ticks, the send tick of the packet last delivered per link (-1: none),
+    the burst state per link, and the packet last delivered per link."""
+    d = chp.delay_max + 1
+    return (
+        np.zeros(runs + (d, n, PACKET)),
+        np.full(runs + (n, n), -1, np.int64),
+        np.zeros(runs + (n, n), np.bool_),
+        np.zeros(runs + (n, n, PACKET)),
+    )
 
 
 @jit
-def deliver(key0, key1, step, nu, a, link_scope, p_fail, noise_sd, arrived, value, noise):
-    """The radio of step k for a team: for every link (receiver i, sender j) with a[i, j] > 0 (in
-    range), ``transmit`` nu[j]; fills ``arrived``, ``value``, ``noise`` (N, N). With scope sender
-    one transmission serves every receiver of a sender, so it is drawn once."""
-    n = nu.shape[0]
-    for j in range(n):
-        if not link_scope:
-            ok, v, e = transmit(key0, key1, step, j, SENDER_SCOPE, nu[j], p_fail, noise_sd)
-        for i in range(n):
+def fill_packets(nu, z, w, p, packets):
+    """What every robot broadcasts: its nu, z, w and (as the relay knows it) its position."""
+    for j in range(nu.shape[0]):
+        packets[j, NU] = nu[j]
+        packets[j, Z1], packets[j, Z2] = z[j, 0], z[j, 1]
+        packets[j, W1], packets[j, W2] = w[j, 0], w[j, 1]
+        packets[j, X], packets[j, Y] = p[j, 0], p[j, 1]
+
+
+@inline_jit
+def _loss_probability(chp, p_fail, d2):
+    """The distance model's loss probability at squared distance d2: p_fail, rising to 1 along a
+    logistic curve centred at loss_mid * R."""
+    x = (math.sqrt(d2) / chp.radio_range - chp.loss_mid) / chp.loss_width
+    return p_fail + (1.0 - p_fail) / (1.0 + math.exp(-x))
+
+
+@jit
+def _update_bursts(chp, key0, key1, step, n, p_fail, bad):
+    """One Gilbert-Elliott step for every chain (per link, or per sender in row 0): a good chain
+    turns bad with p_fail * leave / (1 - p_fail), so that the bad share is p_fail; at step 0 each
+    starts in its stationary state."""
+    enter = 1.0 if p_fail >= 1.0 else p_fail * chp.burst_leave / (1.0 - p_fail)
+    rows = n if chp.link_scope else 1
+    for i in range(rows):
+        rx = i if chp.link_scope else SENDER_SCOPE
+        for j in range(n):
+            s = np.uint64(step)
+            w0, _, _, w3 = philox4x32(s & _MASK, _BURST_STREAM, j, rx, key0, key1)
+            u = np.float64(w3) * _TWO_M32
+            if step == 0:
+                bad[i, j] = np.float64(w0) * _TWO_M32 < p_fail
+            elif bad[i, j]:
+                bad[i, j] = not (u < chp.burst_leave)
+            else:
+                bad[i, j] = u < enter
+
+
+@inline_jit
+def _delay(chp, key0, key1, step, sender, rx):
+    """How many ticks late the packet sent at ``step`` reaches the receiver."""
+    if not chp.delay_random:
+        return chp.delay_max
+    _, _, u = link_draws(key0, key1, step, sender, rx)
+    return min(int(u * (chp.delay_max + 1)), chp.delay_max)
+
+
+@inline_jit
+def _newest_arrived(chp, key0, key1, step, period, sender, rx):
+    """The send step of the newest packet of ``sender`` that has reached the receiver by ``step``
+    (a tick), -1 if none yet; delays count radio ticks of ``period`` steps."""
+    for age in range(chp.delay_max + 1):
+        sent = step - age * period
+        if sent < 0:
+            return -1
+        if _delay(chp, key0, key1, sent, sender, rx) <= age:
+            return sent
+    return -1
+
+
+@jit
+def radio_tick(
+    chp,
+    key0,
+    key1,
+    step,
+    period,
+    p_fail,
+    noise_sd,
+    packets,
+    a,
+    keep_held,
+    ring,
+    last,
+    bad,
+    held,
+    listed,
+    arrived,
+    seq,
+    value,
+    noise,
+):
+    """The radio of one tick for a team. ``packets (N, PACKET)``: what each robot sends now;
+    ``a (N, N)``: weights at the current positions (a link is in range where a > 0); state
+    ``ring, last, bad, held`` (``radio_state``); ``step`` is a tick, ``period`` steps after the
+    last. Fills, per link (receiver i, sender j):
+    ``listed`` (in range and a packet has arrived, ever), ``arrived`` (a new packet came and its nu
+    was not lost), ``seq`` (the send tick of the packet held), ``value`` (its nu as received,
+    noise included), ``noise`` (that packet's noise, which the paper's receiver adds to upsilon*),
+    and, with ``keep_held`` or a delay, ``held[i, j]`` (the packet held). Without delay
+    (``chp.delay_max == 0``) the packet delivered is the one sent now."""
+    n = packets.shape[0]
+    direct = chp.delay_max == 0
+    tick = step // period
+    if not direct:
+        ring[tick % ring.shape[0]] = packets
+    if chp.loss == BURST:
+        _update_bursts(chp, key0, key1, step, n, p_fail, bad)
+    for i in range(n):
+        rx = i if chp.link_scope else SENDER_SCOPE
+        for j in range(n):
+            listed[i, j] = False
+            arrived[i, j] = False
             if a[i, j] == 0.0:
                 continue
-            if link_scope:
-                ok, v, e = transmit(key0, key1, step, j, i, nu[j], p_fail, noise_sd)
-            arrived[i, j] = ok
-            value[i, j] = v
+            sent = step if direct else _newest_arrived(chp, key0, key1, step, period, j, rx)
+            if sent < 0:
+                continue
+            fresh = sent > last[i, j]
+            if fresh and not direct:
+                held[i, j] = ring[(sent // period) % ring.shape[0], j]
+            elif fresh and keep_held:
+                held[i, j] = packets[j]
+            last[i, j] = max(last[i, j], sent)
+            sent = last[i, j]
+            nu_sent = packets[j, NU] if direct else held[i, j, NU]
+            u_loss, normal, _ = link_draws(key0, key1, sent, j, rx)
+            e = noise_sd * normal if noise_sd > 0.0 else 0.0
+            listed[i, j] = True
+            seq[i, j] = sent
+            value[i, j] = nu_sent + e
             noise[i, j] = e
+            arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
+
+
+@inline_jit
+def _lost(chp, u_loss, p_fail, a_ij, bad, i, j):
+    if chp.loss == BURST:
+        return bad[i, j] if chp.link_scope else bad[0, j]
+    if chp.loss == DISTANCE:  # the distance from the weight: a = exp(-d^2 / (2 sigma^2))
+        return u_loss < _loss_probability(chp, p_fail, -2.0 * chp.s2 * math.log(a_ij))
+    return u_loss < p_fail
+
+
+class Delivery(NamedTuple):
+    """What ``deliver`` returns for a team: per link (receiver, sender)."""
+
+    listed: np.ndarray  # (N, N) bool: in range and a packet has arrived, ever
+    arrived: np.ndarray  # (N, N) bool: a new packet came this tick and its nu was not lost
+    seq: np.ndarray  # (N, N) send step of the packet held
+    value: np.ndarray  # (N, N) its nu as received (noise included)
+    held: np.ndarray  # (N, N, PACKET) the packet held
+
+
+def deliver(
+    chp: ChannelParams,
+    key,
+    step: int,
+    period: int,
+    p_fail: float,
+    noise_sd: float,
+    sent: np.ndarray,
+    a: np.ndarray,
+    state: tuple,
+) -> Delivery:
+    """``radio_tick`` for one team with its own ``state`` (``radio_state``; the relay's), every
+    packet held per link."""
+    n = len(sent)
+    listed, arrived = np.zeros((n, n), np.bool_), np.zeros((n, n), np.bool_)
+    seq, value, noise = np.zeros((n, n), np.int64), np.zeros((n, n)), np.zeros((n, n))
+    radio_tick(
+        chp,
+        np.uint64(key[0]),
+        np.uint64(key[1]),
+        step,
+        period,
+        p_fail,
+        noise_sd,
+        np.ascontiguousarray(sent, dtype=float),
+        np.ascontiguousarray(a, dtype=float),
+        True,
+        *state,
+        listed,
+        arrived,
+        seq,
+        value,
+        noise,
+    )
+    return Delivery(listed, arrived, seq, value, state[3])
 
 
 @jit
 def link_noise(key0, key1, step, sender, rx_word, noise_sd):
-    """The noise this link's nu carried at step k (what the paper's receiver adds to upsilon*)."""
-    return transmit(key0, key1, step, sender, rx_word, 0.0, 1.0, noise_sd)[2]
+    """The noise the nu sent at ``step`` carried on this link (what the paper's receiver adds to
+    upsilon* when it is lost)."""
+    if noise_sd <= 0.0:
+        return 0.0
+    _, normal, _ = link_draws(key0, key1, step, sender, rx_word)
+    return noise_sd * normal
 
 
 @jit

@@ -101,6 +101,34 @@ class ChannelConfig:
         "sender: one draw per sender and step (the paper); link: one per receiver too",
         choices=("sender", "link"),
     )
+    loss: str = _f(
+        "bernoulli",
+        "how nu values are lost: bernoulli = with probability p_fail each (the paper); distance = "
+        "p_fail rising to 1 with distance (logistic around loss_mid * R); burst = Gilbert-Elliott "
+        "bursts of mean length burst_length with a lost share of p_fail",
+        choices=("bernoulli", "distance", "burst"),
+    )
+    loss_mid: float = _f(
+        0.8, "distance loss: half-way between p_fail and 1 at this fraction of R", lo=0.0
+    )
+    loss_width: float = _f(
+        0.05, "distance loss: width of the logistic curve, a fraction of R", lo=0.0, lo_open=True
+    )
+    burst_length: float = _f(
+        5.0, "burst loss: mean length of a burst of losses", lo=1.0, unit="radio ticks"
+    )
+    delay: int = _f(
+        0,
+        "packets reach their receivers this many radio ticks late (at most, with uniform)",
+        lo=0,
+        hi=1000,
+        unit="radio ticks",
+    )
+    delay_mode: str = _f(
+        "fixed",
+        "fixed: every packet is delay ticks late; uniform: each 0..delay, independently",
+        choices=("fixed", "uniform"),
+    )
 
 
 @dataclass(frozen=True)

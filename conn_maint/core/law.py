@@ -234,6 +234,7 @@ def robot_law(
     off,
     nbrs,
     sender,
+    src,
     src_p,
     src_z,
     src_w,
@@ -249,13 +250,13 @@ def robot_law(
     """Rates and commands of robot i: fills ``out[i]`` (slots LAM .. V_Y, OUT_LEN of them).
 
     Own state, row i: p, z, w, uf (filter state), off (formation target) ``(., 2)``, nu ``(.,)``.
-    Neighbours, slots q < nbrs[i]: neighbour j = sender[i, q] has its position, z, w and target in
-    row j of src_p, src_z, src_w, src_off ``(., 2)`` (as held since the last radio tick), its
-    weight nb_a[i, q] (``neighbour_weight``), its nu as the receiver's policy made it nb_nu[i, q],
-    usable nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]], any superset of those within the
-    sensing radius in ascending order (the others add exact zeros). Rows are indexed rather than
-    sliced, so no array view is made per call: the batch kernel passes a whole run, a robot node
-    its own row as row 0 and its inbox as the source rows.
+    Neighbours, slots q < nbrs[i]: the position, z and w of neighbour q are row src[i, q] of src_p,
+    src_z, src_w ``(., 2)`` (as held since the radio delivered them) and its formation target row
+    sender[i, q] of src_off; its weight is nb_a[i, q] (``neighbour_weight``), its nu as the
+    receiver's policy made it nb_nu[i, q], usable nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]],
+    any superset of those within the sensing radius in ascending order (the others add exact
+    zeros). Rows are indexed rather than sliced, so no array view is made per call: the batch
+    kernel passes a whole run, a robot node its own row as row 0 and its inbox as the source rows.
     """
     px, py = p[i, 0], p[i, 1]
     nu_i, z1, z2 = nu[i], z[i, 0], z[i, 1]
@@ -267,7 +268,8 @@ def robot_law(
         a = nb_a[i, q]
         if a == 0.0:
             continue  # out of range (the neighbour list was made at the last radio tick)
-        j = sender[i, q]
+        j = src[i, q]
+        o = sender[i, q]
         a_nu = a if nb_use[i, q] else 0.0
         dnu = nu_i - nb_nu[i, q]
         lap_nu += a_nu * dnu
@@ -280,8 +282,8 @@ def robot_law(
         wgt = a_nu * dnu * dnu
         pull_x += wgt * dx
         pull_y += wgt * dy
-        bx = off[i, 0] - src_off[j, 0]
-        by = off[i, 1] - src_off[j, 1]
+        bx = off[i, 0] - src_off[o, 0]
+        by = off[i, 1] - src_off[o, 1]
         cons_x += dx - bx
         cons_y += dy - by
         abar = prm.kappa * g_bias * wgt / prm.s2
@@ -398,6 +400,7 @@ def row_law(prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray) -> np
         row.off,
         nbrs,
         sender,
+        sender,
         inbox.p,
         inbox.z,
         inbox.w,
@@ -449,6 +452,7 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
             uf,
             off,
             nbrs,
+            sender,
             sender,
             p,
             z,

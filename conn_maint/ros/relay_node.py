@@ -37,6 +37,8 @@ class RelayNode(LockstepNode):
         self.n = n
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
         self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
+        self.chp = channel.ChannelParams.from_config(cfg)
+        self.state = channel.radio_state(n, self.chp)  # ring, last, bad, held
         self.receivers = (
             np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
         )
@@ -133,40 +135,38 @@ class RelayNode(LockstepNode):
         p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
         self.next = k + 1
         present = np.array([j in got and j in members for j in range(self.n)])
-        vals = np.stack([got.get(j, np.zeros(5)) for j in range(self.n)])  # nu, z1, z2, w1, w2
-        in_range = graph.in_range(p, self.cfg.radio.range, self.cfg.sigma2) & present[None, :]
-        arrived, value = self._transmit(k, vals[:, 0], in_range)
+        sent = np.zeros((self.n, channel.PACKET))
+        for j, vals in got.items():  # nu, z1, z2, w1, w2 as robot j sent them; where it is
+            sent[j, : channel.X] = vals
+        sent[:, channel.X :] = p
+        # a lost packet (or a failed robot) reaches nobody
+        a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2) * present[None, :]
+        r = channel.deliver(
+            self.chp,
+            self.key,
+            k,
+            self.cfg.radio_steps,
+            self.cfg.channel.p_fail,
+            self.noise_sd,
+            sent,
+            a,
+            self.state,
+        )
+        self.counts["lost"] += int(np.sum(r.listed & ~r.arrived))
         if self.diagnostics_due(k):
             self.publish_diagnostics(k, **self.counts)
         for i in members:
-            nb = np.nonzero(in_range[i])[0]
+            nb = np.nonzero(r.listed[i])[0]
             rows = np.column_stack(
-                [np.full(len(nb), float(k)), arrived[i, nb], value[i, nb], vals[nb, 1:5], p[nb]]
+                [
+                    r.seq[i, nb],
+                    r.arrived[i, nb],
+                    np.where(r.arrived[i, nb], r.value[i, nb], 0.0),
+                    r.held[i, nb, channel.Z1 :],
+                ]
             )
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
-
-    def _transmit(self, k: int, nu: np.ndarray, in_range: np.ndarray):
-        """(arrived, value as received) per (receiver, sender) link of step k, from
-        ``core.channel.deliver``, the batch simulator's radio; a lost value is sent as 0,
-        flagged."""
-        ch, n = self.cfg.channel, self.n
-        arrived = np.zeros((n, n), np.bool_)
-        value, noise = np.zeros((n, n)), np.zeros((n, n))
-        channel.deliver(
-            *self.key,
-            k,
-            np.ascontiguousarray(nu),
-            in_range.astype(float),
-            ch.scope == "link",
-            ch.p_fail,
-            self.noise_sd,
-            arrived,
-            value,
-            noise,
-        )
-        self.counts["lost"] += int(np.sum(in_range & ~arrived))
-        return arrived.astype(float), np.where(arrived, value, 0.0)
 
     def finish(self) -> None:
         print(f"relay: {self.counts}; rejected {self.rejected_so_far()}", flush=True)

@@ -119,10 +119,11 @@ class RobotNode(LockstepNode):
         try:
             senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
             k = self._current_step(messages.step_of(msg.header.stamp, self.dt_ns), self.inbox)
-            if np.any(rows[:, 0] != k) or np.any(senders == self.i):
-                raise messages.BadMessage(
-                    "malformed", "inbox seq differs from its stamp, or lists the receiver"
-                )
+            seq = rows[:, 0]
+            if np.any(seq > k) or np.any(seq < 0) or np.any(seq != np.floor(seq)):
+                raise messages.BadMessage("malformed", "inbox seq after its stamp, or not a step")
+            if np.any(senders == self.i):
+                raise messages.BadMessage("malformed", "inbox lists the receiver")
         except messages.BadMessage as exc:
             self.reject(exc)
             return
@@ -180,7 +181,10 @@ class RobotNode(LockstepNode):
         usable = np.zeros(len(senders), np.bool_)
         for q, j in enumerate(senders):
             arrived = rows[q, f["arrived"]] > 0.5
-            noise = 0.0 if arrived else channel.link_noise(*self.key, k, int(j), rx, self.noise_sd)
+            seq = int(rows[q, f["seq"]])  # the send step of the packet held (earlier with a delay)
+            noise = (
+                0.0 if arrived else channel.link_noise(*self.key, seq, int(j), rx, self.noise_sd)
+            )
             nu[q], usable[q] = receivers.receive(
                 self.rp, self.links, 0, int(j), arrived, rows[q, f["nu"]], noise, ch.noise_var
             )

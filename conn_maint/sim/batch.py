@@ -113,9 +113,10 @@ def simulate(
     steps = cfg.steps
     prm = law.LawParams.from_config(cfg)
     rp = receivers.ReceiverParams.from_config(cfg)
+    chp = channel.ChannelParams.from_config(cfg)
     for k0 in range(0, steps + 1, CHUNK_STEPS):
         k1 = min(k0 + CHUNK_STEPS, steps + 1)
-        kernel.advance(k0, k1, steps, prm, rp, *state)
+        kernel.advance(k0, k1, steps, prm, rp, chp, *state)
         if progress is not None:
             progress(min(k1, steps), steps)
     return _result(cfg, seeds, scen, state, list(record_runs), record_every)
@@ -145,14 +146,15 @@ def _initial_state(cfg, seeds, scen, pf, nv, record_runs, record_every):
         np.stack([s.offsets for s in scen]),
     )
     keys = np.stack([channel.run_key(int(s)) for s in seeds]).astype(np.uint64)
+    chp = channel.ChannelParams.from_config(cfg)
     radio = kernel.Radio(
         np.ascontiguousarray(keys[:, 0]),
         np.ascontiguousarray(keys[:, 1]),
         pf,
         np.sqrt(nv),
         nv,
-        cfg.channel.scope == "link",
         cfg.radio_steps,
+        *channel.radio_state(n, chp, (n_runs,)),
     )
     return (
         radio,
@@ -173,11 +175,9 @@ def _links(cfg, n_runs):
     return kernel.Links(
         np.zeros((n_runs, n), np.int64),
         np.zeros((n_runs, n, n), np.int64),
+        np.zeros((n_runs, n, n), np.int64),
         np.zeros((n_runs, n, n)),
         np.zeros((n_runs, n, n), np.bool_),
-        np.zeros((n_runs, n, 2)),
-        np.zeros((n_runs, n, 2)),
-        np.zeros((n_runs, n, 2)),
         state,
     )
 

@@ -41,18 +41,16 @@ class Team(NamedTuple):
 
 
 class Links(NamedTuple):
-    """What each receiver holds from the last radio tick, slot q < count[r, i] for sender[r, i, q].
-
-    Position, z and w of every robot are held once per run as of the tick (``p``, ``z``, ``w``);
-    with a radio tick every step they are the team's own arrays and not copied."""
+    """What each receiver holds from the last radio tick, slot q < count[r, i] for sender[r, i, q]:
+    the nu it uses, whether it is usable, and where the sender's position, z and w are read from
+    (row ``src[r, i, q]`` of the team's arrays where packets are used the step they are sent, else
+    of the per-link packets the radio holds, ``Radio.held``)."""
 
     count: np.ndarray  # (R, N)
     sender: np.ndarray  # (R, N, N)
+    src: np.ndarray  # (R, N, N) row of the sender's position, z, w
     nu: np.ndarray  # (R, N, N) nu' as the policy made it
     usable: np.ndarray  # (R, N, N) bool
-    p: np.ndarray  # (R, N, 2) the team's positions at the last tick
-    z: np.ndarray  # (R, N, 2)
-    w: np.ndarray  # (R, N, 2)
     state: np.ndarray  # (R, N, N, STATE_WIDTH) receiver policy state per (receiver, sender)
 
 
@@ -62,8 +60,11 @@ class Radio(NamedTuple):
     p_fail: np.ndarray  # (R,)
     noise_sd: np.ndarray  # (R,) sqrt(eta)
     noise_var: np.ndarray  # (R,) eta
-    link_scope: bool
     period: int  # M, steps between radio ticks
+    ring: np.ndarray  # (R, D + 1, N, PACKET) the packets of the last D + 1 ticks
+    last: np.ndarray  # (R, N, N) send tick of the packet last delivered per link
+    bad: np.ndarray  # (R, N, N) burst state per link
+    held: np.ndarray  # (R, N, N, PACKET) the packet held per link (with a period or a delay)
 
 
 class Sensing(NamedTuple):
@@ -113,31 +114,46 @@ class Trace(NamedTuple):
 
 
 @parallel_jit
-def advance(k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
+def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace):
     """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final
     state)."""
     for r in prange(team.nu.shape[0]):
-        _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace)
+        _advance_run(
+            r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace
+        )
 
 
 @jit
-def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor, stats, trace):
+def _advance_run(
+    r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace
+):
     """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
-    per-step helpers get plain arrays: a named tuple of arrays passed to a function, or a row
-    sliced per call, costs reference counting (atomic operations) that dominated the step."""
+    per-step helpers get plain arrays."""
     p, nu, z, w, uf, off = team.p[r], team.nu[r], team.z[r], team.w[r], team.uf[r], team.off[r]
-    nbrs, sender, nb_nu, nb_use = links.count[r], links.sender[r], links.nu[r], links.usable[r]
-    link_state = links.state[r]
-    held = radio.period > 1  # else the held values are the team's own of this step
-    src_p = links.p[r] if held else p
-    src_z = links.z[r] if held else z
-    src_w = links.w[r] if held else w
-    obst, cand, n_cand, p_ref = (
-        sensing.obst[r],
-        sensing.cand[r],
-        sensing.count[r],
-        sensing.p_ref[r],
+    nbrs, sender, src = links.count[r], links.sender[r], links.src[r]
+    nb_nu, nb_use, link_state = links.nu[r], links.usable[r], links.state[r]
+    n = nu.shape[0]
+    # the neighbours' positions, z and w: the team's own where a packet is used the step it is sent,
+    # else the per-link packets the radio holds (rows i * N + j)
+    direct = radio.period == 1 and chp.delay_max == 0
+    held = radio.held[r]
+    flat = held.reshape(n * n, channel.PACKET)
+    src_p = p if direct else flat[:, channel.X : channel.Y + 1]
+    src_z = z if direct else flat[:, channel.Z1 : channel.Z2 + 1]
+    src_w = w if direct else flat[:, channel.W1 : channel.W2 + 1]
+    radio_run = (
+        radio.key0[r],
+        radio.key1[r],
+        radio.p_fail[r],
+        radio.noise_sd[r],
+        radio.noise_var[r],
+        radio.ring[r],
+        radio.last[r],
+        radio.bad[r],
+        held,
     )
+    obst, cand, n_cand = sensing.obst[r], sensing.cand[r], sensing.count[r]
+    p_ref = sensing.p_ref[r]
     x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
     solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
     re, im, energy, bins = stats.re[r], stats.im[r], stats.energy[r], stats.bins[r]
@@ -147,15 +163,6 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
     acc[2] = 1.0 if stats.negative_before_split[r] else 0.0
     acc[3] = stats.t_diverged[r]
     slot, every = trace.slot[r], trace.every
-    channel_run = (
-        radio.key0[r],
-        radio.key1[r],
-        radio.p_fail[r],
-        radio.noise_sd[r],
-        radio.noise_var[r],
-        radio.link_scope,
-    )
-    n = nu.shape[0]
     a = np.zeros((n, n))
     b = np.zeros((n - 1, n - 1))
     work = np.zeros(n)
@@ -163,9 +170,7 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
     scratch_y = np.zeros(n - 1)
     out = np.zeros((n, law.OUT_LEN))
     nb_a = np.zeros((n, n))
-    arrived = np.zeros((n, n), np.bool_)
-    value = np.zeros((n, n))
-    noise = np.zeros((n, n))
+    scratch = _radio_scratch(n)
     tw_c = np.zeros(bins.shape[0])
     tw_s = np.zeros(bins.shape[0])
     for k in range(k0, k1):
@@ -176,26 +181,27 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
         if tick:
             _radio_tick(
                 k,
+                radio.period,
                 a,
                 rp,
-                channel_run,
+                chp,
+                radio_run,
+                direct,
+                p,
                 nu,
+                z,
+                w,
                 nbrs,
                 sender,
+                src,
                 nb_nu,
                 nb_use,
                 link_state,
-                arrived,
-                value,
-                noise,
+                scratch,
             )
-            if held:
-                src_p[:] = p
-                src_z[:] = z
-                src_w[:] = w
         for i in range(n):
             _refresh_sensing(i, p, obst, cand, n_cand, p_ref, prm.sensing_radius, sensing.reach)
-            _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a)
+            _neighbour_weights(i, tick and direct, a, p, nbrs, sender, src, src_p, prm, nb_a)
             law.robot_law(
                 prm,
                 i,
@@ -207,6 +213,7 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
                 off,
                 nbrs,
                 sender,
+                src,
                 src_p,
                 src_z,
                 src_w,
@@ -270,37 +277,90 @@ def _advance_run(r, k0, k1, steps, prm, rp, radio, team, links, sensing, monitor
 
 
 @jit
+def _radio_scratch(n):
+    return (
+        np.zeros((n, channel.PACKET)),
+        np.zeros((n, n), np.bool_),
+        np.zeros((n, n), np.bool_),
+        np.zeros((n, n), np.int64),
+        np.zeros((n, n)),
+        np.zeros((n, n)),
+    )
+
+
+@jit
 def _radio_tick(
-    k, a, rp, channel_run, nu, nbrs, sender, nb_nu, nb_use, link_state, arrived, value, noise
+    k,
+    period,
+    a,
+    rp,
+    chp,
+    radio_run,
+    direct,
+    p,
+    nu,
+    z,
+    w,
+    nbrs,
+    sender,
+    src,
+    nb_nu,
+    nb_use,
+    link_state,
+    scratch,
 ):
-    """Each receiver's inbox of step k: the radio (``core.channel.deliver``) decides arrival and
-    corruption, the receiver's policy (``core.receivers.receive``) the value it uses."""
+    """Each receiver's inbox of tick k: the radio (``core.channel.radio_tick``) decides what
+    arrives, when and how corrupted, the receiver's policy (``core.receivers.receive``) the value
+    it uses."""
     n = a.shape[0]
-    key0, key1, p_fail, noise_sd, noise_var, link_scope = channel_run
-    channel.deliver(key0, key1, k, nu, a, link_scope, p_fail, noise_sd, arrived, value, noise)
+    key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
+    packets, listed, arrived, seq, value, noise = scratch
+    channel.fill_packets(nu, z, w, p, packets)
+    channel.radio_tick(
+        chp,
+        key0,
+        key1,
+        k,
+        period,
+        p_fail,
+        noise_sd,
+        packets,
+        a,
+        not direct,
+        ring,
+        last,
+        bad,
+        held,
+        listed,
+        arrived,
+        seq,
+        value,
+        noise,
+    )
     for i in range(n):
         m = 0
         for j in range(n):
-            if a[i, j] == 0.0:
+            if not listed[i, j]:
                 continue
             nb_nu[i, m], nb_use[i, m] = receivers.receive(
                 rp, link_state, i, j, arrived[i, j], value[i, j], noise[i, j], noise_var
             )
             sender[i, m] = j
+            src[i, m] = j if direct else i * n + j
             m += 1
         nbrs[i] = m
 
 
 @jit
-def _neighbour_weights(i, tick, a, p, nbrs, sender, src_p, prm, nb_a):
-    """a_ij of robot i's held neighbours: from the team's matrix at a tick (the same positions),
-    else from its own current position and the positions held since the tick."""
+def _neighbour_weights(i, same_positions, a, p, nbrs, sender, src, src_p, prm, nb_a):
+    """a_ij of robot i's held neighbours: from the team's matrix where the positions held are this
+    step's (a tick, no delay), else from its own position and the position held."""
     for q in range(nbrs[i]):
-        j = sender[i, q]
-        if tick:
-            nb_a[i, q] = a[i, j]
+        if same_positions:
+            nb_a[i, q] = a[i, sender[i, q]]
         else:
-            nb_a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[j, 0], src_p[j, 1])
+            s = src[i, q]
+            nb_a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[s, 0], src_p[s, 1])
 
 
 @jit

@@ -44,6 +44,56 @@ def draw(key, step, sender, receiver):
     return u, math.sqrt(-2.0 * math.log(ua)) * math.cos(2.0 * math.pi * ub)
 
 
+def draw_aux(key, step, sender, receiver, stream=0):
+    """The fourth word's uniform (and the first's) of a block, for the delay and burst models."""
+    w0, _, _, w3 = philox4x32_scalar((step & _MASK, stream, sender, receiver), key)
+    return w0 * 2.0**-32, w3 * 2.0**-32
+
+
+def _delay(key, sent, j, rx, ch):
+    if ch.delay_mode == "fixed":
+        return ch.delay
+    return min(int(draw_aux(key, sent, j, rx)[1] * (ch.delay + 1)), ch.delay)
+
+
+def _newest(key, k, j, rx, ch, period):
+    """The send step of the newest packet of j that has reached the receiver by step k (a tick),
+    or None; delays count radio ticks of ``period`` steps."""
+    for age in range(ch.delay + 1):
+        sent = k - age * period
+        if sent < 0:
+            return None
+        if _delay(key, sent, j, rx, ch) <= age:
+            return sent
+    return None
+
+
+def _burst_step(key, k, n, ch, bad):
+    """Gilbert-Elliott: stationary start, then good -> bad with p_fail L^-1 / (1 - p_fail) and
+    bad -> good with L^-1 (L: the mean burst length), one chain per link or per sender."""
+    leave = 1.0 / ch.burst_length
+    enter = 1.0 if ch.p_fail >= 1 else ch.p_fail * leave / (1.0 - ch.p_fail)
+    for i in range(n if ch.scope == "link" else 1):
+        rx = i if ch.scope == "link" else 0xFFFFFFFF
+        for j in range(n):
+            u0, u3 = draw_aux(key, k, j, rx, stream=1)
+            if k == 0:
+                bad[i][j] = u0 < ch.p_fail
+            elif bad[i][j]:
+                bad[i][j] = not u3 < leave
+            else:
+                bad[i][j] = u3 < enter
+
+
+def _lost(ch, u, d2, R, bad, i, j):
+    if ch.loss == "burst":
+        return bad[i][j] if ch.scope == "link" else bad[0][j]
+    if ch.loss == "distance":
+        x = (math.sqrt(d2) / R - ch.loss_mid) / ch.loss_width
+        return u < ch.p_fail + (1.0 - ch.p_fail) / (1.0 + math.exp(-x))
+    return u < ch.p_fail
+
+
 def _csch2(x):
     x = max(-300.0, min(300.0, x))
     s = math.sinh(x)
@@ -147,30 +197,47 @@ def simulate(cfg, seed):
     w = [[0.0, 0.0] for _ in range(n)]
     uf = [[0.0, 0.0] for _ in range(n)]
     links = [[_Link(rc.default_value) for _ in range(n)] for _ in range(n)]
-    inbox = [
-        [] for _ in range(n)
-    ]  # per receiver: (sender, p_j, nu'_j, usable, z_j, w_j) of the tick
+    # per receiver: (sender, p_j, nu'_j, usable, z_j, w_j) as held
+    inbox = [[] for _ in range(n)]
+    sent_log = {}  # step of a tick -> what every robot sent then (nu, z1, z2, w1, w2, x, y)
+    last = [[-1] * n for _ in range(n)]  # send step of the packet last delivered per link
+    kept = [[None] * n for _ in range(n)]  # that packet
+    bad = [[False] * n for _ in range(n)]  # burst state per link (row 0: per sender)
     x_cap = math.asinh(1.0 / math.sqrt(c.gain_cap))
     tr = dict(positions=[], lambda2=[], estimates=[], u_c=[], u_c_filtered=[])
     diverged_at = None
 
     for k in range(steps):
         if k % period == 0:  # radio tick: who hears whom, what arrives, what the receiver uses
+            sent_log[k] = [(nu[j], *z[j], *w[j], *pos[j]) for j in range(n)]
+            for old in [t for t in sent_log if t < k - ch.delay * period]:
+                del sent_log[old]
+            if ch.loss == "burst":
+                _burst_step(key, k, n, ch, bad)
             for i in range(n):
                 inbox[i] = []
+                rx = i if ch.scope == "link" else 0xFFFFFFFF
                 for j in range(n):
                     if j == i or _weight(pos[i], pos[j], R, s2) == 0.0:
                         continue
-                    arrived, value, noise = True, nu[j], 0.0
-                    if ch.p_fail > 0 or ch.noise_var > 0:
-                        u, g = draw(key, k, j, i if ch.scope == "link" else 0xFFFFFFFF)
-                        noise = math.sqrt(ch.noise_var) * g if ch.noise_var > 0 else 0.0
-                        arrived = not (u < ch.p_fail)
-                        value = nu[j] + noise
+                    newest = _newest(key, k, j, rx, ch, period)
+                    if newest is None:
+                        continue
+                    fresh = newest > last[i][j]
+                    if fresh:
+                        last[i][j] = newest
+                        kept[i][j] = sent_log[newest][j]
+                    packet = kept[i][j]
+                    u, g = draw(key, last[i][j], j, rx)
+                    noise = math.sqrt(ch.noise_var) * g if ch.noise_var > 0 else 0.0
+                    value = packet[0] + noise
+                    d2 = (pos[i][0] - pos[j][0]) ** 2 + (pos[i][1] - pos[j][1]) ** 2
+                    lost = _lost(ch, u, d2, R, bad, i, j)
                     used, usable = _receive(
-                        rc, links[i][j], arrived, value, noise, ch.noise_var, tick
+                        rc, links[i][j], fresh and not lost, value, noise, ch.noise_var, tick
                     )
-                    inbox[i].append((j, list(pos[j]), used, usable, list(z[j]), list(w[j])))
+                    z_j, w_j, p_j = list(packet[1:3]), list(packet[3:5]), list(packet[5:7])
+                    inbox[i].append((j, p_j, used, usable, z_j, w_j))
         new = []
         for i in range(n):
             lam = (e.k3 / e.k2) * (1.0 - z[i][1])
