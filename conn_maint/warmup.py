@@ -37,12 +37,13 @@ def warm_up_robot(cfg) -> None:
         np.zeros((1, 2)),
     )
     inbox = law.Inbox(
-        np.ones((1, 2)),
-        np.zeros((1, 2)),
-        np.zeros((1, 2)),
-        np.zeros((1, 2)),
-        np.zeros(1),
-        np.ones(1, np.bool_),
+        p=np.ones((1, 2)),
+        z=np.zeros((1, 2)),
+        w=np.zeros((1, 2)),
+        off=np.zeros((1, 2)),
+        nu_sent=np.zeros(1),
+        nu=np.zeros(1),
+        usable=np.ones(1, np.bool_),
     )
     out = law.row_law(prm, row, inbox, np.ones((1, 2)))
     law.euler_step(0, row.p, row.nu, row.z, row.w, row.uf, out[None], cfg.dt)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from conn_maint.core import channel
+from conn_maint.core import channel, config
 from conn_maint.sim import reference
 
 # Random123 kat_vectors, philox4x32 10: counter, key -> output
@@ -72,23 +72,24 @@ def test_noise_mean_and_variance_within_bounds():
 
 
 def deliver(scope_link, nu, p_fail, eta, step=10, seed=1):
-    key = tuple(np.uint64(x) for x in channel.run_key(seed))
+    cfg = config.load(None, {"channel.scope": "link" if scope_link else "sender"})
+    chp = channel.ChannelParams.from_config(cfg)
     n = len(nu)
-    arrived, value, noise = np.zeros((n, n), bool), np.zeros((n, n)), np.zeros((n, n))
+    packets = np.zeros((n, channel.PACKET))
+    packets[:, channel.NU] = nu
     a = np.ones((n, n)) - np.eye(n)
-    channel.deliver(
-        *key,
+    d = channel.deliver(
+        chp,
+        channel.run_key(seed),
         step,
-        np.asarray(nu, float),
-        a,
-        scope_link,
+        1,
         p_fail,
         np.sqrt(eta),
-        arrived,
-        value,
-        noise,
+        packets,
+        a,
+        channel.radio_state(n, chp),
     )
-    return arrived, value, noise
+    return d.arrived, d.value, d.noise
 
 
 def test_sender_scope_every_receiver_sees_the_same_value_link_scope_does_not():

@@ -35,6 +35,7 @@ def rates(a, nu, z, w, prm=GAINS, a_nu=None):
             zeros,
             z,
             w,
+            nu,
             zeros,
             nb_a,
             nb_nu,

@@ -129,6 +129,7 @@ def repulsion(prm, p, obstacles):
             np.zeros((0, 2)),
             np.zeros((0, 2)),
             np.zeros(0),
+            np.zeros(0),
             np.zeros(0, bool),
         ),
         np.asarray(obstacles, float),
@@ -191,7 +192,7 @@ def test_a_robot_nodes_call_equals_the_team_call(seed, n, lowpass):
             uf[i : i + 1].copy(),
             off[i : i + 1].copy(),
         )
-        inbox = law.Inbox(p[nb], z[nb], w[nb], off[nb], recv[i, nb], usable[i, nb])
+        inbox = law.Inbox(p[nb], z[nb], w[nb], off[nb], nu[nb], recv[i, nb], usable[i, nb])
         np.testing.assert_array_equal(law.row_law(prm, row, inbox, obstacles), full[i])
 
 
@@ -221,9 +222,21 @@ def test_the_batch_kernels_rows_equal_the_robot_nodes_call(seed, n, policy):
     nu, z, w = law.initial_state(cfg, nu0)
     a = graph.weights(p, cfg.radio.range, cfg.sigma2)
     rp = receivers.ReceiverParams.from_config(cfg)
-    key = tuple(np.uint64(x) for x in channel.run_key(int(res.seeds[0])))
-    arrived, value, noise = np.zeros((n, n), bool), np.zeros((n, n)), np.zeros((n, n))
-    channel.deliver(*key, 0, nu, a, False, 0.3, math.sqrt(0.2), arrived, value, noise)
+    chp = channel.ChannelParams.from_config(cfg)
+    packets = np.zeros((n, channel.PACKET))
+    channel.fill_packets(nu, z, w, p, packets)
+    d = channel.deliver(
+        chp,
+        channel.run_key(int(res.seeds[0])),
+        0,
+        1,
+        0.3,
+        math.sqrt(0.2),
+        packets,
+        a,
+        channel.radio_state(n, chp),
+    )
+    arrived, value, noise = d.arrived, d.value, d.noise
     for i in range(n):
         nb = np.nonzero(a[i])[0]
         links = np.zeros((1, n, receivers.STATE_WIDTH))
@@ -237,6 +250,7 @@ def test_the_batch_kernels_rows_equal_the_robot_nodes_call(seed, n, policy):
             z[nb],
             w[nb],
             sc.offsets[nb],
+            nu[nb],
             np.array([u for u, _ in used]),
             np.array([ok for _, ok in used], bool),
         )

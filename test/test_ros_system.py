@@ -105,12 +105,27 @@ EQUALITY_CASES = {
     "undisturbed": {},
     "p_fail=0.3,eta=0.5": {"channel.p_fail": 0.3, "channel.noise_var": 0.5},
     # the radio models and policies the relay and the robots split between them
-    "burst,hold": {"channel.loss": "burst", "channel.p_fail": 0.3, "receiver.policy": "hold",
-                   "channel.noise_var": 0.2},
-    "delay,lqe,link": {"channel.delay": 3, "channel.delay_mode": "uniform", "channel.scope": "link",
-                       "channel.p_fail": 0.2, "channel.noise_var": 0.2, "receiver.policy": "lqe"},
-    "distance,drop": {"channel.loss": "distance", "channel.p_fail": 0.1, "channel.loss_mid": 0.5,
-                      "receiver.policy": "drop", "channel.noise_var": 0.1},
+    "burst,hold": {
+        "channel.loss": "burst",
+        "channel.p_fail": 0.3,
+        "receiver.policy": "hold",
+        "channel.noise_var": 0.2,
+    },
+    "delay,lqe,link": {
+        "channel.delay": 3,
+        "channel.delay_mode": "uniform",
+        "channel.scope": "link",
+        "channel.p_fail": 0.2,
+        "channel.noise_var": 0.2,
+        "receiver.policy": "lqe",
+    },
+    "distance,drop": {
+        "channel.loss": "distance",
+        "channel.p_fail": 0.1,
+        "channel.loss_mid": 0.5,
+        "receiver.policy": "drop",
+        "channel.noise_var": 0.1,
+    },
 }
 
 

@@ -42,17 +42,47 @@ CASES = [
         "channel.p_fail": 0.2,
     },
     # radios beyond the coin flip: loss rising with distance, bursts, delays (fixed and random)
-    {"channel.loss": "distance", "channel.p_fail": 0.1, "channel.loss_mid": 0.5,
-     "channel.noise_var": 0.2, "formation.radius": 9.0},
-    {"channel.loss": "burst", "channel.p_fail": 0.3, "channel.burst_length": 8.0,
-     "receiver.policy": "hold"},
-    {"channel.loss": "burst", "channel.p_fail": 0.4, "channel.scope": "link",
-     "channel.burst_length": 3.0},
+    {
+        "channel.loss": "distance",
+        "channel.p_fail": 0.1,
+        "channel.loss_mid": 0.5,
+        "channel.noise_var": 0.2,
+        "formation.radius": 9.0,
+    },
+    {
+        "channel.loss": "burst",
+        "channel.p_fail": 0.3,
+        "channel.burst_length": 8.0,
+        "receiver.policy": "hold",
+    },
+    {
+        "channel.loss": "burst",
+        "channel.p_fail": 0.4,
+        "channel.scope": "link",
+        "channel.burst_length": 3.0,
+    },
     {"channel.delay": 3, "channel.p_fail": 0.2, "channel.noise_var": 0.1},
-    {"channel.delay": 4, "channel.delay_mode": "uniform", "channel.scope": "link",
-     "channel.p_fail": 0.3, "receiver.policy": "lqe"},
-    {"channel.delay": 2, "channel.delay_mode": "uniform", "radio.period": 0.003,
-     "channel.noise_var": 0.3},
+    {
+        "channel.delay": 4,
+        "channel.delay_mode": "uniform",
+        "channel.scope": "link",
+        "channel.p_fail": 0.3,
+        "receiver.policy": "lqe",
+    },
+    {
+        "channel.delay": 2,
+        "channel.delay_mode": "uniform",
+        "radio.period": 0.003,
+        "channel.noise_var": 0.3,
+    },
+    # the paper's block diagram: the estimator exchanges clean nu, only u^c's gradient gets nu'
+    {"receiver.estimator_input": "clean", "channel.p_fail": 0.4, "channel.noise_var": 0.5},
+    {
+        "receiver.estimator_input": "clean",
+        "channel.delay": 2,
+        "receiver.policy": "drop",
+        "channel.p_fail": 0.3,
+    },
     # a radio that ticks every 7 steps: neighbours' values held in between
     {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
     {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},
@@ -138,6 +168,7 @@ def test_summary_fields_and_wilson_interval():
         "formation_error_final",
         "hf_power_ratio",
         "estimate_spread_mean",
+        "negative_before_split",
     }
     assert s["p_disconnect"]["runs"] == 3 and s["p_disconnect"]["diverged"] == 0
     lo, hi = metrics.wilson_interval(0, 3)

@@ -269,6 +269,7 @@ class Delivery(NamedTuple):
     arrived: np.ndarray  # (N, N) bool: a new packet came this tick and its nu was not lost
     seq: np.ndarray  # (N, N) send step of the packet held
     value: np.ndarray  # (N, N) its nu as received (noise included)
+    noise: np.ndarray  # (N, N) that packet's noise
     held: np.ndarray  # (N, N, PACKET) the packet held
 
 
@@ -306,7 +307,7 @@ def deliver(
         value,
         noise,
     )
-    return Delivery(listed, arrived, seq, value, state[3])
+    return Delivery(listed, arrived, seq, value, noise, state[3])
 
 
 @jit

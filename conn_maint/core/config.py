@@ -144,6 +144,12 @@ class ReceiverConfig:
         1.0,
         "upsilon*, the value assumed for a lost nu (policy paper; hold before anything arrived)",
     )
+    estimator_input: str = _f(
+        "received",
+        "what the estimator's exchange of nu uses: received = the values the policy made (ours); "
+        "clean = the values as sent (the paper's block diagram corrupts only u^c's gradient)",
+        choices=("received", "clean"),
+    )
     lqe_model: str = _f(
         "random_walk",
         "process model of a neighbour's nu (policy lqe)",

@@ -73,6 +73,7 @@ class LawParams(NamedTuple):
     obstacle_gain: float
     alpha: float  # low-pass coefficient 1 - exp(-b dt); 1.0 for ideal agents (no filter)
     dt: float
+    clean_estimator: float  # 1.0: the estimator exchanges clean nu (the paper's block diagram)
 
     @classmethod
     def from_config(cls, cfg) -> LawParams:
@@ -103,6 +104,7 @@ class LawParams(NamedTuple):
             cfg.obstacles.gain,
             alpha,
             cfg.dt,
+            1.0 if cfg.receiver.estimator_input == "clean" else 0.0,
         )
 
     @property
@@ -238,6 +240,7 @@ def robot_law(
     src_p,
     src_z,
     src_w,
+    src_nu,
     src_off,
     nb_a,
     nb_nu,
@@ -250,8 +253,8 @@ def robot_law(
     """Rates and commands of robot i: fills ``out[i]`` (slots LAM .. V_Y, OUT_LEN of them).
 
     Own state, row i: p, z, w, uf (filter state), off (formation target) ``(., 2)``, nu ``(.,)``.
-    Neighbours, slots q < nbrs[i]: the position, z and w of neighbour q are row src[i, q] of src_p,
-    src_z, src_w ``(., 2)`` (as held since the radio delivered them) and its formation target row
+    Neighbours, slots q < nbrs[i]: the position, z, w and clean nu of neighbour q are row src[i, q]
+    of src_p, src_z, src_w ``(., 2)``, src_nu ``(.,)`` (as held since the radio delivered them) and its formation target row
     sender[i, q] of src_off; its weight is nb_a[i, q] (``neighbour_weight``), its nu as the
     receiver's policy made it nb_nu[i, q], usable nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]],
     any superset of those within the sensing radius in ascending order (the others add exact
@@ -272,7 +275,10 @@ def robot_law(
         o = sender[i, q]
         a_nu = a if nb_use[i, q] else 0.0
         dnu = nu_i - nb_nu[i, q]
-        lap_nu += a_nu * dnu
+        if prm.clean_estimator > 0.0:  # the estimator on clean values, every link in range
+            lap_nu += a * (nu_i - src_nu[j])
+        else:
+            lap_nu += a_nu * dnu
         lap_z1 += a * (z1 - src_z[j, 0])
         lap_z2 += a * (z2 - src_z[j, 1])
         lap_w1 += a * (w[i, 0] - src_w[j, 0])
@@ -373,6 +379,7 @@ class Inbox(NamedTuple):
     z: np.ndarray  # (m, 2)
     w: np.ndarray  # (m, 2)
     off: np.ndarray  # (m, 2) formation targets
+    nu_sent: np.ndarray  # (m,) nu as sent (the paper's block diagram gives the estimator these)
     nu: np.ndarray  # (m,) nu' as used
     usable: np.ndarray  # (m,) bool
 
@@ -404,6 +411,7 @@ def row_law(prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray) -> np
         inbox.p,
         inbox.z,
         inbox.w,
+        np.ascontiguousarray(inbox.nu_sent, dtype=float),
         inbox.off,
         nb_a,
         np.asarray(inbox.nu, float).reshape(1, -1),
@@ -457,6 +465,7 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
             p,
             z,
             w,
+            nu,
             off,
             nb_a,
             nb_nu,

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 CONNECTED_TOL = 1e-9  # lambda2 above this counts as connected
+NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if one was < 0 this long before
 HF_CUTOFF_HZ = 10.0  # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's 10 Hz mark
 
 

@@ -85,8 +85,17 @@ def from_series(cfg, s: dict) -> dict:
         [i not in failures or failures[i].left_graph_at_step >= len(t) for i in range(cfg.robots)]
     )
     never_failed = np.array([i not in failures for i in range(cfg.robots)])
+    split_at = float(t[bad[0]]) if len(bad) else None
+    negative = np.nanmin(s["estimates"], axis=1) < 0.0
+    before = split_at is not None and bool(
+        np.any(
+            negative & (t <= split_at + 1e-12) & (t >= split_at - metrics.NEGATIVE_WINDOW - 1e-12)
+        )
+    )
     run = dict(
         seed=cfg.seed,
+        diverged=False,
+        t_diverged=None,
         connected=len(bad) == 0,
         min_lambda2=float(l2.min()),
         t_disconnect=float(t[bad[0]]) if len(bad) else None,
@@ -103,6 +112,7 @@ def from_series(cfg, s: dict) -> dict:
         estimate_spread_mean=float(np.mean(np.nanstd(s["estimates"][:-1], axis=1)))
         if len(t) > 1
         else None,
+        negative_before_split=before,
     )
     k = int(not run["connected"])
     lo, hi = metrics.wilson_interval(k, 1)
@@ -116,7 +126,7 @@ def from_series(cfg, s: dict) -> dict:
     }
     return dict(
         runs=[run],
-        p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1),
+        p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1, diverged=0),
         steps_recorded=int(len(l2)),
         steps_expected=cfg.steps + 1,
         sample_interval_s=step,

@@ -37,7 +37,7 @@ from ..errors import ConnMaintError
 from ..recording import cdr
 
 PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2")
-INBOX_FIELDS = ("seq", "arrived", "nu", "z1", "z2", "w1", "w2", "x", "y")
+INBOX_FIELDS = ("seq", "arrived", "nu", "nu_sent", "z1", "z2", "w1", "w2", "x", "y")
 INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
 FRAME = "map"
 

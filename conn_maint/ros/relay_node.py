@@ -162,7 +162,7 @@ class RelayNode(LockstepNode):
                     r.seq[i, nb],
                     r.arrived[i, nb],
                     np.where(r.arrived[i, nb], r.value[i, nb], 0.0),
-                    r.held[i, nb, channel.Z1 :],
+                    r.held[i, nb, channel.NU :],
                 ]
             )
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))

@@ -195,6 +195,7 @@ class RobotNode(LockstepNode):
             p=np.ascontiguousarray(rows[:, [f["x"], f["y"]]]),
             z=np.ascontiguousarray(rows[:, [f["z1"], f["z2"]]]),
             w=np.ascontiguousarray(rows[:, [f["w1"], f["w2"]]]),
+            nu_sent=np.ascontiguousarray(rows[:, f["nu_sent"]]),
             off=np.ascontiguousarray(self.offsets[senders]),
             nu=nu,
             usable=usable,

@@ -93,6 +93,7 @@ def run_summary(res: BatchResult, i: int) -> dict:
     out["connected"] = None if diverged else bool(res.connected[i])
     for name in METRIC_FIELDS:
         out[name] = None if diverged else metrics.finite_or_none(getattr(res, name)[i])
+    out["negative_before_split"] = None if diverged else bool(res.negative_before_split[i])
     return out
 
 

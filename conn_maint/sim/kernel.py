@@ -25,10 +25,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core import channel, law, receivers, spectrum
+from ..core import channel, law, metrics, receivers, spectrum
 from ..core.jit import jit, parallel_jit, prange
 
-NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if one was < 0 this long before
+NEGATIVE_WINDOW = metrics.NEGATIVE_WINDOW
 
 
 class Team(NamedTuple):
@@ -141,6 +141,7 @@ def _advance_run(
     src_p = p if direct else flat[:, channel.X : channel.Y + 1]
     src_z = z if direct else flat[:, channel.Z1 : channel.Z2 + 1]
     src_w = w if direct else flat[:, channel.W1 : channel.W2 + 1]
+    src_nu = nu if direct else flat[:, channel.NU]
     radio_run = (
         radio.key0[r],
         radio.key1[r],
@@ -217,6 +218,7 @@ def _advance_run(
                 src_p,
                 src_z,
                 src_w,
+                src_nu,
                 off,
                 nb_a,
                 nb_nu,

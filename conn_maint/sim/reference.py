@@ -237,7 +237,7 @@ def simulate(cfg, seed):
                         rc, links[i][j], fresh and not lost, value, noise, ch.noise_var, tick
                     )
                     z_j, w_j, p_j = list(packet[1:3]), list(packet[3:5]), list(packet[5:7])
-                    inbox[i].append((j, p_j, used, usable, z_j, w_j))
+                    inbox[i].append((j, p_j, used, usable, z_j, w_j, packet[0]))
         new = []
         for i in range(n):
             lam = (e.k3 / e.k2) * (1.0 - z[i][1])
@@ -248,14 +248,17 @@ def simulate(cfg, seed):
             uform = [0.0, 0.0]
             lam_hat = max(lam, c.bias_k * c.epsilon)
             gbias = _csch2(lam_hat - c.epsilon)
-            for j, pj, nu_j, usable, zj, wj in inbox[i]:
+            for j, pj, nu_j, usable, zj, wj, nu_clean in inbox[i]:
                 a = _weight(pos[i], pj, R, s2)
                 if a == 0.0:
                     continue
                 dx, dy = pos[i][0] - pj[0], pos[i][1] - pj[1]
                 a_nu = a if usable else 0.0
                 dnu = nu[i] - nu_j
-                lap_nu += a_nu * dnu
+                if rc.estimator_input == "clean":  # the paper's block diagram: only f gets nu'
+                    lap_nu += a * (nu[i] - nu_clean)
+                else:
+                    lap_nu += a_nu * dnu
                 for q in range(2):
                     lap_z[q] += a * (z[i][q] - zj[q])
                     lap_w[q] += a * (w[i][q] - wj[q])

@@ -75,7 +75,7 @@ PUBLISHED = [
     Target("eta0.5", "uc_late", 50.4, "local maximum of u^c near 4.98 s", "log"),
 ]
 TIME_SCALE = 0.25  # [s] a time off by this much weighs as a value off by 100 %
-SPLIT_PENALTY = 20.0  # per unit of P(disconnect): the paper's runs stayed connected
+SPLIT_PENALTY = 50.0  # per unit of P(disconnect): the paper's runs stayed connected
 
 
 @dataclass(frozen=True)
@@ -118,15 +118,29 @@ SPACE = [
         False,
         "migration speed: entering at ~1.05 s, leaving ~3.6..3.9 s",
     ),
+    Param(
+        "obstacles.x_min",
+        4.0,
+        20.0,
+        False,
+        "where the obstacle field starts (the team starts at x = 0)",
+    ),
+    Param("region_width", 15.0, 35.0, False, "length of the obstacle field along the migration"),
     Param("obstacles.gain", 1.0, 50.0, True, "peak repulsion of one obstacle"),
     Param("obstacles.sensing_radius", 0.5, 4.0, False, "avoidance radius"),
 ]
 
 
+DERIVED = ("k3_over_k2", "region_width")  # searched, but written as estimator.k3, obstacles.x_max
+
+
 def candidate_config(base: config.Config, params: dict) -> config.Config:
-    """The preset with a candidate's values (k3 from its ratio to k2)."""
-    sets = {k: v for k, v in params.items() if k != "k3_over_k2"}
+    """The preset with a candidate's values (k3 from its ratio to k2, the field's end from its start
+    and length)."""
+    sets = {k: v for k, v in params.items() if k not in DERIVED}
     sets["estimator.k3"] = params["k3_over_k2"] * params["estimator.k2"]
+    if "region_width" in params:
+        sets["obstacles.x_max"] = params["obstacles.x_min"] + params["region_width"]
     return base.replace(**sets)
 
 
@@ -329,7 +343,7 @@ def write_config(path: str | Path, base_text: str, params: dict, header: str) ->
     data = yaml.safe_load(base_text) or {}
     cfg = candidate_config(config.from_dict(data).validate(), params)
     flat = config.flatten(cfg)
-    keys = [p.key for p in SPACE if p.key != "k3_over_k2"] + ["estimator.k3"]
+    keys = [p.key for p in SPACE if p.key not in DERIVED] + ["estimator.k3", "obstacles.x_max"]
     for key in keys:
         group, name = key.split(".")
         data.setdefault(group, {})[name] = round(float(flat[key]), 6)

@@ -40,7 +40,9 @@ METRICS = (
     "formation_error_final",
     "hf_power_ratio",
     "estimate_spread_mean",
+    "negative_before_split",
 )
+BOOLEAN = ("connected", "negative_before_split")  # True, False, or empty for a diverged run
 
 
 class ResultsError(ConnMaintError):
@@ -197,10 +199,11 @@ def _check_row(path, line: int, row: dict) -> None:
             raise ValueError("config_hash")
         if row["diverged"] not in ("True", "False"):
             raise ValueError("diverged")
-        if row["connected"] not in ("True", "False", ""):
-            raise ValueError("connected")
-        for m in METRICS[2:]:
-            if row[m] != "":
+        for m in BOOLEAN:
+            if row[m] not in ("True", "False", ""):
+                raise ValueError(m)
+        for m in METRICS:
+            if m not in BOOLEAN and m != "diverged" and row[m] != "":
                 float(row[m])
     except ValueError as exc:
         raise ResultsError(f"{path}: line {line} does not parse ({exc})") from None
