@@ -75,6 +75,7 @@ CASES = [
         "radio.period": 0.003,
         "channel.noise_var": 0.3,
     },
+    {"control.lowpass_discretisation": "euler", "channel.p_fail": 0.2},
     # the paper's block diagram: the estimator exchanges clean nu, only u^c's gradient gets nu'
     {"receiver.estimator_input": "clean", "channel.p_fail": 0.4, "channel.noise_var": 0.5},
     {

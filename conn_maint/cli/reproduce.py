@@ -18,7 +18,12 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--quick", action="store_true", help="a reduced study (few seeds, a small grid): minutes"
     )
-    parser.add_argument("--workers", type=common.positive_int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--workers",
+        type=common.positive_int,
+        default=1,
+        help="sweep processes (1: this process, the kernel on every core)",
+    )
 
 
 def main(args) -> int:

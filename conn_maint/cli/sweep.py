@@ -3,7 +3,6 @@ run."""
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 
@@ -36,8 +35,8 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--workers",
         type=common.positive_int,
-        default=os.cpu_count() or 1,
-        help="local worker processes",
+        default=1,
+        help="local worker processes (1: this process, the kernel's threads on every core)",
     )
     parser.add_argument("--executor", choices=["local", "dask"], default="local")
     parser.add_argument(

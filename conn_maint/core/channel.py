@@ -116,8 +116,8 @@ class ChannelParams(NamedTuple):
 
 def radio_state(n: int, chp: ChannelParams, runs: tuple = ()) -> tuple[np.ndarray, ...]:
     """Empty (ring, last, bad, held) for a team of n (with leading ``runs`` axes): the packets sent
-    in the last delay_max + 1 ticks, the send tick of the packet last delivered per link (-1: none),
-    the burst state per link, and the packet last delivered per link."""
+    in the last delay_max + 1 ticks, the send tick of the packet last delivered per link (-1:
+    none), the burst state per link, and the packet last delivered per link."""
     d = chp.delay_max + 1
     return (
         np.zeros(runs + (d, n, PACKET)),

@@ -220,6 +220,12 @@ class ControlConfig:
     lowpass_bandwidth: float = _f(
         10.0, "corner b of the first-order low-pass filter", lo=0.0, lo_open=True, unit="rad/s"
     )
+    lowpass_discretisation: str = _f(
+        "zoh",
+        "how the filter is stepped: zoh = exact zero-order hold, 1 - e^(-b dt) (ours); euler = "
+        "forward Euler, b dt (the paper does not say)",
+        choices=("zoh", "euler"),
+    )
     kappa: float = _f(10.0, "gain of the connectivity potential coth(lambda2 - epsilon)", lo=0.0)
     epsilon: float = _f(0.2, "connectivity threshold epsilon", lo=0.0, lo_open=True)
     gain_cap: float = _f(

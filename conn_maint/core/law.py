@@ -78,7 +78,8 @@ class LawParams(NamedTuple):
     @classmethod
     def from_config(cls, cfg) -> LawParams:
         c, e = cfg.control, cfg.estimator
-        alpha = lowpass_coefficient(c.lowpass_bandwidth, cfg.dt) if c.lowpass else 1.0
+        alpha = lowpass_coefficient(c.lowpass_bandwidth, cfg.dt, c.lowpass_discretisation)
+        alpha = alpha if c.lowpass else 1.0
         x_cap = math.asinh(1.0 / math.sqrt(c.gain_cap))
         return cls(
             e.k1,
@@ -114,10 +115,10 @@ class LawParams(NamedTuple):
         return self.uc_max + self.u_max
 
 
-def lowpass_coefficient(bandwidth: float, dt: float) -> float:
-    """Exact zero-order-hold discretisation of H(s) = b/(s+b): u_f <- u_f + (1 - e^(-b dt))(u -
-    u_f)."""
-    return 1.0 - math.exp(-bandwidth * dt)
+def lowpass_coefficient(bandwidth: float, dt: float, method: str = "zoh") -> float:
+    """The step of H(s) = b/(s+b) as u_f <- u_f + alpha (u - u_f): alpha = 1 - e^(-b dt), the exact
+    zero-order-hold discretisation ("zoh"), or b dt, forward Euler ("euler")."""
+    return bandwidth * dt if method == "euler" else 1.0 - math.exp(-bandwidth * dt)
 
 
 @inline_jit
@@ -254,12 +255,13 @@ def robot_law(
 
     Own state, row i: p, z, w, uf (filter state), off (formation target) ``(., 2)``, nu ``(.,)``.
     Neighbours, slots q < nbrs[i]: the position, z, w and clean nu of neighbour q are row src[i, q]
-    of src_p, src_z, src_w ``(., 2)``, src_nu ``(.,)`` (as held since the radio delivered them) and its formation target row
-    sender[i, q] of src_off; its weight is nb_a[i, q] (``neighbour_weight``), its nu as the
-    receiver's policy made it nb_nu[i, q], usable nb_use[i, q]. Obstacles: obst[cand[i, :n_cand[i]]],
-    any superset of those within the sensing radius in ascending order (the others add exact
-    zeros). Rows are indexed rather than sliced, so no array view is made per call: the batch
-    kernel passes a whole run, a robot node its own row as row 0 and its inbox as the source rows.
+    of src_p, src_z, src_w ``(., 2)``, src_nu ``(.,)`` (as held since the radio delivered them) and
+    its formation target row sender[i, q] of src_off; its weight is nb_a[i, q]
+    (``neighbour_weight``), its nu as the receiver's policy made it nb_nu[i, q], usable nb_use[i,
+    q]. Obstacles: obst[cand[i, :n_cand[i]]], any superset of those within the sensing radius in
+    ascending order (the others add exact zeros). Rows are indexed rather than sliced, so no array
+    view is made per call: the batch kernel passes a whole run, a robot node its own row as row 0
+    and its inbox as the source rows.
     """
     px, py = p[i, 0], p[i, 1]
     nu_i, z1, z2 = nu[i], z[i, 0], z[i, 1]

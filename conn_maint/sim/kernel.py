@@ -133,8 +133,8 @@ def _advance_run(
     nbrs, sender, src = links.count[r], links.sender[r], links.src[r]
     nb_nu, nb_use, link_state = links.nu[r], links.usable[r], links.state[r]
     n = nu.shape[0]
-    # the neighbours' positions, z and w: the team's own where a packet is used the step it is sent,
-    # else the per-link packets the radio holds (rows i * N + j)
+    # the neighbours' positions, z and w: the team's own where a packet is used the step it is
+    # sent, else the per-link packets the radio holds (rows i * N + j)
     direct = radio.period == 1 and chp.delay_max == 0
     held = radio.held[r]
     flat = held.reshape(n * n, channel.PACKET)

@@ -184,7 +184,12 @@ def simulate(cfg, seed):
     e, c, ch, rc, ob = cfg.estimator, cfg.control, cfg.channel, cfg.receiver, cfg.obstacles
     period = max(1, round(cfg.radio.period / dt)) if cfg.radio.period > 0 else 1
     tick = period * dt
-    alpha = 1.0 - math.exp(-c.lowpass_bandwidth * dt) if c.lowpass else 1.0
+    if not c.lowpass:
+        alpha = 1.0
+    elif c.lowpass_discretisation == "euler":
+        alpha = c.lowpass_bandwidth * dt
+    else:
+        alpha = 1.0 - math.exp(-c.lowpass_bandwidth * dt)
     key = channel_key(seed)
     pos = [list(map(float, p)) for p in sc.positions]
     off = [list(map(float, o)) for o in sc.offsets]

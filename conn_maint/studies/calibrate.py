@@ -135,8 +135,8 @@ DERIVED = ("k3_over_k2", "region_width")  # searched, but written as estimator.k
 
 
 def candidate_config(base: config.Config, params: dict) -> config.Config:
-    """The preset with a candidate's values (k3 from its ratio to k2, the field's end from its start
-    and length)."""
+    """The preset with a candidate's values (k3 from its ratio to k2, the field's end from its
+    start and length)."""
     sets = {k: v for k, v in params.items() if k not in DERIVED}
     sets["estimator.k3"] = params["k3_over_k2"] * params["estimator.k2"]
     if "region_width" in params:
@@ -413,14 +413,52 @@ def report(
     return "\n".join(lines)
 
 
+# Why a published number resists the fit: analysis of this study's evaluations (the residuals
+# themselves are computed; these sentences explain them and are kept beside the code they
+# describe).
+REASONS = {
+    "uc_early": "the paper's u^c peaks need an estimate a hair above epsilon under the uncapped "
+    "csch^2; in our evaluations that regime also splits teams (the first round of this study, "
+    "with "
+    "a split penalty of 20, reached peaks of 1e5 only in runs that split), and a split costs more "
+    "than a missed peak because the paper's runs stayed connected",
+    "est_peak": (
+        "the estimates' first peak is bounded by k3/k2 and set by how fast z2 falls from its "
+        "common start; fits that bring it down to 14.9 lose the plateau and the final estimate"
+    ),
+    "t_enter": (
+        "one obstacle field and one migration speed serve both runs, whose crossings (1.07 to "
+        "3.91 s and 1.04 to 3.63 s) differ; the fit trades the entering time against the leaving "
+        "times"
+    ),
+    "l2_min": (
+        "a valley as deep as 0.91 needs the obstacles to pull the team apart, and the gains that "
+        "deepen it split teams under the uncapped law"
+    ),
+    "est_final_min": (
+        "the spread of the final estimates under noise is set by the estimator gains, "
+        "which the undisturbed numbers pin down"
+    ),
+}
+REASONS.update(dict.fromkeys(("uc_max", "uc_obstacles", "uc_late"), REASONS["uc_early"]))
+REASONS.update(
+    est_max=REASONS["est_peak"],
+    est_final_max=REASONS["est_final_min"],
+    t_leave=REASONS["t_enter"],
+    t_min=REASONS["l2_min"],
+)
+
+
 def mismatch_notes(rows) -> list[str]:
-    """One line per published number the fit misses by more than a tolerance, computed."""
+    """One line per published number the fit misses by more than half its scale, with the reason
+    (REASONS) where one is known."""
     notes = []
     for tg, paper, med, _, _, res in rows:
         if abs(res) > 0.5:
+            why = REASONS.get(tg.name)
             notes.append(
                 f"- {tg.scenario}, {tg.what}: paper {paper:g}, ours {med:.3g} (residual "
-                f"{res:+.2f})."
+                f"{res:+.2f})" + (f": {why}." if why else ".")
             )
     return notes or ["- every published number is matched within half of its scale."]
 

@@ -146,6 +146,10 @@ def execute(
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         return
+    if workers == 1:  # in this process: no pool to start, the kernel uses every core
+        for group, (cfgs, seeds) in zip(work, payload, strict=True):
+            yield group, run_task(cfgs, seeds)
+        return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures import as_completed as finished
