@@ -4,7 +4,7 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup run sim test reliability colcon-check bench bench-memory clean
+.PHONY: setup run sim test lint reliability colcon-check bench bench-memory clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ run: $(STAMP)
 sim: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/conn-maint sim --scenario config/default.yaml --out $(OUT)/sim.mcap --summary-out $(OUT)/sim_summary.json
+
+# The style gate: ruff lint and format check (ruff.toml; also test/test_style.py).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q test
