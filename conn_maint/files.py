@@ -41,6 +41,21 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
+_CREATE_MODE = 0o666
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux shows it (setting and restoring
+    it would race other threads' file creation)."""
+    with contextlib.suppress(OSError, ValueError), open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def commit(tmp: str | Path, final: str | Path) -> None:
     """Rename a finished file into place (atomic within one file system) and sync the directory."""
     os.replace(tmp, final)
@@ -54,6 +69,8 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     final = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent or ".")
     try:
+        # mkstemp makes the file private (0600); a result file gets the mode open() would give it
+        os.fchmod(fd, _CREATE_MODE & ~_umask())
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
             fh.flush()

@@ -254,9 +254,9 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(tmp_path):
             "--grid",
             "channel.p_fail=0,0.1,0.2,0.3",
             "--seeds",
-            "40",
+            "100",
             "--duration",
-            "1",
+            "60",  # minutes of work: it still holds the lock when the second sweep starts
             "--out",
             str(out),
             "--workers",

@@ -9,6 +9,17 @@ import numpy as np
 CONNECTED_TOL = 1e-9  # lambda2 above this counts as connected
 NEGATIVE_WINDOW = 0.5  # [s] a split "follows a negative estimate" if one was < 0 this long before
 HF_CUTOFF_HZ = 10.0  # the paper's actuator bandwidth, 10 rad/s ~ its spectrum's 10 Hz mark
+# The per-run figures every summary and results file carries (besides seed, diverged, connected
+# and negative_before_split); None in each for a diverged run.
+METRIC_FIELDS = (
+    "min_lambda2",
+    "t_disconnect",
+    "lambda2_final",
+    "estimate_final",
+    "formation_error_final",
+    "hf_power_ratio",
+    "estimate_spread_mean",
+)
 
 
 def finite_or_none(x) -> float | None:

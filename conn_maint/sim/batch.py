@@ -71,15 +71,7 @@ class BatchResult:
         return dict(runs=runs, p_disconnect=metrics.p_disconnect(runs))
 
 
-METRIC_FIELDS = (
-    "min_lambda2",
-    "t_disconnect",
-    "lambda2_final",
-    "estimate_final",
-    "formation_error_final",
-    "hf_power_ratio",
-    "estimate_spread_mean",
-)
+METRIC_FIELDS = metrics.METRIC_FIELDS
 
 
 def run_summary(res: BatchResult, i: int) -> dict:

@@ -30,18 +30,7 @@ from .. import files
 from ..core import metrics
 from ..errors import ConnMaintError
 
-METRICS = (
-    "diverged",
-    "connected",
-    "min_lambda2",
-    "t_disconnect",
-    "lambda2_final",
-    "estimate_final",
-    "formation_error_final",
-    "hf_power_ratio",
-    "estimate_spread_mean",
-    "negative_before_split",
-)
+METRICS = ("diverged", "connected", *metrics.METRIC_FIELDS, "negative_before_split")
 BOOLEAN = ("connected", "negative_before_split")  # True, False, or empty for a diverged run
 
 
