@@ -31,7 +31,7 @@ setup(
             "relay_node = conn_maint.ros.relay_node:main",
             "robot_node = conn_maint.ros.robot_node:main",
             "monitor_node = conn_maint.ros.monitor_node:main",
-            "supervisor = conn_maint.ros.supervisor:main",
+            "supervisor = conn_maint.cli.run:standalone_main",
         ],
     },
 )

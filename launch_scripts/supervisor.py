@@ -8,7 +8,7 @@ Same arguments as ``conn-maint run`` (this calls the same importable module).
 
 import sys
 
-from conn_maint.ros.supervisor import main
+from conn_maint.cli.run import standalone_main as main
 
 if __name__ == "__main__":
     sys.exit(main())

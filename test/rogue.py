@@ -13,7 +13,7 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -43,7 +43,7 @@ class Rogue(Node):
         }
         for i in range(n):
             for kind, typ, profile in [
-                ("cmd_vel", TwistStamped, qos.CONTROL),
+                ("path", PoseArray, qos.CONTROL),
                 ("pose", PoseStamped, qos.CONTROL),
                 ("obstacles", PoseArray, qos.CONTROL),
                 ("packet", JointState, qos.RADIO),
@@ -77,9 +77,9 @@ class Rogue(Node):
         now = messages.step_time(k, dt_ns)
         for which, stamp in zip(("stale", "future", "off_grid"), self._stamps(), strict=True):
             for i in range(n):
-                m = messages.twist(0, dt_ns, [0.1, 0.1])
+                m = messages.pose_array(0, dt_ns, [[0.1, 0.1]])
                 m.header.stamp = stamp
-                self._send(gt.robot(i, "cmd_vel"), m)
+                self._send(gt.robot(i, "path"), m)
                 m = messages.pose_stamped(0, dt_ns, [0.0, 0.0])
                 m.header.stamp = stamp
                 self._send(gt.robot(i, "pose"), m)
@@ -94,7 +94,7 @@ class Rogue(Node):
                 self._send("/clock", Clock(clock=stamp))
         for i in range(n):
             # non-finite values at the current step
-            self._send(gt.robot(i, "cmd_vel"), messages.twist(k, dt_ns, [NAN, 0.0]))
+            self._send(gt.robot(i, "path"), messages.pose_array(k, dt_ns, [[NAN, 0.0]]))
             self._send(gt.robot(i, "pose"), messages.pose_stamped(k, dt_ns, [INF, 0.0]))
             self._send(gt.robot(i, "obstacles"), messages.pose_array(k, dt_ns, [[NAN, 1.0]]))
             self._send(gt.robot(i, "u_c"), messages.vector(k, dt_ns, [NAN, 0.0]))

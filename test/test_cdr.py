@@ -25,7 +25,6 @@ def test_direct_reads_equal_deserialisation(k, frame, xy, pts):
     dt_ns = 1_000_000
     for msg, count in [
         (messages.vector(k, dt_ns, xy), 3),
-        (messages.twist(k, dt_ns, xy), 6),
         (messages.pose_stamped(k, dt_ns, xy), 7),
     ]:
         msg.header.frame_id = frame
@@ -72,3 +71,37 @@ def test_short_bytes_are_a_bad_layout():
     except cdr.BadLayout:
         return
     raise AssertionError("no BadLayout")
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(0, 7),
+    frame=frames,
+    t_ns=st.integers(0, 2**40),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_nodes_hand_written_cdr_is_what_rclpy_reads(n, frame, t_ns, seed):
+    """The hot publishers write CDR bytes themselves (cdr.encode_*); rclpy must read back the
+    message its own constructor would have built (padding bytes aside: rclpy leaves them
+    unset)."""
+    from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+
+    xy = np.random.default_rng(seed).normal(size=(n, 2)) * 1e3
+    k, dt_ns = t_ns, 1  # step k of a 1 ns grid: the stamp is t_ns
+    cases = [
+        (cdr.encode_pose_array(t_ns, frame, xy), messages.pose_array(k, dt_ns, xy), PoseArray),
+        (
+            cdr.encode_pose_stamped(t_ns, frame, [1.25, -3.5]),
+            messages.pose_stamped(k, dt_ns, [1.25, -3.5]),
+            PoseStamped,
+        ),
+        (
+            cdr.encode_vector3_stamped(t_ns, frame, [1.25, -3.5]),
+            messages.vector(k, dt_ns, [1.25, -3.5]),
+            Vector3Stamped,
+        ),
+    ]
+    for raw, built, kind in cases:
+        built.header.frame_id = frame
+        assert len(raw) == len(serialize_message(built))
+        assert deserialize_message(raw, kind) == built

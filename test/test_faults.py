@@ -137,7 +137,7 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(
         assert ser["lambda2"][step] == pytest.approx(want, abs=1e-12)
     events = [m for topic, _, m in bag.read_messages(out, topics=["/world/robot_status"])]
     assert (
-        events[-1].status[2].level == 2 and "no cmd_vel" in events[-1].status[2].message
+        events[-1].status[2].level == 2 and "no path" in events[-1].status[2].message
     )  # ERROR, recorded
     t = s["robot_failures"][0]["t"]
     reliability(

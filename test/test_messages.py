@@ -35,7 +35,8 @@ def test_packet_round_trip_and_each_rejection():
 
 
 def test_inbox_round_trip_and_each_rejection():
-    rows = np.arange(18, dtype=float).reshape(2, 9)
+    width = len(messages.INBOX_FIELDS)
+    rows = np.arange(2 * width, dtype=float).reshape(2, width)
     m = messages.inbox(4, DT_NS, [0, 2], rows, RUN)
     senders, got = messages.parse_inbox(m, 3, RUN)
     assert senders.tolist() == [0, 2] and np.array_equal(got, rows)
@@ -69,7 +70,7 @@ def test_step_checks():
     nan = serialize_message(messages.pose_array(3, DT_NS, [[0.0, math.nan]]))
     assert reason(messages.raw_points, nan, DT_NS) == "non_finite"
     k, v = messages.raw_stamped_xy(
-        serialize_message(messages.twist(9, DT_NS, [1.5, -2.0])), 6, DT_NS
+        serialize_message(messages.pose_stamped(9, DT_NS, [1.5, -2.0])), 7, DT_NS
     )
     assert k == 9 and v.tolist() == [1.5, -2.0]
     assert reason(messages.finite_xy, 0.0, math.nan) == "non_finite"
@@ -83,7 +84,7 @@ def test_health_messages_round_trip_and_are_bound_to_their_run():
     assert health.counters_of(d, None)[0] == "relay"  # as read back from a recording
     with pytest.raises(health.BadHealth):
         health.counters_of(d, "run-other")
-    failed = {1: health.Failure(1, 290, "no cmd_vel")}
+    failed = {1: health.Failure(1, 290, "no path")}
     s = diagnostics.robot_status(289, DT_NS, 3, failed, RUN)
     assert [st.level for st in s.status] == [b"\x00", b"\x02", b"\x00"]  # OK, ERROR, OK
     assert health.failures_of(s, 3, RUN) == failed

@@ -54,7 +54,7 @@ def test_three_robot_mission(tmp_path):
     reliable = ["/clock", "/world/poses", "/monitor/lambda2"] + [
         f"/robot_{i}/{k}"
         for i in range(3)
-        for k in ("pose", "obstacles", "cmd_vel", "lambda2_estimate", "u_c", "u_c_filtered")
+        for k in ("pose", "obstacles", "path", "lambda2_estimate", "u_c", "u_c_filtered")
     ]
     for topic in reliable:
         assert counts.get(topic) == steps + 1, topic
@@ -126,6 +126,15 @@ EQUALITY_CASES = {
         "receiver.policy": "drop",
         "channel.noise_var": 0.1,
     },
+    # a radio slower than the integrator: each robot integrates 10 (or 25) steps between ticks
+    "period=10dt": {"radio.period": 0.01},
+    "period=25dt,p_fail=0.3,eta=0.5,delay,hold": {
+        "radio.period": 0.025,
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.5,
+        "channel.delay": 2,
+        "receiver.policy": "hold",
+    },
 }
 
 
@@ -143,8 +152,13 @@ def test_distributed_run_equals_batch_simulator(tmp_path, case):
     ros = summary.series(out, 5)
     n = len(ref["t"])  # steps 0..steps, the final state included, in both
     assert len(ros["lambda2"]) == n == cfg.steps + 1
-    for key in ("positions", "estimates", "u_c", "u_c_filtered", "lambda2"):
+    # the true positions and lambda2 at every step, the robots' telemetry at every radio tick
+    for key in ("positions", "lambda2"):
         np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
+    ticks = slice(None, None, cfg.radio_steps)
+    assert len(ros["t_tick"]) == cfg.steps // cfg.radio_steps + 1
+    for key in ("estimates", "u_c", "u_c_filtered"):
+        np.testing.assert_allclose(ros[key], ref[key][ticks, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):

@@ -22,15 +22,19 @@ GRID_ROBOTS = range(3, 11)
 def add_arguments(parser) -> None:
     parser.add_argument(
         "target",
-        choices=["sim", "ros", "memory"],
-        help="what to benchmark: the batch simulator, "
-        "the distributed system's speed, or its memory over a long lockstep run",
+        choices=["sim", "ros", "memory", "async"],
+        help="what to benchmark: the batch simulator, the distributed system's speed, its "
+        "memory over a long lockstep run, or its asynchronous mode's statistics against the model",
     )
+    parser.add_argument(
+        "--async-seeds", type=int, default=40, help="async missions (seeds) of bench async"
+    )
+    parser.add_argument("--out", metavar="FILE.md", help="bench async: also write the report")
     parser.add_argument(
         "--ros-duration",
         type=float,
-        default=1.0,
-        help="mission length of the ros lockstep measurements [s]",
+        default=10.0,
+        help="mission length of each ros measurement [s]",
     )
     parser.add_argument(
         "--memory-steps", type=int, default=100_000, help="lockstep steps of the memory run"
@@ -113,7 +117,13 @@ def _memory_probe(args):
 
 def main(args) -> int:
     if args.target == "ros":
-        return main_ros(args)
+        from . import bench_ros
+
+        return bench_ros.main(args)
+    if args.target == "async":
+        from . import bench_async
+
+        return bench_async.main(args)
     if args.target == "memory":
         from . import bench_memory
 
@@ -178,94 +188,4 @@ def main(args) -> int:
             f"{grid_seconds / 60:.1f} min"
         )
         print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
-    return 0
-
-
-def _pingpong_rate(hops: int, rounds: int) -> float:
-    import re
-    import sys as _sys
-
-    from ..launch.children import ProcessGroup
-    from ..ros.supervisor import DomainLease
-
-    lease = DomainLease()
-    env = dict(
-        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
-    )
-    import io
-
-    group = ProcessGroup(out=io.StringIO())
-    try:
-        for i in range(hops):
-            group.start(
-                f"pp{i}",
-                [
-                    _sys.executable,
-                    "-m",
-                    "conn_maint.ros.pingpong",
-                    "--index",
-                    str(i),
-                    "--hops",
-                    str(hops),
-                    "--rounds",
-                    str(rounds),
-                ],
-                env=env,
-            )
-        group.children[0].proc.wait(timeout=300)
-    finally:
-        group.shutdown()
-        lease.release()
-    for line in group.children[0].lines:
-        m = re.search(r"pingpong: ([\d.]+) round trips/s", line)
-        if m:
-            return float(m.group(1))
-    raise RuntimeError("pingpong did not report: " + " | ".join(group.children[0].lines[-5:]))
-
-
-def main_ros(args) -> int:
-    import tempfile
-
-    from ..core import config
-    from ..ros import supervisor
-
-    limit = _pingpong_rate(3, 2000)
-    out = {"loopback_limit_steps_per_s": limit, "hops_per_step": 3}
-    with tempfile.TemporaryDirectory() as tmp:
-        # N5_rclpy_spin: the same mission with rclpy's stock executor in every node instead of
-        # lean_spin
-        for key, n, stock in (("N5", 5, False), ("N10", 10, False), ("N5_rclpy_spin", 5, True)):
-            cfg = config.load(None, {"robots": n, "duration": args.ros_duration})
-            if stock:
-                os.environ["CONN_MAINT_RCLPY_SPIN"] = "1"  # the children inherit it
-            try:
-                res = supervisor.supervise(
-                    cfg, os.path.join(tmp, f"bench_{key}.mcap"), log=lambda s: None
-                )
-            finally:
-                os.environ.pop("CONN_MAINT_RCLPY_SPIN", None)
-            if res.code != 0:
-                raise RuntimeError(f"bench mission {key} failed with exit code {res.code}")
-            out[key] = dict(
-                lockstep_steps_per_s=res.lockstep_steps_per_s,
-                share_of_limit=res.lockstep_steps_per_s / limit,
-                real_time_factor=cfg.duration / res.wall_s,
-                mission_wall_s=res.wall_s,
-                startup_s=res.startup_s,
-                dt=cfg.dt,
-                steps=cfg.steps,
-            )
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(
-            f"loopback limit ({out['hops_per_step']} sequential rclpy hops): {limit:.0f} steps/s"
-        )
-        for key, label in (("N5", "N=5"), ("N10", "N=10"), ("N5_rclpy_spin", "N=5, rclpy.spin")):
-            r = out[key]
-            print(
-                f"{label}: lockstep {r['lockstep_steps_per_s']:.0f} steps/s "
-                f"({100 * r['share_of_limit']:.0f} % of "
-                f"the limit), real-time factor {r['real_time_factor']:.2f} at dt = {r['dt']:g}"
-            )
     return 0

@@ -37,23 +37,28 @@ EXIT_FAILED = 1  # a failure conn_maint reports (not bad input): a run stopped, 
 
 
 def main(argv=None) -> int:
-    """Dispatch; every error conn_maint raises on purpose becomes one line and an exit code (2 for
-    bad input, 1 otherwise); anything else is a bug and keeps its traceback."""
+    """Dispatch to the verb's module (``guarded``)."""
     args = build_parser().parse_args(argv)
+    return guarded(f"conn-maint {args.verb}", args._main, args)
+
+
+def guarded(prog: str, verb_main, args) -> int:
+    """Every error conn_maint raises on purpose becomes one line and an exit code (2 for bad
+    input, 1 otherwise); anything else is a bug and keeps its traceback."""
     try:
-        return args._main(args)
+        return verb_main(args)
     except common.UsageError as exc:
-        print(f"conn-maint {args.verb}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return common.EXIT_USAGE
     except ConnMaintError as exc:
-        print(f"conn-maint {args.verb}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except OSError as exc:  # a full disk, a vanished directory: what the OS said, on one line
         where = f" ({exc.filename})" if exc.filename else ""
-        print(f"conn-maint {args.verb}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        print(f"{prog}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
-        print(f"conn-maint {args.verb}: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
 
 

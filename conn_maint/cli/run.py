@@ -32,6 +32,27 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the summary to a file"
     )
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument(
+        "--realtime",
+        action="store_true",
+        help="release each radio tick on the wall clock (sim time = wall time; ros.mode = "
+        "realtime); late ticks are counted",
+    )
+    pace.add_argument(
+        "--async",
+        dest="asynchronous",
+        action="store_true",
+        help="every node on its own wall-clock timer with the latest values it has, no waiting "
+        "(ros.mode = async); not equal to sim by nature",
+    )
+    parser.add_argument(
+        "--robots-per-process",
+        type=int,
+        default=1,
+        metavar="K",
+        help="run K robot nodes in one process on one executor (1: one process per robot)",
+    )
     parser.add_argument(
         "--allow-robot-failures",
         action="store_true",
@@ -40,11 +61,29 @@ def add_arguments(parser) -> None:
     )
 
 
+def _with_mode(cfg, args):
+    """ros.mode from --realtime / --async (over the scenario's)."""
+    if args.realtime:
+        return cfg.replace(**{"ros.mode": "realtime"})
+    if args.asynchronous:
+        return cfg.replace(**{"ros.mode": "async"})
+    return cfg
+
+
 def main(args) -> int:
     from ..recording import topics
     from ..ros import supervisor
 
     cfg, _ = common.resolve_config(args)
+    cfg = _with_mode(cfg, args)
+    if args.robots_per_process < 1:
+        raise common.UsageError(f"--robots-per-process {args.robots_per_process}: must be >= 1")
+    if cfg.steps % cfg.radio_steps:
+        raise common.UsageError(
+            f"duration / dt = {cfg.steps} steps is not a whole number of radio ticks of "
+            f"{cfg.radio_steps} steps (radio.period = {cfg.radio.period:g} s): a distributed run "
+            "ends on a tick"
+        )
     if args.out == "":
         raise common.UsageError("--out '': give the recording a file name")
     out = common.check_writable(args.out)
@@ -61,6 +100,7 @@ def main(args) -> int:
         localhost=not args.network,
         show_progress=progress,
         allow_robot_failures=args.allow_robot_failures,
+        robots_per_process=args.robots_per_process,
     ).code
     if code not in (0, supervisor.EXIT_ROBOT_FAILED):
         return code
@@ -80,6 +120,14 @@ def main(args) -> int:
             f"{r['lambda2_final']:.4f}  final estimate: {r['estimate_final']:.4f}  "
             f"({summary['steps_recorded']}/{summary['steps_expected']} steps recorded)"
         )
+        rt = summary.get("realtime")
+        if rt:
+            print(
+                f"realtime: {rt['late_ticks']} of {rt['ticks']} radio ticks late "
+                f"(> {1e3 * rt['late_tolerance_s']:g} ms), worst "
+                f"{1e3 * rt['worst_lateness_s']:.2f} ms, at a radio period of "
+                f"{1e3 * rt['radio_period_s']:g} ms"
+            )
         for f in summary["robot_failures"]:
             print(
                 f"robot_{f['robot']} failed: out of the graph from t = {f['t']:.3f} s "
@@ -89,3 +137,15 @@ def main(args) -> int:
         if args.summary_out:
             print(f"summary: {args.summary_out}")
     return code
+
+
+def standalone_main(argv=None) -> int:
+    """The ``supervisor`` console script (and launch_scripts/supervisor.py): ``conn-maint run``
+    under the supervisor's own name."""
+    import argparse
+
+    from .main import guarded
+
+    parser = argparse.ArgumentParser(prog="supervisor", description=HELP)
+    add_arguments(parser)
+    return guarded("supervisor", main, parser.parse_args(argv))

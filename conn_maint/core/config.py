@@ -311,7 +311,7 @@ class RosConfig:
     )
     robot_timeout: float = _f(
         3.0,
-        "a robot whose cmd_vel is this late (wall clock) while the others "
+        "a robot whose path is this late (wall clock) while the others "
         "answered is declared failed: it stops where it is and leaves the "
         "radio graph",
         lo=0.0,
@@ -334,6 +334,29 @@ class RosConfig:
         lo=0.0,
         lo_open=True,
         unit="s",
+    )
+    mode: str = _f(
+        "lockstep",
+        "what releases a radio tick: lockstep (as fast as the slowest node, equal to the batch "
+        "simulator), realtime (lockstep paced by the wall clock: sim time = wall time) or async "
+        "(each node on its own wall-clock timer with the latest values it has, as a deployed "
+        "team runs)",
+        choices=("lockstep", "realtime", "async"),
+    )
+    late_tolerance: float = _f(
+        0.001,
+        "realtime and async: a tick released more than this after its wall-clock deadline "
+        "counts as late",
+        lo=0.0,
+        unit="s",
+    )
+    sense_margin: float = _f(
+        1.0,
+        "with a radio period above dt, the world sends each robot the obstacles within "
+        "sensing_radius plus this at each tick; a robot that moves farther within one tick "
+        "counts it (sensing_exceeded in /diagnostics) since it may then miss an obstacle",
+        lo=0.0,
+        unit="m",
     )
 
 

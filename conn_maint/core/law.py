@@ -386,44 +386,117 @@ class Inbox(NamedTuple):
     usable: np.ndarray  # (m,) bool
 
 
-def row_law(prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray) -> np.ndarray:
-    """``robot_law`` for one robot (a robot node's call): its weights from its own position and its
-    neighbours', every obstacle given a candidate. Returns its ``out`` vector (OUT_LEN,)."""
+@jit
+def _row_substeps(
+    prm,
+    substeps,
+    p,
+    nu,
+    z,
+    w,
+    uf,
+    off,
+    nbrs,
+    sender,
+    src_p,
+    src_z,
+    src_w,
+    src_nu,
+    src_off,
+    nb_a,
+    nb_nu,
+    nb_use,
+    obst,
+    cand,
+    n_cand,
+    out,
+    first,
+    path,
+):
+    """``substeps`` steps of robot 0 between two radio ticks (its neighbours held): the law's
+    output of the first step into ``first``, the position after each step into ``path``; 0 steps:
+    the law once, nothing integrated (the final step)."""
+    for s in range(max(substeps, 1)):
+        _fill_weights(prm, p, 0, src_p, sender, nbrs, nb_a)
+        robot_law(
+            prm,
+            0,
+            p,
+            nu,
+            z,
+            w,
+            uf,
+            off,
+            nbrs,
+            sender,
+            sender,
+            src_p,
+            src_z,
+            src_w,
+            src_nu,
+            src_off,
+            nb_a,
+            nb_nu,
+            nb_use,
+            obst,
+            cand,
+            n_cand,
+            out,
+        )
+        if s == 0:
+            first[:] = out[0]
+        if substeps == 0:
+            return
+        euler_step(0, p, nu, z, w, uf, out, prm.dt)
+        path[s, 0] = p[0, 0]
+        path[s, 1] = p[0, 1]
+
+
+def row_tick(
+    prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray, substeps: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """A robot node's radio tick: ``substeps`` forward-Euler steps of its own state (``row``,
+    updated in place) with its inbox held, as the batch kernel steps it between ticks. Returns (the
+    law's ``out`` vector at the tick (OUT_LEN,), the positions after each step (substeps, 2)); with
+    0 steps the law is evaluated once and nothing moves (the final step)."""
     m = len(inbox.nu)
-    nbrs = np.array([m], np.int64)
-    sender = np.arange(max(m, 1), dtype=np.int64)[None]
-    nb_a = np.zeros((1, max(m, 1)))
-    _fill_weights(prm, row.p, 0, inbox.p, sender, nbrs, nb_a)
+    width = max(m, 1)
     k = len(obstacles)
-    obst = np.ascontiguousarray(obstacles, dtype=float).reshape(k, 2)
-    cand = np.arange(max(k, 1), dtype=np.int64)[None]
-    out = np.zeros((1, OUT_LEN))
-    robot_law(
+    first, path = np.zeros(OUT_LEN), np.zeros((substeps, 2))
+    _row_substeps(
         prm,
-        0,
+        substeps,
         row.p,
         row.nu,
         row.z,
         row.w,
         row.uf,
         row.off,
-        nbrs,
-        sender,
-        sender,
+        np.array([m], np.int64),
+        np.arange(width, dtype=np.int64)[None],
         inbox.p,
         inbox.z,
         inbox.w,
         np.ascontiguousarray(inbox.nu_sent, dtype=float),
         inbox.off,
-        nb_a,
+        np.zeros((1, width)),
         np.asarray(inbox.nu, float).reshape(1, -1),
         np.asarray(inbox.usable, np.bool_).reshape(1, -1),
-        obst,
-        cand,
+        np.ascontiguousarray(obstacles, dtype=float).reshape(k, 2),
+        np.arange(max(k, 1), dtype=np.int64)[None],
         np.array([k], np.int64),
-        out,
+        np.zeros((1, OUT_LEN)),
+        first,
+        path,
     )
-    return out[0]
+    return first, path
+
+
+def row_law(prm: LawParams, row: Row, inbox: Inbox, obstacles: np.ndarray) -> np.ndarray:
+    """``robot_law`` for one robot at one instant (tests, analysis): its weights from its own
+    position and its neighbours', every obstacle a candidate. Returns its ``out`` (OUT_LEN,)."""
+    state = Row(*(np.array(x, dtype=float) for x in row))
+    return row_tick(prm, state, inbox, obstacles, 0)[0]
 
 
 def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, obstacles=None):

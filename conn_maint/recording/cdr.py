@@ -68,3 +68,54 @@ def pose_array(data: bytes) -> np.ndarray:
 def float64(data: bytes) -> float:
     """std_msgs/Float64."""
     return float(_doubles(data, _ORIGIN, 1)[0])
+
+
+# --- writing: the same layouts, for the nodes' hot publishers (rclpy publishes bytes as they are)
+
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
+
+
+def _header(t_ns: int, frame: str) -> bytearray:
+    name = frame.encode() + b"\0"
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return bytearray(_ENCAPSULATION + _STAMP.pack(sec, nsec) + _U32.pack(len(name)) + name)
+
+
+def _pad(buf: bytearray, n: int) -> None:
+    buf.extend(b"\0" * (_align(len(buf), n) - len(buf)))
+
+
+def _planar_poses(xy: np.ndarray) -> np.ndarray:
+    """(n, 7) poses at (x, y, 0) with the identity orientation."""
+    poses = np.zeros((len(xy), 7))
+    poses[:, :2] = xy
+    poses[:, 6] = 1.0
+    return poses
+
+
+def encode_pose_array(t_ns: int, frame: str, xy: np.ndarray) -> bytes:
+    """geometry_msgs/PoseArray of planar positions ``xy (n, 2)``, as ``serialize_message``
+    writes it."""
+    buf = _header(t_ns, frame)
+    _pad(buf, 4)
+    buf += _U32.pack(len(xy))
+    if len(xy):
+        _pad(buf, 8)
+        buf += _planar_poses(np.asarray(xy, dtype="<f8").reshape(-1, 2)).tobytes()
+    return bytes(buf)
+
+
+def encode_pose_stamped(t_ns: int, frame: str, xy) -> bytes:
+    """geometry_msgs/PoseStamped at the planar position ``xy``."""
+    buf = _header(t_ns, frame)
+    _pad(buf, 8)
+    buf += _planar_poses(np.asarray(xy, dtype="<f8").reshape(1, 2)).tobytes()
+    return bytes(buf)
+
+
+def encode_vector3_stamped(t_ns: int, frame: str, v) -> bytes:
+    """geometry_msgs/Vector3Stamped of the planar vector ``v`` (z = 0)."""
+    buf = _header(t_ns, frame)
+    _pad(buf, 8)
+    buf += np.array([v[0], v[1], 0.0], dtype="<f8").tobytes()
+    return bytes(buf)

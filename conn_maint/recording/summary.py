@@ -2,13 +2,16 @@
 
 Same definitions as the batch simulator: connected = true lambda2 > 1e-9 at every recorded step;
 estimate_final = mean of the robots' estimates at the last recorded step; hf_power_ratio from the
-raw u^c of every recorded step but the last (the last step's command is never applied). A recording
-of ``sim --out`` is decimated (``--record-every``): its figures are those of the recorded samples.
+raw u^c of every recorded tick but the last (the last step's command is never applied). The
+monitor records lambda2 at every step of dt and the robots' telemetry once per radio tick (every
+radio.period), so connectivity is judged at every step and the telemetry figures (HF share,
+estimate spread) are those of the tick samples. A recording of ``sim --out`` is decimated
+(``--record-every``): its figures are those of the recorded samples.
 
-A robot the world declared failed has NaN estimates and u^c from the step it left the graph; the
-figures at the end (estimate, formation error) are over the robots still in the graph, the HF share
-over those that never failed. ``robot_failures`` lists who left when, ``rejected`` each node's
-dropped messages.
+A robot the world declared failed has NaN estimates and u^c from the tick it stopped; the figures
+at the end (estimate, formation error) are over the robots still in the graph, the HF share over
+those that never failed. ``robot_failures`` lists who left when, ``rejected`` each node's dropped
+messages, ``realtime`` the world's late ticks in ``ros.mode = realtime``.
 """
 
 from __future__ import annotations
@@ -16,55 +19,69 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import config, metrics, scenario
-from . import bag, health
+from . import bag, cdr, health, topics
 
 SERIES_TOPICS = ("lambda2_estimate", "u_c", "u_c_filtered")
 
 
-def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
-    """Per-step arrays: t (T,), positions (T, N, 2), lambda2 (T,), estimates (T, N), u_c and
-    u_c_filtered (T, N, 2). Truncated files give what was recorded before the cut (see
-    ``status``)."""
+def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: bool = False) -> dict:
+    """Arrays: t (T,) the steps lambda2 was recorded at, lambda2 (T,), positions (T, N, 2) at those
+    steps (from /world/poses at the ticks and the robots' paths between; ``linear``: straight
+    between ticks, as the world moves robots in ros.mode = async); t_tick (K,) the ticks,
+    estimates (K, N), u_c and u_c_filtered (K, N, 2). Truncated files give what was recorded
+    before the cut (see ``status``)."""
     robot = {f"/robot_{i}/{k}": (i, k) for i in range(n_robots) for k in SERIES_TOPICS}
-    want = ["/world/poses", "/monitor/lambda2", *robot]
-    data = {t: [] for t in want}
-    times = []
+    path_topics = {f"/robot_{i}/path": i for i in range(n_robots)}
+    want = [topics.POSES, topics.LAMBDA2, *robot, *path_topics]
+    data = {t: [] for t in [topics.POSES, *robot]}
+    tick_times, lambda_t, lambda_v = [], [], []
+    paths: dict[tuple[int, int], np.ndarray] = {}
     failures: dict[int, health.Failure] = {}
     counters: dict[str, dict[str, int]] = {}
     for schema, topic, t_ns, raw in bag.scan_messages(
         path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
     ):
+        if topic in path_topics:
+            paths[(t_ns, path_topics[topic])] = cdr.pose_array(raw)[:, :2]
+            continue
         msg = bag.TYPESTORE.deserialize_cdr(raw, schema)
         if topic == health.ROBOT_STATUS:
             failures.update(health.failures_of(msg, n_robots, None))
         elif topic == health.DIAGNOSTICS:
             node, _, values = health.counters_of(msg, None)
             counters[node] = values
-        elif topic == "/world/poses":
+        elif topic == topics.POSES:
             data[topic].append([[p.position.x, p.position.y] for p in msg.poses])
-            times.append(t_ns)
+            tick_times.append(t_ns)
+        elif topic == topics.LAMBDA2:
+            lambda_t.append(t_ns)
+            lambda_v.append(msg.data)
         elif topic.endswith("u_c") or topic.endswith("u_c_filtered"):
             data[topic].append([msg.vector.x, msg.vector.y])
         else:
             data[topic].append(msg.data)
-    steps = min(len(v) for t, v in data.items() if t not in robot or robot[t][0] not in failures)
-    if steps == 0:
+    ticks = min(len(v) for t, v in data.items() if t not in robot or robot[t][0] not in failures)
+    if ticks == 0 or not lambda_t:
         raise ValueError(f"{path}: no complete step recorded")
+    tick_t = np.asarray(tick_times[:ticks])
+    tick_p = np.asarray(data[topics.POSES][:ticks])
+    # the steps of the ticks recorded whole: up to the next tick's
+    end = tick_t[-1] + (tick_t[1] - tick_t[0] if ticks > 1 else 0)
+    t = np.asarray([x for x in lambda_t if x <= tick_t[-1] or x < end])
 
     def per_robot(kind):
         cols, tail = [], (2,) if kind.startswith("u_c") else ()
         for i in range(n_robots):
-            v = np.asarray(data[f"/robot_{i}/{kind}"][:steps], dtype=float).reshape(-1, *tail)
-            if i in failures:  # nothing from the step it left the graph
-                keep = min(len(v), failures[i].left_graph_at_step)
-                v = np.concatenate([v[:keep], np.full((steps - keep, *tail), np.nan)])
-            cols.append(v)
+            v = np.asarray(data[f"/robot_{i}/{kind}"][:ticks], dtype=float).reshape(-1, *tail)
+            # a failed robot has nothing from the tick it stopped
+            cols.append(np.concatenate([v, np.full((ticks - len(v), *tail), np.nan)]))
         return np.stack(cols, 1)
 
     return dict(
-        t=np.asarray(times[:steps]) * 1e-9,
-        positions=np.asarray(data["/world/poses"][:steps]),
-        lambda2=np.asarray(data["/monitor/lambda2"][:steps]),
+        t=t * 1e-9,
+        positions=_positions_between(t, tick_t, tick_p, {} if linear else paths, linear),
+        lambda2=np.asarray(lambda_v[: len(t)]),
+        t_tick=tick_t * 1e-9,
         estimates=per_robot("lambda2_estimate"),
         u_c=per_robot("u_c"),
         u_c_filtered=per_robot("u_c_filtered"),
@@ -74,22 +91,50 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None) -> dict:
     )
 
 
+def _positions_between(t, tick_t, tick_p, paths, linear=False) -> np.ndarray:
+    """Positions at the steps ``t`` (ns): the tick's /world/poses, then each robot's path
+    (``paths[(tick ns, robot)]``: its pose at the tick, then its position after each step); a
+    robot without one stood still."""
+    out = np.empty((len(t), tick_p.shape[1], 2))
+    j, since = -1, 0
+    for q, x in enumerate(t):
+        if j + 1 < len(tick_t) and x >= tick_t[j + 1]:
+            j, since = j + 1, 0
+        out[q] = tick_p[j]
+        if since and linear and j + 1 < len(tick_t):
+            out[q] += (tick_p[j + 1] - tick_p[j]) * ((x - tick_t[j]) / (tick_t[j + 1] - tick_t[j]))
+        elif since:
+            for i in range(tick_p.shape[1]):
+                path = paths.get((int(tick_t[j]), i))
+                if path is not None and len(path) > since:
+                    out[q, i] = path[since]
+        since += 1
+    return out
+
+
 def from_series(cfg, s: dict) -> dict:
     l2 = s["lambda2"]
-    t = s["t"]
+    t, t_tick = s["t"], s.get("t_tick", s["t"])
     step = float(np.median(np.diff(t))) if len(t) > 1 else cfg.dt
+    tick = float(np.median(np.diff(t_tick))) if len(t_tick) > 1 else step
     bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
     offsets = scenario.ngon_offsets(cfg.robots, cfg.formation.radius)
     failures = s.get("failures", {})
+    last_step = int(round(t[-1] / cfg.dt))
     in_graph = np.array(
-        [i not in failures or failures[i].left_graph_at_step >= len(t) for i in range(cfg.robots)]
+        [
+            i not in failures or failures[i].left_graph_at_step > last_step
+            for i in range(cfg.robots)
+        ]
     )
     never_failed = np.array([i not in failures for i in range(cfg.robots)])
     split_at = float(t[bad[0]]) if len(bad) else None
     negative = np.nanmin(s["estimates"], axis=1) < 0.0
     before = split_at is not None and bool(
         np.any(
-            negative & (t <= split_at + 1e-12) & (t >= split_at - metrics.NEGATIVE_WINDOW - 1e-12)
+            negative
+            & (t_tick <= split_at + 1e-12)
+            & (t_tick >= split_at - metrics.NEGATIVE_WINDOW - 1e-12)
         )
     )
     run = dict(
@@ -105,12 +150,12 @@ def from_series(cfg, s: dict) -> dict:
             metrics.formation_error(s["positions"][-1, in_graph], offsets[in_graph])
         ),
         hf_power_ratio=metrics.finite_or_none(
-            metrics.hf_ratio_from_fft(s["u_c"][:-1, never_failed], step)
+            metrics.hf_ratio_from_fft(s["u_c"][:-1, never_failed], tick)
         )
-        if len(t) > 2
+        if len(t_tick) > 2
         else None,
         estimate_spread_mean=float(np.mean(np.nanstd(s["estimates"][:-1], axis=1)))
-        if len(t) > 1
+        if len(t_tick) > 1
         else None,
         negative_before_split=before,
     )
@@ -130,6 +175,7 @@ def from_series(cfg, s: dict) -> dict:
         steps_recorded=int(len(l2)),
         steps_expected=cfg.steps + 1,
         sample_interval_s=step,
+        telemetry_interval_s=tick,
         robot_failures=[
             dict(
                 robot=f.robot,
@@ -145,6 +191,22 @@ def from_series(cfg, s: dict) -> dict:
             for k, v in s.get("counters", {}).get("relay", {}).items()
             if not k.startswith("rejected_")
         },
+        realtime=_realtime(s.get("counters", {}).get("world", {}), cfg),
+        message_ages=_ages(s.get("counters", {}), cfg),
+    )
+
+
+def _realtime(world: dict[str, int], cfg) -> dict | None:
+    """The world's pacing figures (``ros.mode = realtime``), or None."""
+    if "ticks_released" not in world:
+        return None
+    return dict(
+        radio_period_s=cfg.radio_tick,
+        ticks=world["ticks_released"],
+        late_ticks=world["late_ticks"],
+        late_share=world["late_ticks"] / max(world["ticks_released"], 1),
+        worst_lateness_s=world["worst_lateness_us"] * 1e-6,
+        late_tolerance_s=cfg.ros.late_tolerance,
     )
 
 
@@ -152,6 +214,20 @@ def from_bag(path) -> dict:
     info = bag.read_run_info(path)
     cfg = config.from_dict(info["config"]).validate()
     status = bag.BagStatus()
-    out = from_series(cfg, series(path, cfg.robots, status))
+    out = from_series(cfg, series(path, cfg.robots, status, linear=cfg.ros.mode == "async"))
     out["complete"] = bool(status["complete"])
+    return out
+
+
+def _ages(counters: dict[str, dict[str, int]], cfg) -> dict | None:
+    """How old the pose and the inbox each robot tick used were (``ros.mode = async``; in
+    lockstep both are always of the tick itself): mean and worst over the robots, in seconds."""
+    robots = [c for node, c in counters.items() if node.startswith("robot_") and "ticks" in c]
+    ticks = sum(c["ticks"] for c in robots)
+    if not ticks:
+        return None
+    out = dict(robot_ticks=ticks)
+    for kind in ("pose", "inbox"):
+        out[f"{kind}_age_mean_s"] = sum(c[f"{kind}_age_sum"] for c in robots) / ticks * cfg.dt
+        out[f"{kind}_age_max_s"] = max(c[f"{kind}_age_max"] for c in robots) * cfg.dt
     return out

@@ -62,24 +62,24 @@ class QuietEndpoints:
         )
 
 
-def spin(node, until=None) -> None:
-    """Serve ``node`` until ``until()`` is true (then return) or its context shuts down (then raise
-    ExternalShutdownException)."""
-    if list(node.clients) or list(node.waitables):
-        raise ValueError(
-            f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin"
-        )
-    ctx = node.context
+def spin(nodes, until=None) -> None:
+    """Serve ``nodes`` (one node or several, of one context, on one wait set) until ``until()`` is
+    true (then return) or their context shuts down (then raise ExternalShutdownException)."""
+    nodes = list(nodes) if isinstance(nodes, list | tuple) else [nodes]
+    for node in nodes:
+        if list(node.clients) or list(node.waitables):
+            raise ValueError(
+                f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin"
+            )
+    ctx = nodes[0].context
     entities = wait_set = subs = timers = services = guards = None
     try:
         while ctx.ok():
             if until is not None and until():
                 return
-            now = (
-                tuple(node.subscriptions),
-                tuple(node.timers),
-                tuple(node.services),
-                tuple(node.guards),
+            now = tuple(
+                tuple(e for node in nodes for e in getattr(node, kind))
+                for kind in ("subscriptions", "timers", "services", "guards")
             )
             if now != entities:  # entities were added (or removed): a new wait set
                 entities = now

@@ -27,7 +27,6 @@ from geometry_msgs.msg import (
     PoseArray,
     PoseStamped,
     Quaternion,
-    TwistStamped,
     Vector3Stamped,
 )
 from sensor_msgs.msg import JointState
@@ -185,7 +184,7 @@ def pose_array(k: int, dt_ns: int, points: np.ndarray) -> PoseArray:
 
 
 def raw_stamped_xy(data: bytes, doubles: int, dt_ns: int) -> tuple[int, np.ndarray]:
-    """(step, the first two doubles) of serialised PoseStamped (7 doubles) or TwistStamped (6),
+    """(step, the first two doubles) of serialised PoseStamped (7 doubles) or Vector3Stamped (3),
     read without building the message (the hot subscriptions take raw bytes); BadMessage unless
     well formed and finite."""
     try:
@@ -222,14 +221,6 @@ def pose_stamped(k: int, dt_ns: int, xy) -> PoseStamped:
     m.header.stamp = step_time(k, dt_ns)
     m.header.frame_id = FRAME
     m.pose = _pose(*xy)
-    return m
-
-
-def twist(k: int, dt_ns: int, v) -> TwistStamped:
-    m = TwistStamped()
-    m.header.stamp = step_time(k, dt_ns)
-    m.header.frame_id = FRAME
-    m.twist.linear.x, m.twist.linear.y = float(v[0]), float(v[1])
     return m
 
 

@@ -1,21 +1,27 @@
-"""monitor: ground truth and the record. Computes the true lambda2 of every /world/poses with the
-core function, publishes it on /monitor/lambda2, publishes /viz/markers, and writes every topic of
-the run into one MCAP file (a ROS 2 bag: the CDR bytes as received, each channel with its offered
-QoS).
+"""monitor: ground truth and the record. Computes the true lambda2 at every step of dt with the
+core function, publishes it on /monitor/lambda2 once per radio tick, publishes /viz/markers, and
+writes every topic of the run into one MCAP file (a ROS 2 bag: the CDR bytes as received, each
+channel with its offered QoS).
+
+Between two radio ticks (every M = radio.period / dt steps) the robots move along the paths they
+published; the monitor judges connectivity at each of those steps, from /world/poses at the tick
+and the paths after it, and records lambda2 at every step (log time k dt) while the run's topics
+carry one message per tick.
 
 Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check
-it (layout, finite values, run id, the step it must carry) and anything else is dropped and counted
-(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and step index x
-dt for the per-step unstamped ones (std_msgs/Float64).
+it (layout, finite values, run id, the tick it must carry) and anything else is dropped and counted
+(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and tick index x
+M dt for the per-tick unstamped ones (std_msgs/Float64).
 
 The true lambda2 is that of the robots still in the graph: one the world declared failed
-(``/world/robot_status``) leaves it from the step given there; the monitor acknowledges each
-failure on /monitor/progress before the world publishes that step. Every second of sim time the
-current chunk is sealed and synced to disk, so a monitor killed mid-run leaves a file readable up
-to the last such second. The monitor ends itself (exit 0) once every per-step topic of the live
-robots holds one message per step, 0..steps, and every live node has sent its last /diagnostics; it
-publishes /monitor/progress every qos.PROGRESS_EVERY steps, which the world uses as backpressure
-and the supervisor as its progress line.
+(``/world/robot_status``) stands still from the tick it failed and leaves the graph from the step
+given there; the monitor acknowledges each failure on /monitor/progress before the world publishes
+that tick. Every second of sim time the current chunk is sealed and synced to disk, so a monitor
+killed mid-run leaves a file readable up to the last such second. The monitor ends itself (exit 0)
+once every per-tick topic of the live robots holds one message per tick, lambda2 one per step, and
+every live node has sent its last /diagnostics; it publishes /monitor/progress at the tick of every
+qos.PROGRESS_EVERY steps, which the world uses as backpressure and the supervisor as its progress
+line.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import sys
 
 import numpy as np
 import yaml
-from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -39,14 +45,14 @@ from . import graph_topics as gt
 from . import markers, messages, qos
 from .node_base import LockstepNode, run
 
-PER_STEP = (
+PER_TICK = (
     "/clock",
     "/world/poses",
     "pose",
     "obstacles",
     "packet",
     "inbox",
-    "cmd_vel",
+    "path",
     "lambda2_estimate",
     "u_c",
     "u_c_filtered",
@@ -55,7 +61,7 @@ NEVER = np.iinfo(np.int64).max
 
 
 # doubles after the header of the fixed-layout stamped types
-FIXED_DOUBLES = {Vector3Stamped: 3, TwistStamped: 6, PoseStamped: 7}
+FIXED_DOUBLES = {Vector3Stamped: 3, PoseStamped: 7}
 
 
 def numbers(msg) -> list[float]:
@@ -67,11 +73,10 @@ def numbers(msg) -> list[float]:
 
 
 class MonitorNode(LockstepNode):
-    def __init__(self):
-        super().__init__("monitor")
-        warmup.warm_up_world(
-            self.cfg
-        )  # compiled code loaded (or compiled) before ready, not mid-step
+    def __init__(self, **node_kwargs):
+        super().__init__("monitor", **node_kwargs)
+        # compiled code loaded (or compiled) before ready, not mid-step
+        warmup.warm_up_world(self.cfg)
         self.declare_parameter("out", "run.mcap")
         path = self.get_parameter("out").value
         cfg = self.cfg
@@ -94,16 +99,22 @@ class MonitorNode(LockstepNode):
                 qos.DEPTH,
                 qos.is_transient_local(t.qos),
             )
-        per_step = [
-            t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_STEP or t.name in PER_STEP
+        per_tick = [
+            t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_TICK or t.name in PER_TICK
         ]
         # Completion waits for the reliable topics; best-effort (radio) ones may lose messages on
         # the way to the recorder, which is counted (record_counts in the bag's metadata), never
         # waited for.
-        self.expected = {t.name: self.steps + 1 for t in per_step if qos.is_reliable(t.qos)}
-        self.expected["/monitor/lambda2"] = self.steps + 1
-        self.best_effort = {t.name: self.steps + 1 for t in per_step if not qos.is_reliable(t.qos)}
-        self.last_step = {t.name: -1 for t in per_step if not qos.is_reliable(t.qos)}
+        ticks = self.ticks.count()
+        self.expected = {t.name: ticks for t in per_tick if qos.is_reliable(t.qos)}
+        self.expected["/monitor/lambda2"] = self.steps + 1  # every step
+        self.best_effort = {t.name: ticks for t in per_tick if not qos.is_reliable(t.qos)}
+        self.last_step = {t.name: -1 for t in per_tick if not qos.is_reliable(t.qos)}
+        self.last_poses_k = -1  # the last tick of /world/poses recorded
+        self.judged = 0  # the next tick whose steps get their lambda2
+        self.tick_poses: dict[int, np.ndarray] = {}
+        self.tick_paths: dict[int, dict[int, np.ndarray]] = {}
+        self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
         self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
         self.final_diagnostics: set[str] = set()
         self.left_graph_at = np.full(self.n, NEVER)
@@ -127,7 +138,7 @@ class MonitorNode(LockstepNode):
     def _recorder(self, topic):
         name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
         owner = name.split("/")[1] if name.startswith("/robot_") else None
-        reliable_per_step, radio = name in self.expected, name in self.best_effort
+        reliable_per_tick, radio = name in self.expected, name in self.best_effort
         radio_sender = ("relay" if kind == "inbox" else owner) if radio else None
 
         def on_message(data: bytes) -> None:
@@ -137,23 +148,21 @@ class MonitorNode(LockstepNode):
                 msg, values, stamp_ns = self._read(name, msg_type, data)
                 if not np.all(np.isfinite(values)):
                     raise messages.BadMessage("non_finite", name)
-                if stamp_ns is None:  # per-step Float64: its place in the sequence is its step
-                    k = self.writer.counts[name]
+                period = self.ticks.period
+                if stamp_ns is None:  # per-tick Float64: its place in the sequence is its tick
+                    k = self.writer.counts[name] * period
                 else:
                     k = messages.step_of_ns(stamp_ns, self.dt_ns)
-                if name == "/world/poses" and values.shape != (self.n, 7):
-                    raise messages.BadMessage(
-                        "malformed", f"{len(values)} poses, expected {self.n}"
-                    )
-                if reliable_per_step:
-                    messages.check_step(k, self.writer.counts[name])
+                self._check_shape(name, kind, k, values)
+                if reliable_per_tick:
+                    messages.check_step(k, self.writer.counts[name] * period)
                 elif radio:
                     messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
                     if k <= self.last_step[name]:
                         raise messages.BadMessage("stale", f"{name} step {k}")
-                    # a packet is one step ahead of the world, which is at most MAX_LEAD ahead of
+                    # a packet is one tick ahead of the world, which is at most MAX_LEAD ahead of
                     # this record
-                    if k > self.writer.counts["/world/poses"] + qos.MAX_LEAD or k > self.steps:
+                    if k > self.last_poses_k + period + qos.MAX_LEAD or k > self.steps:
                         raise messages.BadMessage("future", f"{name} step {k}")
                     self.last_step[name] = k
                 elif name == health.ROBOT_STATUS:
@@ -171,13 +180,25 @@ class MonitorNode(LockstepNode):
                 return
             if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
                 return  # the monitor writes its own counters directly
-            t_ns = k * self.dt_ns
-            self._write(name, data, t_ns)
+            self._write(name, data, k * self.dt_ns)
             if name == "/world/poses":
-                self._on_poses(values[:, :2], k, t_ns)
+                self.last_poses_k = k
+                self.tick_poses[k] = values[:, :2]
+                self._judge()
+            elif kind == "path":
+                self.tick_paths.setdefault(k, {})[int(owner[6:])] = values[:, :2]
+                self._judge()
             self._maybe_finish()
 
         return on_message
+
+    def _check_shape(self, name: str, kind: str, k: int, values: np.ndarray) -> None:
+        if name == "/world/poses" and values.shape != (self.n, 7):
+            raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
+        if kind == "path" and len(values) != self.ticks.substeps(k) + 1:
+            raise messages.BadMessage(
+                "malformed", f"{name}: {len(values)} poses, expected {self.ticks.substeps(k) + 1}"
+            )
 
     @staticmethod
     def _read(name: str, msg_type, data: bytes):
@@ -209,9 +230,8 @@ class MonitorNode(LockstepNode):
                 f"robot_{f.robot} left the graph at step {f.left_graph_at_step}: {f.reason}"
             )
         if new:
-            self._publish_progress(
-                self.writer.counts["/world/poses"] - 1
-            )  # acknowledge to the world
+            self._publish_progress(self.last_poses_k)  # acknowledge to the world
+            self._judge()
 
     def _on_diagnostics(self, msg, k: int) -> None:
         node, step, _ = health.counters_of(msg, self.run_id)
@@ -240,42 +260,73 @@ class MonitorNode(LockstepNode):
         if flush:
             self.synced_ns = t_ns
 
-    def _on_poses(self, p: np.ndarray, k: int, t_ns: int) -> None:
+    def _judge(self) -> None:
+        """lambda2 at every step of each tick whose positions are all in: /world/poses at the tick
+        and at the next (the failures declared in between are then known), and in between the
+        path of each robot that moved (async: the straight line the world moved it along)."""
+        while True:
+            j, period = self.judged, self.ticks.period
+            if j > self.steps or j not in self.tick_poses:
+                return
+            last = j == self.steps
+            movers = [i for i in range(self.n) if self.left_graph_at[i] > j + period]
+            paths = self.tick_paths.get(j, {})
+            if not last and (
+                j + period not in self.tick_poses
+                or (not self.linear and any(i not in paths for i in movers))
+            ):
+                return
+            p = self.tick_poses.pop(j)
+            self.tick_paths.pop(j, None)
+            for s in range(1 if last else period):
+                self._record_lambda2(j + s, self._between(p, j, s, movers, paths), s == 0)
+            self._after_tick(j, p)
+            self.judged = j + period
+
+    def _between(self, p: np.ndarray, j: int, s: int, movers: list[int], paths) -> np.ndarray:
+        """Positions s steps after tick j."""
+        if not s:
+            return p
+        q = p.copy()
+        if self.linear:  # async: each robot at constant velocity from tick to tick
+            q += (self.tick_poses[j + self.ticks.period] - p) * (s / self.ticks.period)
+            return q
+        for i in movers:
+            q[i] = paths[i][s]
+        return q
+
+    def _record_lambda2(self, k: int, p: np.ndarray, publish: bool) -> None:
         in_graph = k < self.left_graph_at
         l2 = (
             float(graph.lambda2(graph.weights(p[in_graph], self.cfg.radio.range, self.cfg.sigma2)))
             if in_graph.sum() > 1
             else 0.0
         )
-        self.last_lambda2 = l2
         out = messages.scalar(l2)
-        self.lambda2_pub.publish(out)
-        self._write("/monitor/lambda2", serialize_message(out), t_ns)
-        if k % self.cfg.ros.viz_every == 0 or k == self.steps:
+        if publish:
+            self.last_lambda2 = l2
+            self.lambda2_pub.publish(out)
+        self._write("/monitor/lambda2", serialize_message(out), k * self.dt_ns)
+
+    def _after_tick(self, k: int, p: np.ndarray) -> None:
+        """Markers, diagnostics and progress at the ticks that reach their period."""
+        t_ns = k * self.dt_ns
+        if self.ticks.due(k, self.cfg.ros.viz_every):
             header = Header(stamp=messages.step_time(k, self.dt_ns), frame_id=messages.FRAME)
-            arr = markers.scene(header, p, self.sc, self.cfg, in_graph)
+            arr = markers.scene(header, p, self.sc, self.cfg, k < self.left_graph_at)
             self.marker_pub.publish(arr)
             self._write(gt.MARKERS, serialize_message(arr), t_ns)
         if self.diagnostics_due(k):
             msg = self.publish_diagnostics(k)
-            if (
-                k % self.steps_per_second == 0
-            ):  # written here, flushed: a killed monitor's file reads up to here
+            if self.ticks.due(k, self.steps_per_second):
+                # written here, flushed: a killed monitor's file reads up to here
                 self._write(health.DIAGNOSTICS, serialize_message(msg), t_ns, flush=True)
-        if k % qos.PROGRESS_EVERY == 0 or k == self.steps:
+        if self.ticks.due(k, qos.PROGRESS_EVERY):
             self._publish_progress(k)
 
     def _publish_progress(self, k: int) -> None:
-        prog = JointState()
-        prog.header.stamp = messages.step_time(max(k, 0), self.dt_ns)
-        prog.name = ["step", "steps", "lambda2", "failures"]
-        prog.position = [
-            float(max(k, 0)),
-            float(self.steps),
-            self.last_lambda2,
-            float(len(self.failures)),
-        ]
-        self.progress_pub.publish(prog)
+        progress = gt.Progress(k, self.steps, self.last_lambda2, len(self.failures))
+        self.progress_pub.publish(gt.progress_msg(progress, self.dt_ns))
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
@@ -307,7 +358,7 @@ class MonitorNode(LockstepNode):
             )
             return
         complete = self.mission_complete and not short
-        last = min(max(self.writer.counts["/world/poses"] - 1, 0), self.steps)
+        last = min(max(self.last_poses_k, 0), self.steps)
         self._write(
             health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns
         )
@@ -315,7 +366,7 @@ class MonitorNode(LockstepNode):
             "record_counts",
             {
                 "complete": str(complete).lower(),
-                "expected_per_step": str(self.steps + 1),
+                "expected_per_step": str(self.ticks.count()),
                 "missing_reliable": json.dumps(
                     {n: want - got for n, (got, want) in short.items()}
                 ),

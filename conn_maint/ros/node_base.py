@@ -25,6 +25,32 @@ from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
 
 
+class Ticks:
+    """The radio ticks of a run: every M = radio.period / dt steps, from 0 to the last step (a run
+    ends on a tick)."""
+
+    def __init__(self, period: int, steps: int):
+        if steps % period:
+            raise params.ParameterError(
+                f"the mission's {steps} steps are not a whole number of radio ticks of "
+                f"{period} steps (radio.period / dt): a distributed run ends on a tick"
+            )
+        self.period, self.steps = period, steps
+
+    def substeps(self, k: int) -> int:
+        """Steps integrated from tick k to the next: M, or 0 at the last step."""
+        return self.period if k < self.steps else 0
+
+    def count(self) -> int:
+        """Ticks in the mission, the first (step 0) and the last (the final state) included."""
+        return self.steps // self.period + 1
+
+    def due(self, k: int, every: int) -> bool:
+        """True at tick k when a multiple of ``every`` steps lies in (k - M, k], at step 0 and at
+        the last step: things done every so many steps happen at the tick that reaches them."""
+        return k == 0 or k == self.steps or k // every != (k - self.period) // every
+
+
 class LockstepNode(lean_spin.QuietEndpoints, Node):
     """A node that announces itself on /conn_maint/ready once each of its publishers has matched
     the subscribers it expects, and begins when its run's /conn_maint/start arrives."""
@@ -35,6 +61,7 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self.run_id = params.declare_run_id(self)
         self.dt_ns = int(round(self.cfg.dt * 1e9))
         self.steps_per_second = max(1, int(round(1.0 / self.cfg.dt)))
+        self.ticks = Ticks(self.cfg.radio_steps, self.cfg.steps)
         self.exit_code = EXIT_OK
         self.rejected: Counter[str] = Counter(dict.fromkeys(messages.REJECT_REASONS, 0))
         self._expect: list[tuple[object, int]] = []
@@ -95,8 +122,9 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         return {r: v for r, v in self.rejected.items() if v} or 0
 
     def diagnostics_due(self, k: int) -> bool:
-        """Once per second of sim time and at the last step (the recorder waits for that one)."""
-        return k % self.steps_per_second == 0 or k == self.cfg.steps
+        """At the tick of each second of sim time and at the last step (the recorder waits for
+        that one)."""
+        return self.ticks.due(k, self.steps_per_second)
 
     def on_start(self) -> None:  # pragma: no cover - overridden
         pass
@@ -116,8 +144,14 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
 
 
 def run(node_class, args=None) -> int:
-    """init, build the node, spin; Ctrl-C, SIGTERM, external shutdown and a finished node are clean
-    exits.
+    """``run_nodes`` of one node."""
+    return run_nodes([node_class], args)
+
+
+def run_nodes(factories, args=None) -> int:
+    """init, build a node from each of ``factories``, spin them together on one wait set; Ctrl-C,
+    SIGTERM, external shutdown and a finished node are clean exits. A node that stops (done or
+    failed) stops the process, with every node in it.
 
     With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
     developer's tool for finding where a lockstep step's time goes)."""
@@ -125,27 +159,23 @@ def run(node_class, args=None) -> int:
     # Signals only request a stop, checked between callbacks (lean_spin.stop_on_signals says why).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stopped = lean_spin.stop_on_signals()
-    node = None
+    nodes: list = []
     code = EXIT_OK
     profiler = None
     try:
         try:
-            node = node_class()
+            for make in factories:
+                nodes.append(make())
         except params.ParameterError as exc:
-            print(f"{node_class.__name__}: refusing to start: {exc}", file=sys.stderr, flush=True)
+            name = getattr(make, "__name__", None) or make.func.__name__
+            print(f"{name}: refusing to start: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMS
         if os.environ.get("CONN_MAINT_PROFILE"):
             import cProfile
 
             profiler = cProfile.Profile(time.process_time)  # CPU time: waiting is not the cost
             profiler.enable()
-        if os.environ.get(
-            "CONN_MAINT_RCLPY_SPIN"
-        ):  # the stock executor, for comparison (bench ros)
-            while not stopped() and node.context.ok():
-                rclpy.spin_once(node, timeout_sec=lean_spin.WAKE_NS * 1e-9)
-        else:
-            lean_spin.spin(node, until=stopped)
+        lean_spin.spin(nodes, until=stopped)
     except ExternalShutdownException:
         pass
     except SystemExit as exc:
@@ -153,12 +183,14 @@ def run(node_class, args=None) -> int:
     finally:
         if profiler is not None:
             profiler.disable()
-            name = node.get_fully_qualified_name().strip("/").replace("/", "_")
+            name = nodes[0].get_fully_qualified_name().strip("/").replace("/", "_")
             profiler.dump_stats(os.path.join(os.environ["CONN_MAINT_PROFILE"], f"{name}.prof"))
-        if node is not None:
+        for node in nodes:
             code = code or node.exit_code
             node.finish()
+        if nodes:
             _exit_if_teardown_hangs(code)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code

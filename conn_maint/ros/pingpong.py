@@ -26,7 +26,7 @@ HOP_QOS = (
     qos.CONTROL,
     qos.RADIO,
     qos.CONTROL,
-)  # poses to the relay, inbox to a robot, cmd_vel to the world
+)  # poses to the relay, inbox to a robot, path to the world
 
 
 class Hop(lean_spin.QuietEndpoints, Node):

@@ -3,8 +3,9 @@ nu value arrives and how corrupted (``core.channel``), and delivers to each robo
 its current neighbours, with their true positions and clean consensus variables. A lost nu is
 flagged (``arrived`` 0), never replaced: the robot's receiver policy decides what to make of it.
 
-Draws come from ``core.channel`` keyed by (seed, step, sender[, receiver]), so they equal the batch
-simulator's whatever the order in which packets arrive. A robot the world declared failed
+It ticks with the radio, every M = radio.period / dt steps. Draws come from ``core.channel`` keyed
+by (seed, step, sender[, receiver]), so they equal the batch simulator's whatever the order in
+which packets arrive. A robot the world declared failed
 (``/world/robot_status``) is heard by nobody and gets no inbox from the step it left the graph.
 """
 
@@ -18,7 +19,7 @@ from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import JointState
 
 from .. import warmup
-from ..core import channel, graph
+from ..core import channel, graph, scenario
 from ..recording import health
 from . import graph_topics as gt
 from . import messages, qos
@@ -28,28 +29,26 @@ NEVER = np.iinfo(np.int64).max
 
 
 class RelayNode(LockstepNode):
-    def __init__(self):
-        super().__init__("relay")
-        warmup.warm_up_relay(
-            self.cfg
-        )  # compiled code loaded (or compiled) before ready, not mid-step
+    """The radio's node: packets and poses in, inboxes out; when a tick is delivered is its
+    trigger's business (``LockstepDelivery``, or ``TimerDelivery`` in ``ros.mode = async``)."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("relay", **node_kwargs)
+        # compiled code loaded (or compiled) before ready, not mid-step
+        warmup.warm_up_relay(self.cfg)
         cfg, n = self.cfg, self.cfg.robots
         self.n = n
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
         self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
         self.chp = channel.ChannelParams.from_config(cfg)
         self.state = channel.radio_state(n, self.chp)  # ring, last, bad, held
-        self.receivers = (
-            np.arange(n)[:, None] if cfg.channel.scope == "link" else channel.SENDER_SCOPE
-        )
-        self.next = 0  # the step being gathered: lockstep never has two in flight at the relay
-        self.poses: np.ndarray | None = None
-        self.packets: dict[int, np.ndarray] = {}
         self.left_graph_at = np.full(n, NEVER)
+        self.counts = dict(delivered=0, lost=0, dds_lost=0)
         self.inbox_pubs = [
             self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO), 2)
             for i in range(n)
         ]
+        self.trigger = (TimerDelivery if cfg.ros.mode == "async" else LockstepDelivery)(self)
         self.create_subscription(PoseArray, "/world/poses", self._on_poses, qos.CONTROL, raw=True)
         self.create_subscription(
             DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
@@ -58,9 +57,9 @@ class RelayNode(LockstepNode):
             self.create_subscription(
                 JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO
             )
-        self.counts = dict(delivered=0, lost=0, dds_lost=0)
-        self.waiting_since = None
-        self.create_timer(0.1, self._radio_deadline, clock=self.steady)
+
+    def on_start(self) -> None:
+        self.trigger.on_start()
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         try:
@@ -70,20 +69,14 @@ class RelayNode(LockstepNode):
             return
         for i, f in failed.items():
             self.left_graph_at[i] = min(self.left_graph_at[i], f.left_graph_at_step)
-        self._try_deliver()
+        self.trigger.on_status()
 
     def _on_poses(self, data: bytes) -> None:
         try:
             k, p = messages.raw_points(data, self.dt_ns, self.n)
-            messages.check_step(k, self.next)
-            if self.poses is not None:
-                raise messages.BadMessage("duplicate", f"poses of step {self.next}")
+            self.trigger.on_poses(k, p)
         except messages.BadMessage as exc:
             self.reject(exc)
-            return
-        self.poses = p
-        self.waiting_since = self.steady.now()
-        self._try_deliver()
 
     def _packet_callback(self, i: int):
         def on_packet(msg: JointState) -> None:
@@ -95,45 +88,21 @@ class RelayNode(LockstepNode):
                     )
                 if messages.step_of(msg.header.stamp, self.dt_ns) != k:
                     raise messages.BadMessage("malformed", "seq and stamp disagree")
-                messages.check_step(k, self.next)
                 if k >= self.left_graph_at[i]:
                     raise messages.BadMessage("from_failed_robot", f"robot_{i}")
-                if i in self.packets:
-                    raise messages.BadMessage("duplicate", f"robot_{i}'s packet for step {k}")
+                self.trigger.on_packet(i, k, vals)
             except messages.BadMessage as exc:
                 self.reject(exc)
-                return
-            self.packets[i] = vals
-            self._try_deliver()
 
         return on_packet
 
-    def _radio_deadline(self) -> None:
-        """A packet DDS lost (best effort) must not stall the lockstep: deliver without it, and
-        count it."""
-        if self.waiting_since is None:
-            return
-        if (
-            self.steady.now() - self.waiting_since
-        ).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
-            missing = [j for j in self._in_graph() if j not in self.packets]
-            self.counts["dds_lost"] += len(missing)
-            self.get_logger().warn(
-                f"step {self.next}: packet(s) of robot(s) {missing} not received; "
-                "delivering without them"
-            )
-            self._try_deliver(force=True)
+    def in_graph(self, k: int) -> list[int]:
+        return [j for j in range(self.n) if k < self.left_graph_at[j]]
 
-    def _in_graph(self) -> list[int]:
-        return [j for j in range(self.n) if self.next < self.left_graph_at[j]]
-
-    def _try_deliver(self, force: bool = False) -> None:
-        k, got = self.next, self.packets
-        members = self._in_graph()
-        if self.poses is None or (not force and any(j not in got for j in members)):
-            return
-        p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
-        self.next = k + 1
+    def deliver(self, k: int, p: np.ndarray, got: dict[int, np.ndarray]) -> None:
+        """Radio tick k: the packets ``got`` (robot -> nu, z1, z2, w1, w2) sent from positions
+        ``p`` through the channel, and each robot still in the graph its inbox."""
+        members = self.in_graph(k)
         present = np.array([j in got and j in members for j in range(self.n)])
         sent = np.zeros((self.n, channel.PACKET))
         for j, vals in got.items():  # nu, z1, z2, w1, w2 as robot j sent them; where it is
@@ -170,6 +139,106 @@ class RelayNode(LockstepNode):
 
     def finish(self) -> None:
         print(f"relay: {self.counts}; rejected {self.rejected_so_far()}", flush=True)
+
+
+class LockstepDelivery:
+    """Tick k is delivered once /world/poses(k) and the packet(k) of every robot in the graph are
+    in; a packet DDS lost (best effort) must not stall the lockstep, so after ros.radio_timeout
+    the tick goes out without it (counted as dds_lost)."""
+
+    def __init__(self, relay: RelayNode):
+        self.relay = relay
+        self.next = 0  # the tick being gathered: lockstep never has two in flight at the relay
+        self.poses: np.ndarray | None = None
+        self.packets: dict[int, np.ndarray] = {}
+        self.waiting_since = None
+        relay.create_timer(0.1, self._radio_deadline, clock=relay.steady)
+
+    def on_start(self) -> None:
+        pass
+
+    def on_status(self) -> None:
+        self._try_deliver()
+
+    def on_poses(self, k: int, p: np.ndarray) -> None:
+        messages.check_step(k, self.next)
+        if self.poses is not None:
+            raise messages.BadMessage("duplicate", f"poses of step {self.next}")
+        self.poses = p
+        self.waiting_since = self.relay.steady.now()
+        self._try_deliver()
+
+    def on_packet(self, i: int, k: int, vals: np.ndarray) -> None:
+        messages.check_step(k, self.next)
+        if i in self.packets:
+            raise messages.BadMessage("duplicate", f"robot_{i}'s packet for step {k}")
+        self.packets[i] = vals
+        self._try_deliver()
+
+    def _radio_deadline(self) -> None:
+        if self.waiting_since is None:
+            return
+        waited = (self.relay.steady.now() - self.waiting_since).nanoseconds * 1e-9
+        if waited > self.relay.cfg.ros.radio_timeout:
+            missing = [j for j in self.relay.in_graph(self.next) if j not in self.packets]
+            self.relay.counts["dds_lost"] += len(missing)
+            self.relay.get_logger().warn(
+                f"step {self.next}: packet(s) of robot(s) {missing} not received; "
+                "delivering without them"
+            )
+            self._try_deliver(force=True)
+
+    def _try_deliver(self, force: bool = False) -> None:
+        k, got = self.next, self.packets
+        if self.poses is None or (not force and any(j not in got for j in self.relay.in_graph(k))):
+            return
+        p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
+        self.next = k + self.relay.ticks.period
+        self.relay.deliver(k, p, got)
+
+
+class TimerDelivery:
+    """``ros.mode = async``: a radio tick every radio period on the relay's own wall clock, with
+    the newest packet of each robot and the newest /world/poses, whatever their age."""
+
+    def __init__(self, relay: RelayNode):
+        self.relay = relay
+        self.k = 0
+        self.poses = scenario.generate(relay.cfg).positions  # where the world starts them
+        self.poses_k = -1
+        self.packets: dict[int, tuple[int, np.ndarray]] = {}
+
+    def on_start(self) -> None:
+        # Half a period out of phase with the robots and the world (who tick at the start): the
+        # packets of a tick are in when it goes out, and its inboxes before the robots' next.
+        relay = self.relay
+        self._phase = relay.create_timer(relay.cfg.radio_tick / 2, self._first, clock=relay.steady)
+
+    def _first(self) -> None:
+        self._phase.cancel()
+        self.relay.destroy_timer(self._phase)
+        self.relay.create_timer(self.relay.cfg.radio_tick, self._tick, clock=self.relay.steady)
+        self._tick()
+
+    def on_status(self) -> None:
+        pass
+
+    def on_poses(self, k: int, p: np.ndarray) -> None:
+        if k <= self.poses_k:
+            raise messages.BadMessage("stale", f"poses of step {k}")
+        self.poses, self.poses_k = p, k
+
+    def on_packet(self, i: int, k: int, vals: np.ndarray) -> None:
+        if i in self.packets and k <= self.packets[i][0]:
+            raise messages.BadMessage("stale", f"robot_{i}'s packet of step {k}")
+        self.packets[i] = (k, vals)
+
+    def _tick(self) -> None:
+        relay = self.relay
+        if self.k > relay.cfg.steps:
+            return
+        relay.deliver(self.k, self.poses, {j: vals for j, (_, vals) in self.packets.items()})
+        self.k += relay.ticks.period
 
 
 def main(args=None) -> int:

@@ -2,178 +2,81 @@
 state per link; sees only its own pose, the obstacles the world says it senses, and the inbox the
 relay delivers.
 
-Per step k, once pose(k), obstacles(k) and inbox(k) are in: its receiver policy
-(``core.receivers.receive``) turns what arrived into the nu values it uses, then
-``core.law.robot_law`` on its own row (the function the batch kernel calls for every robot) ->
-publish cmd_vel(k), lambda2_estimate(k), u_c(k), u_c_filtered(k) -> forward-Euler update of nu, z,
-w -> publish its radio packet for step k+1. Sending packet(k+1) in the same callback as cmd_vel(k)
-keeps the radio off the world's critical path.
+At each radio tick k (every M = radio.period / dt steps), once pose(k), obstacles(k) and inbox(k)
+are in: its receiver policy (``core.receivers.receive``) turns what arrived into the nu values it
+uses, then ``core.law.row_tick`` integrates its own state for M steps of dt with that inbox held
+(the functions the batch kernel calls for every robot) -> publish path(k) (geometry_msgs/PoseArray:
+its pose at step k, then its position after each step, k+1 .. k+M), lambda2_estimate(k), u_c(k),
+u_c_filtered(k) -> publish its radio packet for tick k+M. Sending the packet in the same callback
+keeps the radio off the world's critical path. ``RobotController`` is that computation; what
+triggers it (every input of the tick in, or the node's own timer) is the node's business.
 """
 
 from __future__ import annotations
 
+import functools
+import re
 import sys
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .. import warmup
 from ..core import channel, law, receivers, scenario
+from ..recording import cdr
 from . import messages, params, qos
-from .node_base import LockstepNode, run
+from .node_base import LockstepNode, run, run_nodes
 
 
-class RobotNode(LockstepNode):
-    def __init__(self):
-        super().__init__("robot")
-        warmup.warm_up_robot(
-            self.cfg
-        )  # compiled code loaded (or compiled) before ready, not mid-step
-        cfg = self.cfg
-        self.i = params.declare_robot_id(self, cfg)
+class RobotController:
+    """Robot i's own computation at a radio tick, without middleware: the receiver policy on its
+    inbox, then M steps of its law with that inbox held. Counts what it lost, substituted and
+    dropped, and the ticks it moved farther than the obstacles it was sent cover."""
+
+    def __init__(self, cfg, i: int):
+        self.cfg, self.i = cfg, i
         sc = scenario.generate(cfg)
         self.offsets = sc.offsets  # the formation is common knowledge
         self.prm = law.LawParams.from_config(cfg)
         self.rp = receivers.ReceiverParams.from_config(cfg)
-        nu, z, w = law.initial_state(cfg, sc.nu0[self.i : self.i + 1])
+        nu, z, w = law.initial_state(cfg, sc.nu0[i : i + 1])
         self.row = law.Row(
-            sc.positions[self.i : self.i + 1].copy(),
+            sc.positions[i : i + 1].copy(),
             nu,
             z,
             w,
             np.zeros((1, 2)),
-            sc.offsets[self.i : self.i + 1].copy(),
+            sc.offsets[i : i + 1].copy(),
         )
         self.links = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
         receivers.reset_all(self.rp, self.links)
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
         self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
-        self.received = dict(lost=0, substituted=0, dropped=0)
-        self.k = 0
-        self.pose: dict[int, np.ndarray] = {}
-        self.sensed: dict[int, np.ndarray] = {}
-        self.inbox: dict[int, tuple] = {}
-        self.lost_inboxes = 0
-        self.pose_since = None
-        self.create_timer(0.1, self._radio_deadline, clock=self.steady)
-        # relative names: the supervisor starts each robot in namespace /robot_<i>
-        self.packet_pub = self.expect(self.create_publisher(JointState, "packet", qos.RADIO), 2)
-        self.cmd_pub = self.expect(self.create_publisher(TwistStamped, "cmd_vel", qos.CONTROL), 2)
-        self.est_pub = self.expect(
-            self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1
-        )
-        self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
-        self.ucf_pub = self.expect(
-            self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1
-        )
-        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
-        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
-        self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
-        if self.get_namespace() != f"/robot_{self.i}":
-            raise params.ParameterError(
-                f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
-                f"expected /robot_{self.i}"
-            )
+        self.counts = dict(lost=0, substituted=0, dropped=0, sensing_exceeded=0)
+        self.reach = cfg.ros.sense_margin if cfg.radio_steps > 1 else np.inf
 
-    def on_start(self) -> None:
-        self._send_packet()
-
-    def _send_packet(self) -> None:
+    def packet(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(nu, z, w) as this robot broadcasts them now."""
         r = self.row
-        self.packet_pub.publish(
-            messages.packet(self.i, self.k, self.dt_ns, r.nu[0], r.z[0], r.w[0], self.run_id)
-        )
+        return float(r.nu[0]), r.z[0], r.w[0]
 
-    def _current_step(self, k: int, store: dict) -> int:
-        """The step of a (well-formed) message, which must be the one this robot is on and not yet
-        seen."""
-        messages.check_step(k, self.k)
-        if k in store:
-            raise messages.BadMessage("duplicate", f"step {k}")
-        return k
+    def tick(self, pose, sensed, inbox: law.Inbox, substeps: int):
+        """From ``pose`` at the tick (None: where it dead-reckoned itself to): the law's output
+        there (OUT_LEN,) and its path, the pose it started from and its position after each of
+        ``substeps`` steps (substeps + 1, 2), its state advanced by as many."""
+        if pose is not None:
+            self.row.p[0] = pose
+        start = self.row.p[0].copy()
+        out, moves = law.row_tick(self.prm, self.row, inbox, sensed, substeps)
+        if len(moves) and np.max(np.hypot(*(moves - start).T)) > self.reach:
+            self.counts["sensing_exceeded"] += 1
+        return out, np.vstack([start, moves])
 
-    def _on_pose(self, data: bytes) -> None:
-        try:
-            k, xy = messages.raw_stamped_xy(data, 7, self.dt_ns)
-            k = self._current_step(k, self.pose)
-        except messages.BadMessage as exc:
-            self.reject(exc)
-            return
-        self.pose[k] = xy
-        self.pose_since = self.steady.now()
-        self._try_step()
-
-    def _on_obstacles(self, data: bytes) -> None:
-        try:
-            k, pts = messages.raw_points(data, self.dt_ns)
-            k = self._current_step(k, self.sensed)
-        except messages.BadMessage as exc:
-            self.reject(exc)
-            return
-        self.sensed[k] = pts
-        self._try_step()
-
-    def _on_inbox(self, msg: JointState) -> None:
-        try:
-            senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
-            k = self._current_step(messages.step_of(msg.header.stamp, self.dt_ns), self.inbox)
-            seq = rows[:, 0]
-            if np.any(seq > k) or np.any(seq < 0) or np.any(seq != np.floor(seq)):
-                raise messages.BadMessage("malformed", "inbox seq after its stamp, or not a step")
-            if np.any(senders == self.i):
-                raise messages.BadMessage("malformed", "inbox lists the receiver")
-        except messages.BadMessage as exc:
-            self.reject(exc)
-            return
-        self.inbox[k] = (senders, rows)
-        self._try_step()
-
-    def _radio_deadline(self) -> None:
-        """An inbox DDS lost (best effort): after ros.radio_timeout, step as a robot that heard
-        nobody."""
-        k = self.k
-        if (
-            self.pose_since is None
-            or k not in self.pose
-            or k not in self.sensed
-            or k in self.inbox
-        ):
-            return
-        if (self.steady.now() - self.pose_since).nanoseconds * 1e-9 > self.cfg.ros.radio_timeout:
-            self.lost_inboxes += 1
-            self.get_logger().warn(
-                f"step {k}: inbox lost in transport; stepping without neighbours"
-            )
-            self.inbox[k] = (np.zeros(0, dtype=int), np.zeros((0, len(messages.INBOX_FIELDS))))
-            self._try_step()
-
-    def _try_step(self) -> None:
-        k = self.k
-        if k > self.cfg.steps or k not in self.pose or k not in self.sensed or k not in self.inbox:
-            return
-        self.pose_since = None
-        self.row.p[0] = self.pose.pop(k)
-        sensed = self.sensed.pop(k)
-        senders, rows = self.inbox.pop(k)
-        out = law.row_law(self.prm, self.row, self._apply_policy(k, senders, rows), sensed)
-        dt_ns = self.dt_ns
-        if self.diagnostics_due(k):
-            self.publish_diagnostics(k, lost_inboxes=self.lost_inboxes, **self.received)
-        self.cmd_pub.publish(messages.twist(k, dt_ns, out[[law.V_X, law.V_Y]]))
-        self.est_pub.publish(messages.scalar(out[law.LAM]))
-        self.uc_pub.publish(messages.vector(k, dt_ns, out[[law.UC_X, law.UC_Y]]))
-        self.ucf_pub.publish(messages.vector(k, dt_ns, out[[law.UF_X, law.UF_Y]]))
-        r = self.row
-        law.euler_step(0, r.p, r.nu, r.z, r.w, r.uf, out[None], self.cfg.dt)
-        self.k += 1
-        if self.k <= self.cfg.steps:
-            self._send_packet()
-
-    def _apply_policy(self, k: int, senders: np.ndarray, rows: np.ndarray) -> law.Inbox:
-        """The receiver policy on what the radio delivered; counts what was lost, substituted and
-        dropped (/diagnostics)."""
+    def receive(self, senders: np.ndarray, rows: np.ndarray) -> law.Inbox:
+        """The receiver policy on what the radio delivered."""
         f = messages.INBOX_FIELD_INDEX
         ch = self.cfg.channel
         rx = channel.receiver_word(ch.scope == "link", self.i)
@@ -189,8 +92,8 @@ class RobotNode(LockstepNode):
                 self.rp, self.links, 0, int(j), arrived, rows[q, f["nu"]], noise, ch.noise_var
             )
             if not arrived:
-                self.received["lost"] += 1
-                self.received["substituted" if usable[q] else "dropped"] += 1
+                self.counts["lost"] += 1
+                self.counts["substituted" if usable[q] else "dropped"] += 1
         return law.Inbox(
             p=np.ascontiguousarray(rows[:, [f["x"], f["y"]]]),
             z=np.ascontiguousarray(rows[:, [f["z1"], f["z2"]]]),
@@ -201,16 +104,263 @@ class RobotNode(LockstepNode):
             usable=usable,
         )
 
+
+class RobotNode(LockstepNode):
+    """Robot i's node: its messages in and out; when a tick runs is its trigger's business
+    (``LockstepTicks``, or ``TimerTicks`` in ``ros.mode = async``)."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("robot", **node_kwargs)
+        # compiled code loaded (or compiled) before ready, not mid-step
+        warmup.warm_up_robot(self.cfg)
+        cfg = self.cfg
+        self.i = params.declare_robot_id(self, cfg)
+        self.brain = RobotController(cfg, self.i)
+        self.k = 0  # the tick this robot is on
+        # relative names: the supervisor starts each robot in namespace /robot_<i>
+        self.packet_pub = self.expect(self.create_publisher(JointState, "packet", qos.RADIO), 2)
+        self.path_pub = self.expect(self.create_publisher(PoseArray, "path", qos.CONTROL), 2)
+        self.est_pub = self.expect(
+            self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1
+        )
+        self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
+        self.ucf_pub = self.expect(
+            self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1
+        )
+        self.trigger = (TimerTicks if cfg.ros.mode == "async" else LockstepTicks)(self)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
+        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
+        self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
+        if self.get_namespace() != f"/robot_{self.i}":
+            raise params.ParameterError(
+                f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
+                f"expected /robot_{self.i}"
+            )
+
+    def on_start(self) -> None:
+        self.send_packet()
+        self.trigger.on_start()
+
+    def send_packet(self) -> None:
+        nu, z, w = self.brain.packet()
+        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, nu, z, w, self.run_id))
+
+    def _on_pose(self, data: bytes) -> None:
+        try:
+            k, xy = messages.raw_stamped_xy(data, 7, self.dt_ns)
+            self.trigger.on_pose(k, xy)
+        except messages.BadMessage as exc:
+            self.reject(exc)
+
+    def _on_obstacles(self, data: bytes) -> None:
+        try:
+            k, pts = messages.raw_points(data, self.dt_ns)
+            self.trigger.on_obstacles(k, pts)
+        except messages.BadMessage as exc:
+            self.reject(exc)
+
+    def _on_inbox(self, msg: JointState) -> None:
+        try:
+            senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
+            k = messages.step_of(msg.header.stamp, self.dt_ns)
+            seq = rows[:, 0]
+            if np.any(seq > k) or np.any(seq < 0) or np.any(seq != np.floor(seq)):
+                raise messages.BadMessage("malformed", "inbox seq after its stamp, or not a step")
+            if np.any(senders == self.i):
+                raise messages.BadMessage("malformed", "inbox lists the receiver")
+            self.trigger.on_inbox(k, senders, rows)
+        except messages.BadMessage as exc:
+            self.reject(exc)
+
+    def run_tick(self, pose, sensed, inbox: law.Inbox) -> None:
+        """Tick ``self.k``: the controller, then path, telemetry and diagnostics out, and the
+        packet of the next tick."""
+        k = self.k
+        substeps = self.ticks.substeps(k)
+        out, path = self.brain.tick(pose, sensed, inbox, substeps)
+        t_ns = k * self.dt_ns
+        if self.diagnostics_due(k):
+            self.publish_diagnostics(k, **self.trigger.counters(), **self.brain.counts)
+        self.path_pub.publish(cdr.encode_pose_array(t_ns, messages.FRAME, path))
+        self.est_pub.publish(messages.scalar(out[law.LAM]))
+        self.uc_pub.publish(
+            cdr.encode_vector3_stamped(t_ns, messages.FRAME, out[[law.UC_X, law.UC_Y]])
+        )
+        self.ucf_pub.publish(
+            cdr.encode_vector3_stamped(t_ns, messages.FRAME, out[[law.UF_X, law.UF_Y]])
+        )
+        self.k += max(substeps, 1)
+        if self.k <= self.cfg.steps:
+            self.send_packet()
+
     def finish(self) -> None:
+        exceeded = self.brain.counts["sensing_exceeded"]
+        note = (
+            f"; moved beyond its sensed obstacles (ros.sense_margin) in {exceeded} ticks"
+            if exceeded
+            else ""
+        )
+        extra = ", ".join(f"{k} {v}" for k, v in self.trigger.counters().items())
         print(
-            f"robot_{self.i}: stopped at step {self.k}; rejected {self.rejected_so_far()}, "
-            f"{self.lost_inboxes} inboxes lost in transport",
+            f"robot_{self.i}: stopped at step {min(self.k, self.cfg.steps)}; rejected "
+            f"{self.rejected_so_far()}; {extra}{note}",
             flush=True,
         )
 
 
+EMPTY_INBOX = (np.zeros(0, dtype=int), np.zeros((0, len(messages.INBOX_FIELDS))))
+
+
+class LockstepTicks:
+    """Tick k runs once pose(k), obstacles(k) and inbox(k) are all in (lockstep and realtime: the
+    world paces the ticks). An inbox DDS lost (best effort) is replaced after ros.radio_timeout by
+    an empty one: the robot steps as one that heard nobody."""
+
+    def __init__(self, robot: RobotNode):
+        self.robot = robot
+        self.pose: dict[int, np.ndarray] = {}
+        self.sensed: dict[int, np.ndarray] = {}
+        self.inbox: dict[int, tuple] = {}
+        self.lost_inboxes = 0
+        self.pose_since = None
+        robot.create_timer(0.1, self._radio_deadline, clock=robot.steady)
+
+    def on_start(self) -> None:
+        pass
+
+    def counters(self) -> dict[str, int]:
+        return dict(lost_inboxes=self.lost_inboxes)
+
+    def _keep(self, k: int, store: dict, value) -> None:
+        """A (well-formed) message must be of the tick the robot is on, and not yet seen."""
+        messages.check_step(k, self.robot.k)
+        if k in store:
+            raise messages.BadMessage("duplicate", f"step {k}")
+        store[k] = value
+        self._try_tick()
+
+    def on_pose(self, k: int, xy) -> None:
+        self.pose_since = self.robot.steady.now()
+        self._keep(k, self.pose, xy)
+
+    def on_obstacles(self, k: int, pts) -> None:
+        self._keep(k, self.sensed, pts)
+
+    def on_inbox(self, k: int, senders, rows) -> None:
+        self._keep(k, self.inbox, (senders, rows))
+
+    def _radio_deadline(self) -> None:
+        k = self.robot.k
+        if self.pose_since is None or k not in self.pose or k not in self.sensed:
+            return
+        waited = (self.robot.steady.now() - self.pose_since).nanoseconds * 1e-9
+        if k not in self.inbox and waited > self.robot.cfg.ros.radio_timeout:
+            self.lost_inboxes += 1
+            self.robot.get_logger().warn(
+                f"step {k}: inbox lost in transport; stepping without neighbours"
+            )
+            self.inbox[k] = EMPTY_INBOX
+            self._try_tick()
+
+    def _try_tick(self) -> None:
+        robot, k = self.robot, self.robot.k
+        if (
+            k > robot.cfg.steps
+            or k not in self.pose
+            or k not in self.sensed
+            or k not in self.inbox
+        ):
+            return
+        self.pose_since = None
+        inbox = robot.brain.receive(*self.inbox.pop(k))
+        robot.run_tick(self.pose.pop(k), self.sensed.pop(k), inbox)
+
+
+class TimerTicks:
+    """``ros.mode = async``: a tick every radio period on the robot's own wall clock, with the
+    latest pose, obstacles and inbox it has, whatever their age, waiting for nobody; without a
+    newer pose it starts from where it dead-reckoned itself to. Each inbox goes through the
+    receiver policy once, when it arrives. Counts the ages (in steps) of what each tick used."""
+
+    def __init__(self, robot: RobotNode):
+        self.robot = robot
+        self.pose = None  # (step, xy) newer than the last tick's
+        self.pose_k = -1
+        self.sensed = np.zeros((0, 2))
+        self.inbox = robot.brain.receive(*EMPTY_INBOX)
+        self.inbox_k = -1
+        self.ages = dict(ticks=0, pose_age_sum=0, pose_age_max=0, inbox_age_sum=0, inbox_age_max=0)
+
+    def on_start(self) -> None:
+        # tick 0 now, from where the scenario starts this robot (the world's tick 0 too)
+        self.robot.create_timer(self.robot.cfg.radio_tick, self._tick, clock=self.robot.steady)
+        self._tick()
+
+    def counters(self) -> dict[str, int]:
+        return dict(self.ages)
+
+    def _newer(self, k: int, last: int) -> None:
+        if k <= last:
+            raise messages.BadMessage("stale", f"step {k} <= {last}")
+
+    def on_pose(self, k: int, xy) -> None:
+        self._newer(k, self.pose_k)
+        self.pose, self.pose_k = xy, k
+
+    def on_obstacles(self, k: int, pts) -> None:
+        self.sensed = pts
+
+    def on_inbox(self, k: int, senders, rows) -> None:
+        self._newer(k, self.inbox_k)
+        self.inbox, self.inbox_k = self.robot.brain.receive(senders, rows), k
+
+    def _tick(self) -> None:
+        robot = self.robot
+        if robot.k > robot.cfg.steps:
+            return
+        a = self.ages
+        a["ticks"] += 1
+        for kind, since in (("pose", self.pose_k), ("inbox", self.inbox_k)):
+            # (a clock a little ahead of this robot's gives no negative age)
+            age = max(robot.k - since, 0) if since >= 0 else 0
+            a[f"{kind}_age_sum"] += age
+            a[f"{kind}_age_max"] = max(a[f"{kind}_age_max"], age)
+        pose, self.pose = self.pose, None
+        robot.run_tick(pose, self.sensed, self.inbox)
+
+
+ROBOTS_FLAG = "--robots"  # before --ros-args: several robots in this process, e.g. --robots 0,1,2
+
+
+def robots_in_process(argv: list[str]) -> list[int] | None:
+    """The robot ids given with ``--robots i,j,...`` (ahead of ``--ros-args``), or None (one robot,
+    its id the ``robot_id`` parameter)."""
+    head = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if ROBOTS_FLAG not in head:
+        return None
+    at = head.index(ROBOTS_FLAG)
+    text = head[at + 1] if at + 1 < len(head) else ""
+    if not re.fullmatch(r"\d+(,\d+)*", text):
+        raise SystemExit(f"robot_node: {ROBOTS_FLAG} {text!r}: expected ids like 0,1,2")
+    return [int(x) for x in text.split(",")]
+
+
 def main(args=None) -> int:
-    return run(RobotNode, args)
+    ids = robots_in_process(sys.argv if args is None else args)
+    if ids is None:
+        return run(RobotNode, args)
+    # one process, one executor, several robots: each its own node in its own namespace
+    return run_nodes(
+        [
+            functools.partial(
+                RobotNode,
+                namespace=f"/robot_{i}",
+                parameter_overrides=[Parameter("robot_id", value=i)],
+            )
+            for i in ids
+        ],
+        args,
+    )
 
 
 if __name__ == "__main__":

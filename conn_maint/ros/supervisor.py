@@ -10,10 +10,8 @@ process: the supervisor's own node only listens for ready/progress and sends sta
 from __future__ import annotations
 
 import fcntl
-import math
 import os
 import random
-import re
 import secrets
 import shutil
 import signal
@@ -27,6 +25,7 @@ import yaml
 
 from ..errors import ConnMaintError
 from ..launch.children import ProcessGroup
+from . import graph_topics as gt
 
 NODES = ("world", "relay", "monitor")
 EXIT_ROBOT_FAILED = (
@@ -99,51 +98,41 @@ def new_run_id() -> str:
 
 
 def node_commands(
-    cfg, scenario_file: str, out: str, run_id: str = ""
+    cfg, scenario_file: str, out: str, run_id: str = "", robots_per_process: int = 1
 ) -> list[tuple[str, list[str]]]:
     """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS
-    arguments."""
+    arguments. Robots go ``robots_per_process`` to a process (named robot_<i> when alone, else
+    robots_<first>-<last>)."""
     py = [sys.executable, "-m"]
     common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
+
+    def node(module: str, name: str, *extra: str) -> list[str]:
+        return py + [module, "--ros-args", "-r", f"__node:={name}", *common, *extra]
+
     cmds = [
-        (
-            "world",
-            py + ["conn_maint.ros.world_node", "--ros-args", "-r", "__node:=world"] + common,
-        ),
-        (
-            "relay",
-            py + ["conn_maint.ros.relay_node", "--ros-args", "-r", "__node:=relay"] + common,
-        ),
-        (
-            "monitor",
-            py
-            + ["conn_maint.ros.monitor_node", "--ros-args", "-r", "__node:=monitor"]
-            + common
-            + ["-p", f"out:={out}"],
-        ),
+        ("world", node("conn_maint.ros.world_node", "world")),
+        ("relay", node("conn_maint.ros.relay_node", "relay")),
+        ("monitor", node("conn_maint.ros.monitor_node", "monitor", "-p", f"out:={out}")),
     ]
-    for i in range(cfg.robots):
-        cmds.append(
-            (
-                f"robot_{i}",
-                py
-                + [
-                    "conn_maint.ros.robot_node",
-                    "--ros-args",
-                    "-r",
-                    "__node:=robot",
-                    "-r",
-                    f"__ns:=/robot_{i}",
-                ]
-                + common
-                + ["-p", f"robot_id:={i}"],
-            )
-        )
+    for first in range(0, cfg.robots, robots_per_process):
+        ids = list(range(first, min(first + robots_per_process, cfg.robots)))
+        if len(ids) == 1:
+            i = ids[0]
+            argv = node("conn_maint.ros.robot_node", "robot", "-r", f"__ns:=/robot_{i}")
+            cmds.append((f"robot_{i}", argv + ["-p", f"robot_id:={i}"]))
+        else:
+            group = ",".join(map(str, ids))
+            argv = py + ["conn_maint.ros.robot_node", "--robots", group, "--ros-args", *common]
+            cmds.append((f"robots_{ids[0]}-{ids[-1]}", argv))
     return cmds
 
 
 def expected_ready(cfg) -> set[str]:
     return {"/world", "/relay", "/monitor"} | {f"/robot_{i}/robot" for i in range(cfg.robots)}
+
+
+def is_robot_process(name: str) -> bool:
+    return name.startswith("robot")
 
 
 @dataclass
@@ -153,9 +142,9 @@ class MissionResult:
     lockstep_steps_per_s: float = float("nan")  # as the world measured its own stepping
     startup_s: float = float("nan")
     run_id: str = ""
-    robot_failures: list = field(
-        default_factory=list
-    )  # health.Failure, as the world declared them
+    # health.Failure, as the world declared them
+    robot_failures: list = field(default_factory=list)
+    world_counters: dict = field(default_factory=dict)  # its last /diagnostics
 
 
 class _Interrupted(Exception):
@@ -172,211 +161,280 @@ def supervise(
     log=None,
     allow_robot_failures: bool = False,
     watch=None,
+    robots_per_process: int = 1,
 ) -> MissionResult:
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
     code.
 
-    A robot process that dies mid-mission does not stop it: the world declares the robot failed
+    A robot process that dies mid-mission does not stop it: the world declares its robots failed
     after ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
     ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children,
     step)``, if given, is called between spins during the mission (benchmarks sample the children's
     memory with it)."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import String
+    mission = Mission(
+        cfg,
+        out,
+        log or (lambda s: print(s, file=sys.stderr, flush=True)),
+        show_progress,
+        allow_robot_failures,
+        watch,
+        robots_per_process,
+    )
+    return mission.run(DomainLease(domain_id), localhost)
 
-    from ..recording import health
-    from . import graph_topics as gt
-    from . import qos
 
-    log = log or (lambda s: print(s, file=sys.stderr, flush=True))
-    lease = DomainLease(domain_id)
-    # The children inherit these; the supervisor's own participant reads them at rclpy.init.
-    # Restored after.
-    saved_env = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
-    if localhost:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    group = ProcessGroup(out=sys.stderr)  # stdout is for results (e.g. --json)
-    remove_stale_rundirs()
-    rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_")
-    scenario_file = os.path.join(rundir, "scenario.yaml")
-    Path(scenario_file).write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+class Mission:
+    """One mission's processes, from start-up to shutdown (``supervise``)."""
 
-    def on_signal(signum, _frame):
-        raise _Interrupted(signum)
+    def __init__(
+        self, cfg, out, log, show_progress, allow_robot_failures, watch, robots_per_process
+    ):
+        self.cfg, self.out, self.log = cfg, out, log
+        self.show_progress, self.watch = show_progress, watch
+        self.allow_robot_failures = allow_robot_failures
+        self.robots_per_process = robots_per_process
+        self.result = MissionResult(1, run_id=new_run_id())
+        self.group = ProcessGroup(out=sys.stderr)  # stdout is for results (e.g. --json)
+        self.robots_gone: set[str] = set()  # robot processes that ended mid-mission
+        self.ready: set[str] = set()
+        self.progress = gt.Progress(0, cfg.steps, float("nan"), 0)
+        self.node = None
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    code = 1
-    result = MissionResult(code, run_id=new_run_id())
-    rclpy_up = False
-    robots_gone: set[str] = set()  # robot processes that ended mid-mission
-    try:
-        log(
-            f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
-            f"{'localhost only' if localhost else 'network'}, {cfg.robots} robots, {cfg.steps} "
-            "steps, "
-            f"run id {result.run_id}"
-        )
-        for name, argv in node_commands(cfg, scenario_file, out, result.run_id):
-            child = group.start(name, argv)
-            log(f"supervisor: started {name} pid {child.pid}")
+    def run(self, lease: DomainLease, localhost: bool) -> MissionResult:
+        import rclpy
+
+        env = _MissionEnvironment(lease.domain_id, localhost)
+        rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_")
+        old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+        code = 1
+        try:
+            self.log(
+                f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
+                f"{'localhost only' if localhost else 'network'}, {self.cfg.robots} robots, "
+                f"{self.cfg.steps} steps, run id {self.result.run_id}"
+            )
+            self._start_children(rundir)
+            self._open_node(lease.domain_id)
+            self._wait_until_ready()
+            self._run_until_monitor_exits()
+            code = self._verdict()
+        except _Interrupted as exc:
+            self.log(
+                f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node"
+            )
+            code = 130 if exc.signum == signal.SIGINT else 143
+        except SupervisorError as exc:
+            self.log(f"supervisor: error: {exc}")
+            code = 1
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            code = self._shut_down(code)
+            if self.node is not None:
+                rclpy.try_shutdown()
+            lease.release()
+            shutil.rmtree(rundir, ignore_errors=True)
+            env.restore()
+        self.result.code = code
+        return self.result
+
+    def _start_children(self, rundir: str) -> None:
+        remove_stale_rundirs()
+        scenario_file = os.path.join(rundir, "scenario.yaml")
+        Path(scenario_file).write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
+        for name, argv in node_commands(
+            self.cfg, scenario_file, self.out, self.result.run_id, self.robots_per_process
+        ):
+            child = self.group.start(name, argv)
+            self.log(f"supervisor: started {name} pid {child.pid}")
+
+    def _open_node(self, domain_id: int) -> None:
+        """The supervisor's own participant: it only listens (ready, progress, robot status, the
+        world's diagnostics) and sends start."""
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+
+        from ..recording import health
+        from . import qos
+
         # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's
         # own handler would shut the context down under it, so it is not installed.
-        rclpy.init(domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        rclpy_up = True
-        node = Node("supervisor")
-        ready: set[str] = set()
-        progress = {"step": 0, "lambda2": float("nan")}
-        suffix = gt.ready_data("", result.run_id)
+        rclpy.init(domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = node = Node("supervisor")
+        node.create_subscription(String, gt.READY, self._on_ready, qos.LATCHED)
+        node.create_subscription(JointState, gt.PROGRESS, self._on_progress, qos.CONTROL)
+        node.create_subscription(
+            DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
+        )
+        node.create_subscription(
+            DiagnosticArray, health.DIAGNOSTICS, self._on_diagnostics, qos.CONTROL
+        )
+        self.start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
 
-        def on_ready(m):
-            if m.data.endswith(suffix):  # another run's (or a stray) announcement does not count
-                ready.add(m.data[: -len(suffix)])
+    def _on_ready(self, msg) -> None:
+        name = gt.parse_ready(msg.data, self.result.run_id)
+        if name is not None:  # another run's (or a stray) announcement does not count
+            self.ready.add(name)
 
-        node.create_subscription(String, gt.READY, on_ready, qos.LATCHED)
+    def _on_progress(self, msg) -> None:
+        progress = gt.parse_progress(msg)
+        if progress is not None:
+            self.progress = progress
 
-        def on_progress(m):
-            if (
-                list(m.name[:3]) == ["step", "steps", "lambda2"]
-                and len(m.position) >= 3
-                and all(map(math.isfinite, m.position[:3]))
-            ):
-                progress["step"], progress["lambda2"] = int(m.position[0]), m.position[2]
+    def _on_status(self, msg) -> None:
+        from ..recording import health
 
-        node.create_subscription(JointState, gt.PROGRESS, on_progress, qos.CONTROL)
-
-        def on_status(m):
-            try:
-                failed = health.failures_of(m, cfg.robots, result.run_id)
-            except health.BadHealth:
-                return
-            for f in failed.values():
-                if all(g.robot != f.robot for g in result.robot_failures):
-                    result.robot_failures.append(f)
-                    log(
-                        f"supervisor: robot_{f.robot} declared failed by the world: left the "
-                        "graph at step "
-                        f"{f.left_graph_at_step} (t = {f.left_graph_at_step * cfg.dt:.3f} s): "
-                        f"{f.reason}"
-                    )
-
-        node.create_subscription(DiagnosticArray, health.ROBOT_STATUS, on_status, qos.LATCHED)
-        start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
-
-        want = expected_ready(cfg)
-        t0 = time.monotonic()
-        while ready < want:
-            rclpy.spin_once(node, timeout_sec=0.05)
-            if group.exited():
-                raise SupervisorError(_exit_report(group, "exited during start-up"))
-            if time.monotonic() - t0 > cfg.ros.startup_timeout:
-                raise SupervisorError(
-                    f"start-up: not ready after {cfg.ros.startup_timeout} s: "
-                    f"{sorted(want - ready)}"
+        try:
+            failed = health.failures_of(msg, self.cfg.robots, self.result.run_id)
+        except health.BadHealth:
+            return
+        for f in failed.values():
+            if all(g.robot != f.robot for g in self.result.robot_failures):
+                self.result.robot_failures.append(f)
+                self.log(
+                    f"supervisor: robot_{f.robot} declared failed by the world: left the graph "
+                    f"at step {f.left_graph_at_step} (t = {f.left_graph_at_step * self.cfg.dt:.3f}"
+                    f" s): {f.reason}"
                 )
-        result.startup_s = time.monotonic() - t0
-        log(f"supervisor: all {len(want)} nodes ready after {result.startup_s:.1f} s; starting")
-        start_pub.publish(String(data=gt.start_data(result.run_id)))
+
+    def _on_diagnostics(self, msg) -> None:
+        from ..recording import health
+
+        try:
+            node, step, counters = health.counters_of(msg, self.result.run_id)
+        except health.BadHealth:
+            return
+        if node == "world":
+            self.result.world_counters = {"step": step, **counters}
+
+    def _spin(self) -> None:
+        import rclpy
+
+        rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def _wait_until_ready(self) -> None:
+        want = expected_ready(self.cfg)
+        t0 = time.monotonic()
+        while self.ready < want:
+            self._spin()
+            if self.group.exited():
+                raise SupervisorError(_exit_report(self.group, "exited during start-up"))
+            if time.monotonic() - t0 > self.cfg.ros.startup_timeout:
+                raise SupervisorError(
+                    f"start-up: not ready after {self.cfg.ros.startup_timeout} s: "
+                    f"{sorted(want - self.ready)}"
+                )
+        self.result.startup_s = time.monotonic() - t0
+        self.log(
+            f"supervisor: all {len(want)} nodes ready after {self.result.startup_s:.1f} s; "
+            "starting"
+        )
+
+    def _run_until_monitor_exits(self) -> None:
+        from std_msgs.msg import String
+
+        self.start_pub.publish(String(data=gt.start_data(self.result.run_id)))
         t_start = time.monotonic()
         last_show = 0.0
-        monitor = next(c for c in group.children if c.name == "monitor")
+        monitor = next(c for c in self.group.children if c.name == "monitor")
         while monitor.alive():
-            rclpy.spin_once(node, timeout_sec=0.05)
-            for c in group.exited():
-                if c.name.startswith("robot_") and c.name not in robots_gone:
-                    robots_gone.add(c.name)
-                    log(
-                        f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the "
-                        "others go on "
-                        "(the world declares it failed after ros.robot_timeout = "
-                        f"{cfg.ros.robot_timeout} s)"
-                    )
-            others_failed = [
-                c
-                for c in group.exited()
-                if c.name != "monitor" and not c.name.startswith("robot_")
-            ]
-            if others_failed:
-                raise SupervisorError(_exit_report(group, "stopped before the mission ended"))
-            if watch:
-                watch(group.children, progress["step"])
+            self._spin()
+            self._note_robot_exits()
+            if any(
+                c.name != "monitor" and not is_robot_process(c.name) for c in self.group.exited()
+            ):
+                raise SupervisorError(_exit_report(self.group, "stopped before the mission ended"))
+            if self.watch:
+                self.watch(self.group.children, self.progress.step)
             now = time.monotonic()
-            if show_progress and now - last_show > 0.2:
+            if self.show_progress and now - last_show > 0.2:
                 last_show = now
-                show_progress(
-                    progress["step"],
-                    cfg.steps,
-                    cfg.dt,
-                    progress["step"] / max(now - t_start, 1e-9),
-                    progress["lambda2"],
-                )
-        wall = result.wall_s = time.monotonic() - t_start
+                self._show(now - t_start)
+        wall = self.result.wall_s = time.monotonic() - t_start
         if monitor.returncode != 0:
-            raise SupervisorError(_exit_report(group, "monitor failed"))
-        if show_progress:
-            show_progress(
-                cfg.steps,
-                cfg.steps,
-                cfg.dt,
-                cfg.steps / max(wall, 1e-9),
-                progress["lambda2"],
-                final=True,
-            )
-        log(
+            raise SupervisorError(_exit_report(self.group, "monitor failed"))
+        if self.show_progress:
+            self.progress = self.progress._replace(step=self.cfg.steps)
+            self._show(wall, final=True)
+        cfg = self.cfg
+        self.log(
             f"supervisor: mission complete: {cfg.steps} steps in {wall:.1f} s "
             f"({cfg.steps / max(wall, 1e-9):.0f} steps/s, real-time factor "
             f"{cfg.duration / max(wall, 1e-9):.2f})"
         )
-        rclpy.spin_once(node, timeout_sec=0.05)  # the last status, if it is still on its way
-        code = 0
-        if result.robot_failures or robots_gone:
-            failed = sorted({f"robot_{f.robot}" for f in result.robot_failures} | robots_gone)
-            if allow_robot_failures:
-                log(f"supervisor: robot failures allowed (--allow-robot-failures): {failed}")
-            else:
-                log(
-                    f"supervisor: error: robot(s) failed during the mission: {failed} "
-                    f"(exit {EXIT_ROBOT_FAILED}; --allow-robot-failures accepts this)"
+        self._spin()  # the last status and diagnostics, if they are still on their way
+
+    def _show(self, elapsed: float, final: bool = False) -> None:
+        p = self.progress
+        rate = p.step / max(elapsed, 1e-9)
+        self.show_progress(p.step, self.cfg.steps, self.cfg.dt, rate, p.lambda2, final=final)
+
+    def _note_robot_exits(self) -> None:
+        for c in self.group.exited():
+            if is_robot_process(c.name) and c.name not in self.robots_gone:
+                self.robots_gone.add(c.name)
+                self.log(
+                    f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the "
+                    "others go on (the world declares its robots failed after "
+                    f"ros.robot_timeout = {self.cfg.ros.robot_timeout} s)"
                 )
-                code = EXIT_ROBOT_FAILED
-    except _Interrupted as exc:
-        log(f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node")
-        code = 130 if exc.signum == signal.SIGINT else 143
-    except SupervisorError as exc:
-        log(f"supervisor: error: {exc}")
-        code = 1
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        group.shutdown()
+
+    def _verdict(self) -> int:
+        """0, or EXIT_ROBOT_FAILED when robots failed without --allow-robot-failures."""
+        failed = sorted(
+            {f"robot_{f.robot}" for f in self.result.robot_failures} | self.robots_gone
+        )
+        if not failed:
+            return 0
+        if self.allow_robot_failures:
+            self.log(f"supervisor: robot failures allowed (--allow-robot-failures): {failed}")
+            return 0
+        self.log(
+            f"supervisor: error: robot(s) failed during the mission: {failed} "
+            f"(exit {EXIT_ROBOT_FAILED}; --allow-robot-failures accepts this)"
+        )
+        return EXIT_ROBOT_FAILED
+
+    def _shut_down(self, code: int) -> int:
+        """Stop every child; a clean mission's code becomes the worst exit of a child that had no
+        reason to fail. Also reads the world's own stepping rate."""
+        self.group.shutdown()
         if code in (0, EXIT_ROBOT_FAILED):
             # robots that died were handled above; the others must have ended cleanly
-            code = max(
-                code,
-                group.worst_exit(
-                    ignore=robots_gone | {f"robot_{f.robot}" for f in result.robot_failures}
-                ),
-            )
-        if rclpy_up:
-            rclpy.try_shutdown()
-        lease.release()
-        shutil.rmtree(rundir, ignore_errors=True)
-        for k, v in saved_env.items():
+            declared = {f"robot_{f.robot}" for f in self.result.robot_failures}
+            code = max(code, self.group.worst_exit(ignore=self.robots_gone | declared))
+        counters = self.result.world_counters
+        if counters.get("wall_ms"):
+            self.result.lockstep_steps_per_s = counters["step"] / (counters["wall_ms"] * 1e-3)
+        return code
+
+
+def _raise_interrupted(signum, _frame):
+    raise _Interrupted(signum)
+
+
+class _MissionEnvironment:
+    """The variables the children inherit (and the supervisor's own participant reads at
+    rclpy.init): the run's domain and discovery range, restored afterwards."""
+
+    KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+
+    def __init__(self, domain_id: int, localhost: bool):
+        self.saved = {k: os.environ.get(k) for k in self.KEYS}
+        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+        if localhost:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+    def restore(self) -> None:
+        for k, v in self.saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        world = next((c for c in group.children if c.name == "world"), None)
-        for line in world.lines if world else []:
-            m = re.search(r"lockstep (\d+) steps/s", line)
-            if m:
-                result.lockstep_steps_per_s = float(m.group(1))
-    result.code = code
-    return result
 
 
 def _exit_report(group, what: str) -> str:
@@ -402,21 +460,3 @@ def progress_line(step, steps, dt, rate, l2, final=False):
     if final:
         sys.stderr.write("\n")
     sys.stderr.flush()
-
-
-def main(argv=None) -> int:
-    """Entry point of launch_scripts/supervisor.py: the same arguments as ``conn-maint run``."""
-    import argparse
-
-    from ..cli import run as run_verb
-
-    parser = argparse.ArgumentParser(prog="supervisor", description=run_verb.HELP)
-    run_verb.add_arguments(parser)
-    args = parser.parse_args(argv)
-    from ..cli import common
-
-    try:
-        return run_verb.main(args)
-    except common.UsageError as exc:
-        print(f"supervisor: error: {exc}", file=sys.stderr)
-        return common.EXIT_USAGE

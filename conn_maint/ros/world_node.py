@@ -1,15 +1,25 @@
-"""world: owns simulated time and the robots' true positions; integrates p_dot = u.
+"""world: owns simulated time and the robots' true positions.
 
-Lockstep: publishes step k (``/clock``, ``/world/poses``, each live robot's ``pose`` and sensed
-``obstacles``), then waits for every live robot's ``cmd_vel`` stamped k, integrates with forward
-Euler (as the batch simulator does) and publishes step k+1. After the last step it publishes the
-final poses and waits to be shut down.
+Lockstep, per radio tick k (every M = radio.period / dt steps): publishes tick k (``/clock``,
+``/world/poses``, each live robot's ``pose`` and sensed ``obstacles``), then waits for every live
+robot's ``path`` stamped k: its pose at k and the M positions it moves through to the next tick,
+integrated by the robot with the law and forward Euler as the batch simulator integrates them. The
+world moves each robot along it (the robot's pose at tick k+M is the path's last point) and
+publishes tick k+M. After the last step it publishes the final poses and waits to be shut down.
 
-Robot failure: a robot whose cmd_vel(k) is ``ros.robot_timeout`` late while others answered is
-declared failed. It stands still from step k on (velocity 0), gets no more pose or obstacles, and
-leaves the radio graph from step k+1 (``/world/robot_status``, latched). Step k+1 is published only
+Obstacles: a robot is sent those within its sensing radius of its pose at the tick, plus
+``ros.sense_margin`` when M > 1 (it moves between ticks, and its law counts only those in range at
+each step; a robot that moves farther than the margin within a tick counts it).
+
+``ros.mode = realtime``: the same lockstep, but tick k is released no earlier than k dt after the
+start on the wall clock (sim time = wall time). A tick released more than ``ros.late_tolerance``
+after that deadline is late; late ticks and the worst lateness are counted (``/diagnostics``).
+
+Robot failure: a robot whose path(k) is ``ros.robot_timeout`` late while others answered is
+declared failed. It stands still from step k on, gets no more pose or obstacles, and leaves the
+radio graph from the next tick, k+M (``/world/robot_status``, latched). Tick k+M is published only
 once the monitor has acknowledged the failure, so the relay and the monitor apply it from the same
-step. A step that no robot answers, or that waits on a recorder that stopped catching up, for
+step. A tick that no robot answers, or that waits on a recorder that stopped catching up, for
 ``ros.step_timeout`` aborts the run.
 """
 
@@ -19,13 +29,13 @@ import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .. import warmup
 from ..core import law, scenario
-from ..recording import health
+from ..recording import cdr, health
 from . import diagnostics, messages, qos
 from . import graph_topics as gt
 from .node_base import LockstepNode, run
@@ -35,22 +45,54 @@ from .node_base import LockstepNode, run
 SENSE_MARGIN = 1e-6
 
 
+class Pacer:
+    """Wall-clock deadlines of the ticks (``ros.mode = realtime``): tick k is due k dt after the
+    start. Counts the ticks released later than ``tolerance`` after their deadline."""
+
+    def __init__(self, start_ns: int, dt_ns: int, tolerance_s: float):
+        self.start_ns, self.dt_ns, self.tolerance_ns = start_ns, dt_ns, tolerance_s * 1e9
+        self.released = self.late = 0
+        self.worst_ns = 0
+
+    def due_ns(self, k: int) -> int:
+        return self.start_ns + k * self.dt_ns
+
+    def ready(self, k: int, now_ns: int) -> bool:
+        return now_ns >= self.due_ns(k)
+
+    def record(self, k: int, now_ns: int) -> None:
+        lateness = now_ns - self.due_ns(k)
+        self.released += 1
+        self.worst_ns = max(self.worst_ns, lateness)
+        self.late += lateness > self.tolerance_ns
+
+    def counters(self) -> dict[str, int]:
+        return dict(
+            ticks_released=self.released,
+            late_ticks=self.late,
+            worst_lateness_us=int(self.worst_ns // 1000),
+        )
+
+
 class WorldNode(LockstepNode):
-    def __init__(self):
-        super().__init__("world")
-        warmup.warm_up_world(
-            self.cfg
-        )  # compiled code loaded (or compiled) before ready, not mid-step
+    """The world's node: the true positions, what each robot is told at a tick, failures; when a
+    tick is released is its trigger's business (``LockstepRelease``, paced in realtime, or
+    ``TimerRelease`` in ``ros.mode = async``)."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("world", **node_kwargs)
+        # compiled code loaded (or compiled) before ready, not mid-step
+        warmup.warm_up_world(self.cfg)
         cfg = self.cfg
         sc = scenario.generate(cfg)
         self.p = sc.positions.copy()
         self.obstacles = np.ascontiguousarray(sc.obstacles, dtype=float).reshape(-1, 2)
         self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
+        margin = cfg.ros.sense_margin if cfg.radio_steps > 1 else 0.0
+        self.sense_radius = cfg.obstacles.sensing_radius + SENSE_MARGIN + margin
         self.n = cfg.robots
         self.k = 0
-        self.cmds: dict[int, dict[int, np.ndarray]] = {}
         self.alive = np.ones(self.n, dtype=bool)
-        self._sensed_cache: dict[int, tuple[np.ndarray, PoseArray]] = {}
         self.failed: dict[int, health.Failure] = {}
         self.clock_pub = self.expect(self.create_publisher(Clock, "/clock", qos.CONTROL), 1)
         self.poses_pub = self.expect(
@@ -73,167 +115,280 @@ class WorldNode(LockstepNode):
                 )
             )
             self.create_subscription(
-                TwistStamped, gt.robot(i, "cmd_vel"), self._cmd_callback(i), qos.CONTROL, raw=True
+                PoseArray, gt.robot(i, "path"), self._path_callback(i), qos.CONTROL, raw=True
             )
         self.create_subscription(JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL)
-        self.monitor_k = 0
-        self.monitor_failures = 0  # failures the monitor has acknowledged
-        self.held_back = False
+        self.pacer: Pacer | None = None
+        self.trigger = (TimerRelease if cfg.ros.mode == "async" else LockstepRelease)(self)
         self._t_first = None
         self._last_progress = None
         self.create_timer(0.5, self._watchdog, clock=self.steady)
 
     def on_start(self) -> None:
         self._t_first = self.steady.now()
-        self._publish_status()
-        self._publish_step()
+        if self.cfg.ros.mode != "lockstep":
+            self.pacer = Pacer(self._t_first.nanoseconds, self.dt_ns, self.cfg.ros.late_tolerance)
+        self.publish_status()
+        self.trigger.on_start()
 
-    def _publish_status(self) -> None:
+    def publish_status(self) -> None:
         self.status_pub.publish(
             diagnostics.robot_status(self.k, self.dt_ns, self.n, self.failed, self.run_id)
         )
 
-    def _publish_step(self) -> None:
-        k, dt_ns = self.k, self.dt_ns
+    def publish_tick(self) -> None:
+        """Tick ``self.k`` out: /clock, /world/poses, each live robot's pose and obstacles."""
+        k, t_ns = self.k, self.k * self.dt_ns
+        if self.pacer is not None:
+            self.pacer.record(k, self.steady.now().nanoseconds)
         if self.diagnostics_due(k):
-            self.publish_diagnostics(k, robots_alive=int(self.alive.sum()))
-        self.clock_pub.publish(Clock(clock=messages.step_time(k, dt_ns)))
-        self.poses_pub.publish(messages.pose_array(k, dt_ns, self.p))
-        radius = self.cfg.obstacles.sensing_radius + SENSE_MARGIN
+            self.publish_diagnostics(k, **self._counters())
+        self.clock_pub.publish(Clock(clock=messages.step_time(k, self.dt_ns)))
+        self.poses_pub.publish(cdr.encode_pose_array(t_ns, messages.FRAME, self.p))
         for i in np.nonzero(self.alive)[0]:
-            self.pose_pubs[i].publish(messages.pose_stamped(k, dt_ns, self.p[i]))
-            count = law.sense_obstacles(*self.p[i], self.obstacles, radius, self._cand, 0)
-            real = self.obstacles[self._cand[0, :count]]
-            self.obst_pubs[i].publish(self._obstacles_msg(i, k, real))
+            self.pose_pubs[i].publish(cdr.encode_pose_stamped(t_ns, messages.FRAME, self.p[i]))
+            count = law.sense_obstacles(
+                *self.p[i], self.obstacles, self.sense_radius, self._cand, 0
+            )
+            sensed = self.obstacles[self._cand[0, :count]]
+            self.obst_pubs[i].publish(cdr.encode_pose_array(t_ns, messages.FRAME, sensed))
         self._last_progress = self.steady.now()
 
-    def _obstacles_msg(self, i: int, k: int, real: np.ndarray) -> PoseArray:
-        """Robot i's sensed obstacles at step k. The set changes rarely, and building a PoseArray
-        in Python costs more than publishing it, so the last one is kept and only restamped while
-        it holds."""
-        last = self._sensed_cache.get(i)
-        if last is None or not np.array_equal(last[0], real):
-            last = self._sensed_cache[i] = (real, messages.pose_array(k, self.dt_ns, real))
-        last[1].header.stamp = messages.step_time(k, self.dt_ns)
-        return last[1]
+    def _counters(self) -> dict[str, int]:
+        """robots_alive; wall_ms, the wall-clock time since the start (the supervisor's stepping
+        rate is step / wall_ms); and the pacing counters in realtime and async."""
+        wall_ns = (self.steady.now() - self._t_first).nanoseconds
+        out = dict(robots_alive=int(self.alive.sum()), wall_ms=wall_ns // 1_000_000)
+        if self.pacer is not None:
+            out.update(self.pacer.counters())
+        return out
 
-    def _cmd_callback(self, i: int):
-        def on_cmd(data: bytes) -> None:
+    def _path_callback(self, i: int):
+        def on_path(data: bytes) -> None:
             try:
-                k, v = messages.raw_stamped_xy(
-                    data, 6, self.dt_ns
-                )  # linear x, y of the TwistStamped
-                if k == self.k == self.cfg.steps:
-                    return  # the last step's command is expected and never applied
+                k, path = messages.raw_points(data, self.dt_ns)
                 if not self.alive[i]:
                     raise messages.BadMessage("from_failed_robot", f"robot_{i}")
-                messages.check_step(k, self.k)
-                got = self.cmds.setdefault(k, {})
-                if i in got:
-                    raise messages.BadMessage("duplicate", f"cmd_vel of robot_{i} for step {k}")
+                self.trigger.on_path(i, k, path)
             except messages.BadMessage as exc:
                 self.reject(exc)
-                return
-            got[i] = v
-            self._maybe_advance()
 
-        return on_cmd
-
-    def _maybe_advance(self) -> None:
-        got = self.cmds.get(self.k, {})
-        if any(self.alive[i] and i not in got for i in range(self.n)):
-            return
-        self.cmds.pop(self.k, None)
-        v = np.stack(
-            [got.get(j, np.zeros(2)) for j in range(self.n)]
-        )  # a failed robot stands still
-        self.p = self.p + self.cfg.dt * v
-        self.k += 1
-        self._publish_or_hold()
-
-    def _publish_or_hold(self) -> None:
-        # Hold while the recorder is far behind (no silent drops), or has not yet seen a failure.
-        self.held_back = self.k - self.monitor_k > qos.BACKLOG or self.monitor_failures < len(
-            self.failed
-        )
-        if not self.held_back:
-            self._publish_step()
+        return on_path
 
     def _on_monitor_progress(self, msg: JointState) -> None:
-        if list(msg.name[:4]) != ["step", "steps", "lambda2", "failures"] or len(msg.position) < 4:
+        progress = gt.parse_progress(msg)
+        if progress is None:
             self.reject(messages.BadMessage("malformed", "monitor progress"))
             return
-        step, failures = msg.position[0], msg.position[3]
         # the monitor can be behind the world, never ahead; nor can it know more failures than were
         # declared
-        if not (
-            np.isfinite(step)
-            and np.isfinite(failures)
-            and 0 <= step <= self.k
-            and 0 <= failures <= len(self.failed)
-        ):
+        if progress.step > self.k or progress.failures > len(self.failed):
             self.reject(messages.BadMessage("future", "monitor progress"))
             return
-        self.monitor_k = max(self.monitor_k, int(step))
-        self.monitor_failures = max(self.monitor_failures, int(failures))
-        if self.held_back:
-            self._publish_or_hold()
+        self.trigger.on_progress(progress)
 
     def _watchdog(self) -> None:
         if self._last_progress is None or self.k >= self.cfg.steps:
             return
         waited = (self.steady.now() - self._last_progress).nanoseconds * 1e-9
-        ros = self.cfg.ros
-        got = self.cmds.get(self.k, {})
-        missing = [i for i in range(self.n) if self.alive[i] and i not in got]
-        if self.held_back:
-            if waited > ros.step_timeout:
-                self.fail(
-                    f"step {self.k}: the monitor is {self.k - self.monitor_k} steps behind and "
-                    "has not "
-                    f"caught up for {waited:.1f} s; aborting the run"
-                )
-        elif got and missing and waited > ros.robot_timeout:
-            self._declare_failed(missing, waited)
-        elif waited > ros.step_timeout:
-            self.fail(
-                f"step {self.k}: no cmd_vel from robot(s) {missing} for {waited:.1f} s "
-                f"(ros.step_timeout = {ros.step_timeout} s); aborting the run"
-            )
+        self.trigger.on_watchdog(waited)
 
-    def _declare_failed(self, robots: list[int], waited: float) -> None:
+    def declare_failed(self, robots: list[int], why: str) -> None:
+        """``robots`` stop where they are and leave the graph from the next tick."""
         k = self.k
         for i in robots:
             self.alive[i] = False
-            self.failed[i] = health.Failure(
-                i,
-                k + 1,
-                f"no cmd_vel for step {k} within ros.robot_timeout = "
-                f"{self.cfg.ros.robot_timeout} s",
-            )
+            self.failed[i] = health.Failure(i, k + self.ticks.period, why)
             self.get_logger().error(
-                f"robot_{i} declared failed at step {k} (t = {k * self.cfg.dt:.3f} s) after "
-                f"{waited:.1f} s without its cmd_vel: it stands still and leaves the graph"
+                f"robot_{i} declared failed at step {k} (t = {k * self.cfg.dt:.3f} s): {why}; it "
+                "stands still and leaves the graph"
             )
         if self.alive.sum() < 2:
             self.fail(
                 f"step {k}: only {int(self.alive.sum())} robot(s) left; a team needs 2; aborting "
                 "the run"
             )
-        self._publish_status()
-        self._maybe_advance()
+        self.publish_status()
 
     def finish(self) -> None:
         rate = ""
         if self._t_first is not None and self.k:
             wall = (self._last_progress - self._t_first).nanoseconds * 1e-9
-            rate = f"; lockstep {self.k / max(wall, 1e-9):.0f} steps/s"
+            rate = f"; {self.k / max(wall, 1e-9):.0f} steps/s"
+        if self.pacer is not None:
+            c = self.pacer.counters()
+            rate += (
+                f"; {c['late_ticks']} of {c['ticks_released']} ticks late, worst "
+                f"{c['worst_lateness_us'] / 1000:.2f} ms"
+            )
         print(
-            f"world: stopped at step {self.k} of {self.cfg.steps}; failed robots "
-            f"{sorted(self.failed)}; "
-            f"rejected {self.rejected_so_far()}{rate}",
+            f"world ({self.cfg.ros.mode}): stopped at step {self.k} of {self.cfg.steps}; failed "
+            f"robots {sorted(self.failed)}; rejected {self.rejected_so_far()}{rate}",
             flush=True,
         )
+
+
+class LockstepRelease:
+    """Tick k+M is released once every live robot's path(k) is in (and, in realtime, not before
+    its wall-clock deadline); the world holds while the recorder is far behind or has not yet
+    acknowledged a failure."""
+
+    def __init__(self, world: WorldNode):
+        self.world = world
+        self.paths: dict[int, dict[int, np.ndarray]] = {}
+        self.monitor_k = 0
+        self.monitor_failures = 0  # failures the monitor has acknowledged
+        self.held_back = False
+        self.awaiting_deadline = False
+
+    def on_start(self) -> None:
+        if self.world.pacer is not None:
+            self.world.create_timer(
+                self.world.cfg.radio_tick, self._on_deadline, clock=self.world.steady
+            )
+        self._release()
+
+    def _release(self) -> None:
+        world = self.world
+        pacer = world.pacer
+        if pacer is not None and not pacer.ready(world.k, world.steady.now().nanoseconds):
+            self.awaiting_deadline = True
+            return
+        self.awaiting_deadline = False
+        world.publish_tick()
+
+    def _on_deadline(self) -> None:
+        if self.awaiting_deadline:
+            self._release()
+
+    def on_path(self, i: int, k: int, path: np.ndarray) -> None:
+        world = self.world
+        if k == world.k == world.cfg.steps:
+            return  # the last step's path is the pose alone, and never applied
+        messages.check_step(k, world.k)
+        if len(path) != world.ticks.period + 1 or np.any(path[0] != world.p[i]):
+            raise messages.BadMessage(
+                "malformed",
+                f"path of {len(path)} poses from {path[:1]}, expected "
+                f"{world.ticks.period + 1} from robot_{i}'s pose {world.p[i]}",
+            )
+        got = self.paths.setdefault(k, {})
+        if i in got:
+            raise messages.BadMessage("duplicate", f"path of robot_{i} for step {k}")
+        got[i] = path
+        self._maybe_advance()
+
+    def _maybe_advance(self) -> None:
+        world = self.world
+        got = self.paths.get(world.k, {})
+        if any(world.alive[i] and i not in got for i in range(world.n)):
+            return
+        self.paths.pop(world.k, None)
+        for i, path in got.items():  # a failed robot stands still
+            world.p[i] = path[-1]
+        world.k += world.ticks.period
+        self._publish_or_hold()
+
+    def _publish_or_hold(self) -> None:
+        # Hold while the recorder is far behind (no silent drops), or has not yet seen a failure.
+        world = self.world
+        self.held_back = world.k - self.monitor_k > qos.BACKLOG or self.monitor_failures < len(
+            world.failed
+        )
+        if not self.held_back:
+            self._release()
+
+    def on_progress(self, progress: gt.Progress) -> None:
+        self.monitor_k = max(self.monitor_k, progress.step)
+        self.monitor_failures = max(self.monitor_failures, progress.failures)
+        if self.held_back:
+            self._publish_or_hold()
+
+    def on_watchdog(self, waited: float) -> None:
+        world = self.world
+        if self.awaiting_deadline:
+            return
+        ros = world.cfg.ros
+        got = self.paths.get(world.k, {})
+        missing = [i for i in range(world.n) if world.alive[i] and i not in got]
+        if self.held_back:
+            if waited > ros.step_timeout:
+                world.fail(
+                    f"step {world.k}: the monitor is {world.k - self.monitor_k} steps behind and "
+                    f"has not caught up for {waited:.1f} s; aborting the run"
+                )
+        elif got and missing and waited > ros.robot_timeout:
+            world.declare_failed(
+                missing,
+                f"no path for step {world.k} within ros.robot_timeout = {ros.robot_timeout} s",
+            )
+            self._maybe_advance()
+        elif waited > ros.step_timeout:
+            world.fail(
+                f"step {world.k}: no path from robot(s) {missing} for {waited:.1f} s "
+                f"(ros.step_timeout = {ros.step_timeout} s); aborting the run"
+            )
+
+
+class TimerRelease:
+    """``ros.mode = async``: a tick every radio period on the world's own wall clock. Each robot
+    moves with the velocity of its newest path (its mean over the path: where it ends minus
+    where it starts, over M dt), held until a newer one arrives, as a robot base executes its last
+    command; nobody is waited for. A robot whose paths stop for ros.robot_timeout is declared
+    failed."""
+
+    def __init__(self, world: WorldNode):
+        self.world = world
+        self.velocity = np.zeros((world.n, 2))
+        self.newest = np.full(world.n, -1)
+        self.heard = [None] * world.n  # wall clock of each robot's newest path
+
+    def on_start(self) -> None:
+        self.world.create_timer(self.world.cfg.radio_tick, self._tick, clock=self.world.steady)
+        self.world.publish_tick()
+
+    def on_path(self, i: int, k: int, path: np.ndarray) -> None:
+        world = self.world
+        if k <= self.newest[i]:
+            raise messages.BadMessage("stale", f"path of robot_{i} for step {k}")
+        if len(path) != world.ticks.substeps(k) + 1:
+            raise messages.BadMessage("malformed", f"path of {len(path)} poses")
+        self.newest[i] = k
+        self.heard[i] = world.steady.now()
+        if len(path) > 1:
+            self.velocity[i] = (path[-1] - path[0]) / world.cfg.radio_tick
+
+    def _tick(self) -> None:
+        world = self.world
+        if world.k >= world.cfg.steps:
+            return
+        v = self.velocity * world.alive[:, None]  # a failed robot stands still
+        for _ in range(world.ticks.period):
+            world.p = world.p + world.cfg.dt * v
+        world.k += world.ticks.period
+        world.publish_tick()
+
+    def on_progress(self, progress: gt.Progress) -> None:
+        pass  # nobody is waited for
+
+    def on_watchdog(self, waited: float) -> None:
+        world, ros = self.world, self.world.cfg.ros
+        now = world.steady.now()
+        silent = [
+            i
+            for i in range(world.n)
+            if world.alive[i]
+            and (now - (self.heard[i] or world._t_first)).nanoseconds * 1e-9 > ros.robot_timeout
+        ]
+        if len(silent) == int(world.alive.sum()):
+            newest = max((t for t in self.heard if t is not None), default=world._t_first)
+            quiet = (now - newest).nanoseconds * 1e-9
+            if quiet > ros.step_timeout:
+                world.fail(f"step {world.k}: no robot has sent a path for {quiet:.1f} s")
+        elif silent:
+            world.declare_failed(
+                silent, f"no path for ros.robot_timeout = {ros.robot_timeout} s (async)"
+            )
 
 
 def main(args=None) -> int:

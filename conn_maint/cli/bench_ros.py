@@ -1,0 +1,175 @@
+"""conn-maint bench ros: the distributed system's speed, measured side by side in one invocation.
+
+- realtime: missions paced by the wall clock (``--realtime``): the share of radio ticks released
+  more than ros.late_tolerance after their deadline, and the worst lateness. Targets: N = 5 at a
+  10 ms radio period and N = 10 at 20 ms with at most 1 % late ticks.
+- scale: lockstep missions (as fast as they go) at one radio period for growing teams, robots
+  several to a process beyond N = 10: steps and ticks per second, real-time factor, start-up time,
+  and the CPU time of all the mission's processes per radio tick.
+- per_dt: the old model, one radio message per dt (radio.period = dt), N = 5, for comparison.
+- hop: the latency of one rclpy hop on loopback (a ping-pong through 3 processes), the floor
+  under any lockstep tick.
+
+Prints figures, asserts nothing (these machines are noisy).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+REALTIME = (("N5_10ms", 5, 0.010, 1), ("N10_20ms", 10, 0.020, 1))
+SCALE_PERIOD = 0.010
+SCALE = (("N5", 5, 1), ("N10", 10, 1), ("N20", 20, 4), ("N50", 50, 10))
+PER_DT = ("N5_per_dt", 5, 0.001, 1)
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a live process (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS  # utime, stime
+
+
+class CpuSampler:
+    """The mission's summed CPU time at its progress steps (``supervise(watch=...)``): the first
+    sample once it has started stepping, the last before it ends."""
+
+    def __init__(self):
+        self.first: tuple[int, float] | None = None
+        self.last: tuple[int, float] | None = None
+
+    def __call__(self, children, step: int) -> None:
+        if step <= 0:
+            return
+        cpu = [cpu_seconds(c.pid) for c in children if c.alive()]
+        if len(cpu) != len(children) or None in cpu:
+            return  # a process is ending: the mission is over
+        sample = (step, sum(cpu))
+        if self.first is None:
+            self.first = sample
+        self.last = sample
+
+    def per_tick_ms(self, radio_steps: int) -> float | None:
+        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
+            return None
+        ticks = (self.last[0] - self.first[0]) / radio_steps
+        return 1e3 * (self.last[1] - self.first[1]) / ticks
+
+
+def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: float, mode: str):
+    from ..core import config
+    from ..recording import summary
+    from ..ros import supervisor
+
+    cfg = config.load(
+        None,
+        {"robots": robots, "duration": duration, "radio.period": period, "ros.mode": mode},
+    )
+    sampler = CpuSampler()
+    path = os.path.join(tmp, f"bench_{key}.mcap")
+    res = supervisor.supervise(cfg, path, log=lambda s: None, watch=sampler, robots_per_process=k)
+    if res.code != 0:
+        raise RuntimeError(f"bench mission {key} failed with exit code {res.code}")
+    out = dict(
+        robots=robots,
+        radio_period_s=period,
+        robots_per_process=k,
+        processes=3 + -(-robots // k),
+        mode=mode,
+        steps=cfg.steps,
+        ticks=cfg.steps // cfg.radio_steps,
+        steps_per_s=res.lockstep_steps_per_s,
+        ticks_per_s=res.lockstep_steps_per_s / cfg.radio_steps,
+        real_time_factor=res.lockstep_steps_per_s * cfg.dt,
+        startup_s=res.startup_s,
+        cpu_ms_per_tick=sampler.per_tick_ms(cfg.radio_steps),
+    )
+    if mode == "realtime":
+        out["realtime"] = summary.from_bag(path)["realtime"]
+    os.unlink(path)
+    return out
+
+
+def hop_latency_ms(hops: int = 3, rounds: int = 1000) -> float:
+    """Mean time of one message hop, from ``conn_maint.ros.pingpong`` round trips."""
+    import io
+    import re
+    import sys
+
+    from ..launch.children import ProcessGroup
+    from ..ros.supervisor import DomainLease
+
+    lease = DomainLease()
+    env = dict(
+        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
+    )
+    group = ProcessGroup(out=io.StringIO())
+    try:
+        for i in range(hops):
+            argv = [sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i)]
+            group.start(f"pp{i}", argv + ["--hops", str(hops), "--rounds", str(rounds)], env=env)
+        group.children[0].proc.wait(timeout=300)
+    finally:
+        group.shutdown()
+        lease.release()
+    for line in group.children[0].lines:
+        m = re.search(r"pingpong: ([\d.]+) round trips/s", line)
+        if m:
+            return 1e3 / (float(m.group(1)) * hops)
+    raise RuntimeError("pingpong did not report: " + " | ".join(group.children[0].lines[-5:]))
+
+
+def main(args) -> int:
+    cores = os.cpu_count()
+    out: dict = {"cores": cores, "duration_s": args.ros_duration, "hop_ms": hop_latency_ms()}
+    with tempfile.TemporaryDirectory() as tmp:
+        for key, n, period, k in REALTIME:
+            out[f"realtime_{key}"] = _mission(
+                tmp, key, n, period, k, args.ros_duration, "realtime"
+            )
+        for key, n, k in SCALE:
+            out[f"scale_{key}"] = _mission(
+                tmp, key, n, SCALE_PERIOD, k, args.ros_duration, "lockstep"
+            )
+        key, n, period, k = PER_DT
+        out[key] = _mission(tmp, key, n, period, k, min(args.ros_duration, 2.0), "lockstep")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(
+        f"{cores} cores; missions of {args.ros_duration:g} s; one rclpy hop on loopback "
+        f"{out['hop_ms']:.3f} ms"
+    )
+    for key, *_ in REALTIME:
+        r = out[f"realtime_{key}"]
+        rt = r["realtime"]
+        print(
+            f"realtime N={r['robots']} at {1e3 * r['radio_period_s']:g} ms: {rt['late_ticks']} of "
+            f"{rt['ticks']} ticks late ({100 * rt['late_share']:.2f} %, tolerance "
+            f"{1e3 * rt['late_tolerance_s']:g} ms), worst {1e3 * rt['worst_lateness_s']:.2f} ms; "
+            f"CPU {_ms(r['cpu_ms_per_tick'])} per tick"
+        )
+    for key, *_ in SCALE:
+        _print_lockstep(out[f"scale_{key}"])
+    _print_lockstep(out[PER_DT[0]])
+    return 0
+
+
+def _ms(x) -> str:
+    return "n/a" if x is None else f"{x:.2f} ms"
+
+
+def _print_lockstep(r: dict) -> None:
+    print(
+        f"lockstep N={r['robots']} at {1e3 * r['radio_period_s']:g} ms ({r['processes']} "
+        f"processes, {r['robots_per_process']} robot(s) each): {r['ticks_per_s']:.0f} ticks/s = "
+        f"{r['steps_per_s']:.0f} steps/s, real-time factor {r['real_time_factor']:.2f}, CPU "
+        f"{_ms(r['cpu_ms_per_tick'])} per tick, start-up {r['startup_s']:.1f} s"
+    )

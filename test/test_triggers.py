@@ -1,0 +1,86 @@
+"""The pieces the node triggers are built from, without processes: the radio tick schedule, the
+realtime pacer, the bench's CPU sampler and the async comparison's statistics."""
+
+import numpy as np
+import pytest
+
+from conn_maint.cli import bench_async, bench_ros
+from conn_maint.ros import params
+from conn_maint.ros.node_base import Ticks
+from conn_maint.ros.world_node import Pacer
+
+
+@pytest.mark.parametrize("period", [1, 2, 7, 10, 25])
+def test_something_every_n_steps_happens_at_the_tick_that_reaches_it(period):
+    steps = 70 * period
+    ticks = Ticks(period, steps)
+    assert ticks.count() == steps // period + 1
+    for every in (1, 5, 50, 1000):
+        due = [k for k in range(0, steps + 1, period) if ticks.due(k, every)]
+        # one tick per multiple of `every` (the first tick at or after it), plus the first and
+        # the last step
+        want = {0, steps} | {-(-m // period) * period for m in range(every, steps + 1, every)}
+        assert set(due) == want
+    assert ticks.substeps(0) == period and ticks.substeps(steps) == 0
+
+
+def test_a_mission_must_end_on_a_tick():
+    with pytest.raises(params.ParameterError, match="whole number of radio ticks"):
+        Ticks(30, 1000)
+
+
+def test_the_pacer_counts_late_ticks_against_their_wall_deadlines():
+    pacer = Pacer(start_ns=1_000_000_000, dt_ns=1_000_000, tolerance_s=0.001)
+    assert not pacer.ready(10, 1_009_999_999) and pacer.ready(10, 1_010_000_000)
+    pacer.record(10, 1_010_500_000)  # 0.5 ms late: within the tolerance
+    pacer.record(20, 1_022_000_000)  # 2 ms late
+    assert pacer.counters() == dict(ticks_released=2, late_ticks=1, worst_lateness_us=2000)
+
+
+def test_cpu_per_tick_from_the_first_and_last_samples(monkeypatch):
+    class Child:
+        def __init__(self, pid):
+            self.pid = pid
+
+        def alive(self):
+            return True
+
+    s = bench_ros.CpuSampler()
+    cpu = iter([1.0, 2.0, 4.0, 8.0])
+    monkeypatch.setattr(bench_ros, "cpu_seconds", lambda pid: next(cpu))
+    s([Child(1), Child(2)], 0)  # not started: ignored
+    s([Child(1), Child(2)], 100)  # 3 s in all
+    s([Child(1), Child(2)], 300)  # 12 s in all
+    assert s.per_tick_ms(radio_steps=10) == pytest.approx(1e3 * 9.0 / 20)
+
+
+def test_the_async_comparison_on_runs_whose_answer_is_known():
+    rng = np.random.default_rng(0)
+
+    def runs(n, p, shift=0.0):
+        return [
+            dict(
+                connected=bool(rng.random() > p),
+                min_lambda2=1.0 + shift + 0.1 * rng.normal(),
+                estimate_final=2.0 + 0.1 * rng.normal(),
+                ages=dict(
+                    pose_age_mean_s=0.005,
+                    pose_age_max_s=0.01,
+                    inbox_age_mean_s=0.007,
+                    inbox_age_max_s=0.02,
+                ),
+                realtime=dict(late_ticks=1, ticks=100),
+            )
+            for _ in range(n)
+        ]
+
+    same = runs(40, 0.1)
+    result = bench_async.compare(runs(40, 0.1, shift=0.5), same, runs(1000, 0.1))
+    assert result["min_lambda2"]["paired_difference"][1] > 0.3  # the shift is found
+    assert result["min_lambda2"]["paired_t_p"] < 1e-6
+    assert result["message_ages"]["inbox_age_max_s"] == 0.02 and result["ticks"] == 4000
+    assert 0 <= result["p_disconnect"]["fisher_p"] <= 1
+    from conn_maint.studies import presets
+
+    text = bench_async.report(presets.load("stress", **bench_async.SETTING), 40, result)
+    assert "P(disconnect)" in text and "Fisher" in text
