@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..core import config, scenario
 from ..errors import ConnMaintError
+from ..studies import presets
 
 EXIT_USAGE = 2
 
@@ -20,11 +21,19 @@ class UsageError(ConnMaintError):
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("scenario")
-    g.add_argument(
+    source = g.add_mutually_exclusive_group()
+    source.add_argument(
         "--scenario",
         metavar="FILE",
         help="YAML scenario (default: built-in reference scenario, "
         "identical to config/default.yaml)",
+    )
+    source.add_argument(
+        "--preset",
+        choices=presets.NAMES,
+        help="a named setting (docs/PARAMETERS.md): reference (config/default.yaml), paper "
+        "(config/paper.yaml: the paper's law, no caps, dt 1e-4), calibrated "
+        "(config/paper_calibrated.yaml) or stress",
     )
     g.add_argument(
         "--set",
@@ -71,13 +80,18 @@ def resolve_config(args) -> tuple[config.Config, str | None]:
                 overrides[key] = getattr(args, attr)
         if args.ideal:
             overrides["control.lowpass"] = False
-        text = config.read_scenario_text(args.scenario) if args.scenario else None
-        cfg = config.load(args.scenario, overrides)
+        if getattr(args, "preset", None):
+            cfg, text = presets.load(args.preset, **overrides), presets.text(args.preset)
+        else:
+            text = config.read_scenario_text(args.scenario) if args.scenario else None
+            cfg = config.load(args.scenario, overrides)
         scenario.generate(
             cfg
         )  # a placement that cannot be drawn is bad input, found before any work
     except (config.ConfigError, scenario.ScenarioError) as exc:
         raise UsageError(str(exc)) from None
+    for warning in cfg.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
     return cfg, text
 
 

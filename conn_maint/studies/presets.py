@@ -37,6 +37,13 @@ def load(name: str, **sets) -> config.Config:
     return config.load(config_dir() / FILES[name], sets)
 
 
+def text(name: str) -> str | None:
+    """The YAML text of the preset's file (None for stress, which is the reference plus sets)."""
+    if name == "stress":
+        return None
+    return config.read_scenario_text(str(config_dir() / FILES[name]))
+
+
 def describe(name: str) -> str:
     cfg = load(name)
     law = "capped" if cfg.control.gain_cap != float("inf") else "uncapped"

@@ -65,8 +65,10 @@ class Cell:
 
     @property
     def hash(self) -> str:
-        """Identifies the cell: its whole configuration and its seed range."""
-        d = dict(config=self.cfg.to_dict(), seeds=self.seeds)
+        """Identifies the cell: its configuration and its seed range. The ``ros`` section is left
+        out: it configures the distributed runtime, which the batch simulator never reads."""
+        simulated = {k: v for k, v in self.cfg.to_dict().items() if k != "ros"}
+        d = dict(config=simulated, seeds=self.seeds)
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
     @property
