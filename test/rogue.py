@@ -13,11 +13,11 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, String
+from std_msgs.msg import String
 
 from conn_maint.ros import graph_topics as gt
 from conn_maint.ros import messages, qos
@@ -46,11 +46,9 @@ class Rogue(Node):
                 ("path", PoseArray, qos.CONTROL),
                 ("pose", PoseStamped, qos.CONTROL),
                 ("obstacles", PoseArray, qos.CONTROL),
-                ("packet", JointState, qos.RADIO),
-                ("inbox", JointState, qos.RADIO),
-                ("u_c", Vector3Stamped, qos.CONTROL),
-                ("u_c_filtered", Vector3Stamped, qos.CONTROL),
-                ("lambda2_estimate", Float64, qos.CONTROL),
+                ("packet", JointState, qos.RADIO_OUT),
+                ("inbox", JointState, qos.RADIO_OUT),
+                ("telemetry", JointState, qos.CONTROL),
             ]:
                 self.pubs[gt.robot(i, kind)] = pub(typ, gt.robot(i, kind), profile)
 
@@ -83,10 +81,9 @@ class Rogue(Node):
                 m = messages.pose_stamped(0, dt_ns, [0.0, 0.0])
                 m.header.stamp = stamp
                 self._send(gt.robot(i, "pose"), m)
-                for kind in ("u_c", "u_c_filtered"):
-                    m = messages.vector(0, dt_ns, [1.0, 1.0])
-                    m.header.stamp = stamp
-                    self._send(gt.robot(i, kind), m)
+                m = messages.telemetry(i, 0, dt_ns, [1.0] * 5)
+                m.header.stamp = stamp
+                self._send(gt.robot(i, "telemetry"), m)
             m = messages.pose_array(0, dt_ns, [[0.0, 0.0]] * n)
             m.header.stamp = stamp
             self._send("/world/poses", m)
@@ -97,23 +94,33 @@ class Rogue(Node):
             self._send(gt.robot(i, "path"), messages.pose_array(k, dt_ns, [[NAN, 0.0]]))
             self._send(gt.robot(i, "pose"), messages.pose_stamped(k, dt_ns, [INF, 0.0]))
             self._send(gt.robot(i, "obstacles"), messages.pose_array(k, dt_ns, [[NAN, 1.0]]))
-            self._send(gt.robot(i, "u_c"), messages.vector(k, dt_ns, [NAN, 0.0]))
-            self._send(gt.robot(i, "lambda2_estimate"), Float64(data=NAN))
-            self._send(gt.robot(i, "lambda2_estimate"), Float64(data=-INF))
+            self._send(gt.robot(i, "telemetry"), messages.telemetry(i, k, dt_ns, [NAN] * 5))
+            self._send(gt.robot(i, "telemetry"), messages.telemetry(i, k, dt_ns, [-INF] * 5))
+            # well formed and of the current step, but of another run: a played-back recording
+            # looks like this (geometry messages carry no run id; they are told apart by content)
+            self._send(
+                gt.robot(i, "telemetry"), messages.telemetry(i, k, dt_ns, [2.0] * 5, "run-x")
+            )
+            self._send(gt.robot(i, "pose"), messages.pose_stamped(k, dt_ns, [30.0 + i, -40.0]))
+            far = messages.pose_array(k, dt_ns, [[500.0, 500.0]])
+            self._send(gt.robot(i, "obstacles"), far)
+            self._send(gt.robot(i, "path"), messages.pose_array(k, dt_ns, [[7.0, 7.0]] * 2))
             # radio: another run, an unknown robot, wrong lengths, NaN, seq that disagrees with the
             # stamp
             self._send(
                 gt.robot(i, "packet"),
-                messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"),
+                messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus", xy=[0, 0]),
             )
-            self._send(gt.robot(i, "packet"), messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0]))
+            self._send(
+                gt.robot(i, "packet"), messages.packet(i, k, dt_ns, 9.0, [0, 0], [0, 0], xy=[0, 0])
+            )
             self._send(
                 gt.robot(i, "packet"),
-                messages.packet(99, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus"),
+                messages.packet(99, k, dt_ns, 9.0, [0, 0], [0, 0], "run-bogus", xy=[0, 0]),
             )
-            bad = messages.packet(i, k, dt_ns, NAN, [0, 0], [0, 0], "run-bogus")
+            bad = messages.packet(i, k, dt_ns, NAN, [0, 0], [0, 0], "run-bogus", xy=[0, 0])
             self._send(gt.robot(i, "packet"), bad)
-            short = messages.packet(i, k, dt_ns, 1.0, [0, 0], [0, 0])
+            short = messages.packet(i, k, dt_ns, 1.0, [0, 0], [0, 0], xy=[0, 0])
             short.position = short.position[:3]
             self._send(gt.robot(i, "packet"), short)
             j = (i + 1) % n
@@ -134,6 +141,8 @@ class Rogue(Node):
             "/world/poses", messages.pose_array(k, dt_ns, [[0.0, 0.0]] * (n - 1))
         )  # wrong length
         self._send("/world/poses", messages.pose_array(k, dt_ns, [[NAN, 0.0]] * n))
+        other = [[10.0 * j, -3.0] for j in range(n)]  # another run's team at this very step
+        self._send("/world/poses", messages.pose_array(k, dt_ns, other))
         prog = JointState(
             name=["step", "steps", "lambda2", "failures"], position=[k + 10_000.0, 1.0, 1.0, 0.0]
         )
@@ -177,11 +186,33 @@ class Rogue(Node):
         ]
         self._send("/diagnostics", diag)
 
+    def flood(self, topic: str, seconds: float) -> None:
+        """As many stale messages on ``topic`` as this process can send, for ``seconds``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.0)
+            stale = messages.step_time(max(self.k - 3, 0), self.dt_ns)
+            if topic == "/clock":
+                msg = Clock(clock=stale)
+            else:
+                msg = messages.pose_array(0, self.dt_ns, [[0.0, 0.0]] * 2)
+                msg.header.stamp = stale
+            for _ in range(200):
+                self._send(topic, msg)
+        print(f"rogue: sent {self.sent}", flush=True)
+
 
 def main():
     n, dt = int(sys.argv[1]), float(sys.argv[2])
     rclpy.init()
     node = Rogue(n, dt)
+    if len(sys.argv) > 3:  # rogue.py N DT --flood TOPIC SECONDS
+        try:
+            node.flood(sys.argv[4], float(sys.argv[5]))
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+        return
     try:
         while True:
             rclpy.spin_once(node, timeout_sec=0.0)

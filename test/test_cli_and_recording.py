@@ -91,7 +91,7 @@ def test_mcap_round_trip(tmp_path):
         by_topic.setdefault(topic, []).append((t_ns, msg))
     n_steps = 300 // 5 + 1  # steps 0, 5, ..., 300: the final state is recorded too
     for topic in ["/clock", "/world/poses", "/monitor/lambda2"] + [
-        f"/robot_{i}/{k}" for i in range(5) for k in ("lambda2_estimate", "u_c", "u_c_filtered")
+        f"/robot_{i}/telemetry" for i in range(5)
     ]:
         assert len(by_topic[topic]) == n_steps, topic
     # the recorded lambda2 is the lambda2 of the recorded poses, at every recorded step
@@ -108,8 +108,14 @@ def test_mcap_round_trip(tmp_path):
         summary["runs"][0]["min_lambda2"]
         <= min(m.data for _, m in by_topic["/monitor/lambda2"]) + 1e-12
     )
-    uc = by_topic["/robot_2/u_c"][3][1]
-    assert uc.header.frame_id == "map" and uc.vector.z == 0.0
+    tel = by_topic["/robot_2/telemetry"][3][1]
+    assert tel.header.frame_id == "robot_2" and list(tel.name) == [
+        "lambda2_estimate",
+        "u_c_x",
+        "u_c_y",
+        "u_c_filtered_x",
+        "u_c_filtered_y",
+    ]
 
 
 def test_mcap_channels_are_ros2_profile(tmp_path):
@@ -128,7 +134,7 @@ def test_mcap_channels_are_ros2_profile(tmp_path):
     assert {
         "geometry_msgs/msg/PoseArray",
         "std_msgs/msg/Float64",
-        "geometry_msgs/msg/Vector3Stamped",
+        "sensor_msgs/msg/JointState",
     } <= names
 
 

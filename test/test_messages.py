@@ -21,15 +21,15 @@ def reason(fn, *args):
 
 
 def test_packet_round_trip_and_each_rejection():
-    m = messages.packet(2, 7, DT_NS, 0.5, [1.0, 2.0], [3.0, 4.0], RUN)
+    m = messages.packet(2, 7, DT_NS, 0.5, [1.0, 2.0], [3.0, 4.0], RUN, xy=[5.0, 6.0])
     assert m.header.frame_id == f"robot_2/{RUN}"
     sender, seq, vals = messages.parse_packet(m, 3, RUN)
-    assert (sender, seq) == (2, 7) and vals.tolist() == [0.5, 1.0, 2.0, 3.0, 4.0]
+    assert (sender, seq) == (2, 7) and vals.tolist() == [0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     assert reason(messages.parse_packet, m, 3, "run-other") == "foreign_run"
     assert reason(messages.parse_packet, m, 2, RUN) == "unknown_robot"  # robot_2 in a team of 2
-    bad = messages.packet(2, 7, DT_NS, math.nan, [1.0, 2.0], [3.0, 4.0], RUN)
+    bad = messages.packet(2, 7, DT_NS, math.nan, [1.0, 2.0], [3.0, 4.0], RUN, xy=[5.0, 6.0])
     assert reason(messages.parse_packet, bad, 3, RUN) == "non_finite"
-    short = messages.packet(2, 7, DT_NS, 0.5, [1.0, 2.0], [3.0, 4.0], RUN)
+    short = messages.packet(2, 7, DT_NS, 0.5, [1.0, 2.0], [3.0, 4.0], RUN, xy=[5.0, 6.0])
     short.position = short.position[:4]
     assert reason(messages.parse_packet, short, 3, RUN) == "malformed"
 

@@ -11,7 +11,7 @@ from conn_maint.recording import bag
 from conn_maint.ros.supervisor import DomainLease
 
 pytestmark = pytest.mark.timeout(300)
-TOPICS = ["/world/poses", "/monitor/lambda2", "/robot_1/u_c"]
+TOPICS = ["/world/poses", "/monitor/lambda2", "/robot_1/telemetry"]
 
 
 def test_replay_round_trip(tmp_path):

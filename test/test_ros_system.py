@@ -54,22 +54,21 @@ def test_three_robot_mission(tmp_path):
     reliable = ["/clock", "/world/poses", "/monitor/lambda2"] + [
         f"/robot_{i}/{k}"
         for i in range(3)
-        for k in ("pose", "obstacles", "path", "lambda2_estimate", "u_c", "u_c_filtered")
+        for k in ("pose", "obstacles", "path", "telemetry", "packet", "inbox")
     ]
     for topic in reliable:
         assert counts.get(topic) == steps + 1, topic
-    # radio topics are best effort: whatever did not reach the recorder is counted in the bag,
-    # never silent
+    # the radio is read best effort by relay and robots, but written reliable: the recorder, a
+    # reliable reader, holds every radio message
     from mcap.reader import make_reader
 
     with open(out, "rb") as fh:
         meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
-    lost = json.loads(meta["record_counts"]["lost_best_effort"])
     assert meta["record_counts"]["complete"] == "true"
+    assert json.loads(meta["record_counts"]["missing_reliable"]) == {}
     for i in range(3):
         for k in ("packet", "inbox"):
-            topic = f"/robot_{i}/{k}"
-            assert counts.get(topic, 0) + lost.get(topic, 0) == steps + 1, topic
+            assert counts.get(f"/robot_{i}/{k}") == steps + 1
     assert counts.get("/viz/markers", 0) >= 2
     # rosbags opens the same file as a ROS 2 bag, with every channel and its QoS
     from pathlib import Path
@@ -83,8 +82,12 @@ def test_three_robot_mission(tmp_path):
         assert (
             q.reliability.name == "RELIABLE" and q.history.name == "KEEP_LAST" and q.depth == 1000
         )
+        # the robot status is latched, and recorded so: a replay republishes it transient local
+        status = next(c for c in reader.connections if c.topic == "/world/robot_status")
+        assert status.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
         radio = next(c for c in reader.connections if c.topic == "/robot_0/packet")
-        assert radio.ext.offered_qos_profiles[0].reliability.name == "BEST_EFFORT"
+        # offered reliable (qos.RADIO_OUT); the relay and the robots read it best effort
+        assert radio.ext.offered_qos_profiles[0].reliability.name == "RELIABLE"
         msgs = list(reader.messages(connections=conns))
         assert len(msgs) == steps + 1
         first = reader.deserialize(msgs[0][2], conns[0].msgtype)

@@ -84,3 +84,35 @@ def test_the_async_comparison_on_runs_whose_answer_is_known():
 
     text = bench_async.report(presets.load("stress", **bench_async.SETTING), 40, result)
     assert "P(disconnect)" in text and "Fisher" in text
+
+
+def test_mission_parts_parse_and_bad_ones_are_refused_before_anything_starts():
+    import subprocess
+    import sys
+
+    from conn_maint.core import config
+    from conn_maint.ros.supervisor import Part, SupervisorError, expected_ready
+
+    assert Part.parse("all", 5).whole and not Part.parse("core", 5).robot_ids(5)
+    robots = Part.parse("robots:1-3", 5)
+    assert not robots.core and list(robots.robot_ids(5)) == [1, 2, 3]
+    assert expected_ready(config.load(None, {"robots": 5}), robots) == {
+        "/robot_1/robot",
+        "/robot_2/robot",
+        "/robot_3/robot",
+    }
+    for bad in ("robots:3-1", "robots:0-5", "robot:1", "world"):
+        with pytest.raises(SupervisorError):
+            Part.parse(bad, 5)
+    for args, fragment in (
+        (["--part", "core"], "same --run-id and --domain-id"),
+        (["--part", "robots:0-9", "--run-id", "x", "--domain-id", "9"], "not in the team"),
+        (["--run-id", "a b"], "--run-id"),
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "conn_maint.cli.main", "run", *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2 and fragment in r.stderr, r.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 
 from .. import files
@@ -31,6 +32,19 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the summary to a file"
+    )
+    parser.add_argument(
+        "--part",
+        default="all",
+        metavar="PART",
+        help="start only part of the mission on this machine: core (world, relay, monitor), "
+        "robots:A-B (robot ids A..B) or all; parts join one mission by --run-id and --domain-id",
+    )
+    parser.add_argument(
+        "--run-id",
+        metavar="ID",
+        help="the mission's run id (default: a random one; every part "
+        "of a mission over several machines needs the same)",
     )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(
@@ -71,11 +85,41 @@ def _with_mode(cfg, args):
 
 
 def main(args) -> int:
-    from ..recording import topics
     from ..ros import supervisor
 
     cfg, _ = common.resolve_config(args)
     cfg = _with_mode(cfg, args)
+    _check_run_arguments(cfg, args)
+    part = _part(args, cfg)
+    out = _check_outputs(cfg, args) if part.core else None
+    progress = supervisor.progress_line if sys.stderr.isatty() else None
+    code = supervisor.supervise(
+        cfg,
+        str(out) if out else "",
+        domain_id=args.domain_id,
+        localhost=not args.network,
+        show_progress=progress,
+        allow_robot_failures=args.allow_robot_failures,
+        robots_per_process=args.robots_per_process,
+        part=part,
+        run_id=args.run_id,
+    ).code
+    if code not in (0, supervisor.EXIT_ROBOT_FAILED) or not part.core:
+        return code
+    # a mission that lost robots still has a complete record
+    summary = supervisor.summary_json(str(out))
+    summary["config"] = cfg.to_dict()
+    summary["record"] = str(out)
+    if args.summary_out:
+        files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary, out, args.summary_out)
+    return code
+
+
+def _check_run_arguments(cfg, args) -> None:
     if args.robots_per_process < 1:
         raise common.UsageError(f"--robots-per-process {args.robots_per_process}: must be >= 1")
     if cfg.steps % cfg.radio_steps:
@@ -84,59 +128,62 @@ def main(args) -> int:
             f"{cfg.radio_steps} steps (radio.period = {cfg.radio.period:g} s): a distributed run "
             "ends on a tick"
         )
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise common.UsageError(f"--domain-id {args.domain_id}: must be in [0, 232]")
+    if args.run_id is not None and not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", args.run_id):
+        raise common.UsageError(f"--run-id {args.run_id!r}: 1 to 64 letters, digits, '_' or '-'")
+
+
+def _part(args, cfg):
+    """This machine's part of the mission; a part needs the run id and domain all parts share."""
+    from ..ros import supervisor
+
+    try:
+        part = supervisor.Part.parse(args.part, cfg.robots)
+    except supervisor.SupervisorError as exc:
+        raise common.UsageError(str(exc)) from None
+    if not part.whole and (args.run_id is None or args.domain_id is None):
+        raise common.UsageError(
+            f"--part {args.part}: give every part of the mission the same --run-id and "
+            "--domain-id (and --network to reach other machines)"
+        )
+    return part
+
+
+def _check_outputs(cfg, args):
+    from ..recording import topics
+
     if args.out == "":
         raise common.UsageError("--out '': give the recording a file name")
     out = common.check_writable(args.out)
     common.check_space(out, topics.run_bytes(cfg.robots, cfg.steps))
     if args.summary_out:
         common.check_writable(args.summary_out)
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise common.UsageError(f"--domain-id {args.domain_id}: must be in [0, 232]")
-    progress = supervisor.progress_line if sys.stderr.isatty() else None
-    code = supervisor.supervise(
-        cfg,
-        str(out),
-        domain_id=args.domain_id,
-        localhost=not args.network,
-        show_progress=progress,
-        allow_robot_failures=args.allow_robot_failures,
-        robots_per_process=args.robots_per_process,
-    ).code
-    if code not in (0, supervisor.EXIT_ROBOT_FAILED):
-        return code
-    summary = supervisor.summary_json(
-        str(out)
-    )  # a mission that lost robots still has a complete record
-    summary["config"] = cfg.to_dict()
-    summary["record"] = str(out)
-    if args.summary_out:
-        files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        r = summary["runs"][0]
+    return out
+
+
+def _print_summary(summary: dict, out, summary_out) -> None:
+    r = summary["runs"][0]
+    print(
+        f"connected: {r['connected']}  min lambda2: {r['min_lambda2']:.4f}  final lambda2: "
+        f"{r['lambda2_final']:.4f}  final estimate: {r['estimate_final']:.4f}  "
+        f"({summary['steps_recorded']}/{summary['steps_expected']} steps recorded)"
+    )
+    rt = summary.get("realtime")
+    if rt:
         print(
-            f"connected: {r['connected']}  min lambda2: {r['min_lambda2']:.4f}  final lambda2: "
-            f"{r['lambda2_final']:.4f}  final estimate: {r['estimate_final']:.4f}  "
-            f"({summary['steps_recorded']}/{summary['steps_expected']} steps recorded)"
+            f"realtime: {rt['late_ticks']} of {rt['ticks']} radio ticks late "
+            f"(> {1e3 * rt['late_tolerance_s']:g} ms), worst "
+            f"{1e3 * rt['worst_lateness_s']:.2f} ms, at a radio period of "
+            f"{1e3 * rt['radio_period_s']:g} ms"
         )
-        rt = summary.get("realtime")
-        if rt:
-            print(
-                f"realtime: {rt['late_ticks']} of {rt['ticks']} radio ticks late "
-                f"(> {1e3 * rt['late_tolerance_s']:g} ms), worst "
-                f"{1e3 * rt['worst_lateness_s']:.2f} ms, at a radio period of "
-                f"{1e3 * rt['radio_period_s']:g} ms"
-            )
-        for f in summary["robot_failures"]:
-            print(
-                f"robot_{f['robot']} failed: out of the graph from t = {f['t']:.3f} s "
-                f"({f['reason']})"
-            )
-        print(f"record:  {out}")
-        if args.summary_out:
-            print(f"summary: {args.summary_out}")
-    return code
+    for f in summary["robot_failures"]:
+        print(
+            f"robot_{f['robot']} failed: out of the graph from t = {f['t']:.3f} s ({f['reason']})"
+        )
+    print(f"record:  {out}")
+    if summary_out:
+        print(f"summary: {summary_out}")
 
 
 def standalone_main(argv=None) -> int:

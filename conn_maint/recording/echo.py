@@ -14,9 +14,25 @@ from ..errors import ConnMaintError
 from . import bag
 
 
+def _byte_fields(msg) -> set[str]:
+    """The fields of ``msg``'s type declared ``byte`` (rclpy gives them as one-byte bytes)."""
+    try:
+        _, fields = bag.TYPESTORE.fielddefs[msg.__msgtype__]
+    except (AttributeError, KeyError):
+        return set()
+    return {name for name, (node, spec) in fields if node == 1 and spec[0] == "byte"}
+
+
+def _byte(v: int) -> str:
+    """A byte as ``ros2 topic echo`` prints it: the one-character string, YAML-escaped
+    (``"\0"`` for 0)."""
+    return yaml.safe_dump(chr(v), default_flow_style=True).removesuffix("\n...\n").strip()
+
+
 def to_yaml(msg, indent: int = 0) -> str:
     pad = "  " * indent
     lines = []
+    byte_fields = _byte_fields(msg)
     for f in dataclasses.fields(msg):
         if (
             f.name.startswith("__") or f.name.isupper()
@@ -41,6 +57,8 @@ def to_yaml(msg, indent: int = 0) -> str:
                 lines += [f"{pad}- {x}" for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
         elif isinstance(v, str):
             lines.append(f"{pad}{f.name}: {_yaml_str(v)}")
+        elif f.name in byte_fields:
+            lines.append(f"{pad}{f.name}: {_byte(int(v))}")
         else:
             lines.append(f"{pad}{f.name}: {v}")
     return "\n".join(lines)

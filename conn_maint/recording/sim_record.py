@@ -34,17 +34,12 @@ def write_run(
             w.write(topics.POSES, topics.poses_msg(t_ns, tr["positions"][k, r]), t_ns)
             w.write(topics.LAMBDA2, topics.float_msg(tr["lambda2"][k, r]), t_ns)
             for i in range(n):
-                w.write(
-                    topics.robot_topic(i, "lambda2_estimate"),
-                    topics.float_msg(tr["estimates"][k, r, i]),
+                telemetry = topics.telemetry_msg(
                     t_ns,
+                    i,
+                    tr["estimates"][k, r, i],
+                    tr["u_c"][k, r, i],
+                    tr["u_c_filtered"][k, r, i],
                 )
-                w.write(
-                    topics.robot_topic(i, "u_c"), topics.vector_msg(t_ns, tr["u_c"][k, r, i]), t_ns
-                )
-                w.write(
-                    topics.robot_topic(i, "u_c_filtered"),
-                    topics.vector_msg(t_ns, tr["u_c_filtered"][k, r, i]),
-                    t_ns,
-                )
+                w.write(topics.robot_topic(i, "telemetry"), telemetry, t_ns)
         return dict(w.counts)

@@ -21,20 +21,18 @@ import numpy as np
 from ..core import config, metrics, scenario
 from . import bag, cdr, health, topics
 
-SERIES_TOPICS = ("lambda2_estimate", "u_c", "u_c_filtered")
-
 
 def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: bool = False) -> dict:
     """Arrays: t (T,) the steps lambda2 was recorded at, lambda2 (T,), positions (T, N, 2) at those
     steps (from /world/poses at the ticks and the robots' paths between; ``linear``: straight
     between ticks, as the world moves robots in ros.mode = async); t_tick (K,) the ticks,
-    estimates (K, N), u_c and u_c_filtered (K, N, 2). Truncated files give what was recorded
-    before the cut (see ``status``)."""
-    robot = {f"/robot_{i}/{k}": (i, k) for i in range(n_robots) for k in SERIES_TOPICS}
+    estimates (K, N), u_c and u_c_filtered (K, N, 2) from each robot's telemetry. Truncated files
+    give what was recorded before the cut (see ``status``)."""
+    telemetry = {f"/robot_{i}/telemetry": i for i in range(n_robots)}
     path_topics = {f"/robot_{i}/path": i for i in range(n_robots)}
-    want = [topics.POSES, topics.LAMBDA2, *robot, *path_topics]
-    data = {t: [] for t in [topics.POSES, *robot]}
-    tick_times, lambda_t, lambda_v = [], [], []
+    want = [topics.POSES, topics.LAMBDA2, *telemetry, *path_topics]
+    per_robot: list[list] = [[] for _ in range(n_robots)]
+    tick_times, tick_poses, lambda_t, lambda_v = [], [], [], []
     paths: dict[tuple[int, int], np.ndarray] = {}
     failures: dict[int, health.Failure] = {}
     counters: dict[str, dict[str, int]] = {}
@@ -51,41 +49,38 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: boo
             node, _, values = health.counters_of(msg, None)
             counters[node] = values
         elif topic == topics.POSES:
-            data[topic].append([[p.position.x, p.position.y] for p in msg.poses])
+            tick_poses.append([[p.position.x, p.position.y] for p in msg.poses])
             tick_times.append(t_ns)
         elif topic == topics.LAMBDA2:
             lambda_t.append(t_ns)
             lambda_v.append(msg.data)
-        elif topic.endswith("u_c") or topic.endswith("u_c_filtered"):
-            data[topic].append([msg.vector.x, msg.vector.y])
         else:
-            data[topic].append(msg.data)
-    ticks = min(len(v) for t, v in data.items() if t not in robot or robot[t][0] not in failures)
+            per_robot[telemetry[topic]].append(np.asarray(msg.position, dtype=float))
+    alive = [v for i, v in enumerate(per_robot) if i not in failures]
+    ticks = min([len(tick_times), *map(len, alive)])
     if ticks == 0 or not lambda_t:
         raise ValueError(f"{path}: no complete step recorded")
     tick_t = np.asarray(tick_times[:ticks])
-    tick_p = np.asarray(data[topics.POSES][:ticks])
+    tick_p = np.asarray(tick_poses[:ticks])
     # the steps of the ticks recorded whole: up to the next tick's
     end = tick_t[-1] + (tick_t[1] - tick_t[0] if ticks > 1 else 0)
     t = np.asarray([x for x in lambda_t if x <= tick_t[-1] or x < end])
-
-    def per_robot(kind):
-        cols, tail = [], (2,) if kind.startswith("u_c") else ()
-        for i in range(n_robots):
-            v = np.asarray(data[f"/robot_{i}/{kind}"][:ticks], dtype=float).reshape(-1, *tail)
-            # a failed robot has nothing from the tick it stopped
-            cols.append(np.concatenate([v, np.full((ticks - len(v), *tail), np.nan)]))
-        return np.stack(cols, 1)
-
+    values = np.full((ticks, n_robots, len(topics.TELEMETRY_FIELDS)), np.nan)
+    for i, rows in enumerate(per_robot):  # a failed robot has nothing from the tick it stopped
+        if rows:
+            values[: min(len(rows), ticks), i] = np.stack(rows[:ticks])
     return dict(
         t=t * 1e-9,
         positions=_positions_between(t, tick_t, tick_p, {} if linear else paths, linear),
         lambda2=np.asarray(lambda_v[: len(t)]),
         t_tick=tick_t * 1e-9,
-        estimates=per_robot("lambda2_estimate"),
-        u_c=per_robot("u_c"),
-        u_c_filtered=per_robot("u_c_filtered"),
-        counts={k: len(v) for k, v in data.items()},
+        estimates=values[:, :, 0],
+        u_c=values[:, :, 1:3],
+        u_c_filtered=values[:, :, 3:5],
+        counts={
+            topics.POSES: len(tick_times),
+            **{t: len(per_robot[i]) for t, i in telemetry.items()},
+        },
         failures=failures,
         counters=counters,
     )

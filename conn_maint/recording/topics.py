@@ -1,5 +1,5 @@
-"""Topic names, types and QoS shared by every recorder (batch simulator now, monitor node
-later)."""
+"""Topic names and layouts of what the batch simulator records (``sim --out``), in the layout of
+the distributed system's record."""
 
 from __future__ import annotations
 
@@ -45,11 +45,7 @@ def layout(n_robots: int) -> list[tuple[str, str, bool]]:
         (LAMBDA2, "std_msgs/msg/Float64", True),
     ]
     for i in range(n_robots):
-        out += [
-            (robot_topic(i, "lambda2_estimate"), "std_msgs/msg/Float64", True),
-            (robot_topic(i, "u_c"), "geometry_msgs/msg/Vector3Stamped", True),
-            (robot_topic(i, "u_c_filtered"), "geometry_msgs/msg/Vector3Stamped", True),
-        ]
+        out.append((robot_topic(i, "telemetry"), "sensor_msgs/msg/JointState", True))
     return out
 
 
@@ -61,11 +57,19 @@ def float_msg(x: float):
     return bag.msg("std_msgs/msg/Float64", data=float(x))
 
 
-def vector_msg(t_ns: int, v) -> object:
+# sensor_msgs/JointState of a robot's estimate, raw and filtered u^c (ros.messages.telemetry)
+TELEMETRY_FIELDS = ("lambda2_estimate", "u_c_x", "u_c_y", "u_c_filtered_x", "u_c_filtered_y")
+
+
+def telemetry_msg(t_ns: int, i: int, estimate: float, u_c, u_c_filtered, run_id: str = ""):
+    """Robot i's telemetry at ``t_ns``, as its node publishes it."""
     return bag.msg(
-        "geometry_msgs/msg/Vector3Stamped",
-        header=bag.header(t_ns),
-        vector=bag.msg("geometry_msgs/msg/Vector3", x=float(v[0]), y=float(v[1]), z=0.0),
+        "sensor_msgs/msg/JointState",
+        header=bag.header(t_ns, f"robot_{i}/{run_id}" if run_id else f"robot_{i}"),
+        name=list(TELEMETRY_FIELDS),
+        position=np.array([estimate, *u_c[:2], *u_c_filtered[:2]], dtype=float),
+        velocity=np.zeros(0),
+        effort=np.zeros(0),
     )
 
 

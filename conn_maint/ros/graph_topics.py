@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
+import re
 from dataclasses import dataclass
 from typing import NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
@@ -18,31 +20,50 @@ from . import qos
 
 READY = "/conn_maint/ready"
 START = "/conn_maint/start"
+END = "/conn_maint/end"
 PROGRESS = "/monitor/progress"
 MARKERS = "/viz/markers"
 
 
-# The handshake: each node announces "<fully qualified name> run=<run id>" on READY (latched) once
-# its publishers have matched; the supervisor then sends "start run=<run id>" on START.
+# The handshake: each node announces "<fully qualified name> run=<run id> config=<digest>" on
+# READY (latched) once its publishers have matched; the supervisor that owns the core of the
+# mission then sends "start run=<run id>" on START, and "end run=<run id> code=<exit>" on END
+# (latched) when the monitor has finished, so the supervisors of other parts stop their nodes.
 
 
-def ready_data(node: str, run_id: str) -> str:
-    return f"{node} run={run_id}"
+def config_digest(cfg) -> str:
+    """A short hash of the resolved configuration: every node of a run must show the same."""
+    return hashlib.sha256(cfg.to_json().encode()).hexdigest()[:12]
 
 
-def parse_ready(data: str, run_id: str) -> str | None:
-    """The node a READY announcement of this run names, or None (another run's, or a stray)."""
-    suffix = ready_data("", run_id)
-    return data[: -len(suffix)] if data.endswith(suffix) and len(data) > len(suffix) else None
+def ready_data(node: str, run_id: str, digest: str) -> str:
+    return f"{node} run={run_id} config={digest}"
+
+
+def parse_ready(data: str, run_id: str) -> tuple[str, str] | None:
+    """(node, configuration digest) of a READY announcement of this run, or None (another
+    run's, or a stray)."""
+    m = re.fullmatch(r"(\S+) run=(\S*) config=(\w+)", data)
+    return (m.group(1), m.group(3)) if m and m.group(2) == run_id else None
 
 
 def start_data(run_id: str) -> str:
     return f"start run={run_id}"
 
 
-# The monitor's progress (PROGRESS, sensor_msgs/JointState): name = PROGRESS_FIELDS, position =
-# their values. The world takes it as backpressure (and as the acknowledgement of failures), the
-# supervisor as its progress line.
+def end_data(run_id: str, code: int) -> str:
+    return f"end run={run_id} code={code}"
+
+
+def parse_end(data: str, run_id: str) -> int | None:
+    """The exit code an END announcement of this run carries, or None."""
+    m = re.fullmatch(r"end run=(\S*) code=(-?\d+)", data)
+    return int(m.group(2)) if m and m.group(1) == run_id else None
+
+
+# The monitor's progress (PROGRESS, sensor_msgs/JointState): frame_id = monitor/<run id>, name =
+# PROGRESS_FIELDS, position = their values. The world takes it as backpressure (and as the
+# acknowledgement of failures), the supervisor as its progress line.
 PROGRESS_FIELDS = ("step", "steps", "lambda2", "failures")
 
 
@@ -53,8 +74,9 @@ class Progress(NamedTuple):
     failures: int  # robot failures the monitor has seen
 
 
-def progress_msg(p: Progress, dt_ns: int) -> JointState:
+def progress_msg(p: Progress, dt_ns: int, run_id: str) -> JointState:
     msg = JointState()
+    msg.header.frame_id = f"monitor/{run_id}"
     t = max(p.step, 0) * dt_ns
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
     msg.name = list(PROGRESS_FIELDS)
@@ -62,9 +84,11 @@ def progress_msg(p: Progress, dt_ns: int) -> JointState:
     return msg
 
 
-def parse_progress(msg: JointState) -> Progress | None:
-    """The progress a message carries, or None unless it is laid out as ``progress_msg`` writes
-    it with a finite step count and failure count."""
+def parse_progress(msg: JointState, run_id: str) -> Progress | None:
+    """The progress a message of this run carries, or None unless it is laid out as
+    ``progress_msg`` writes it with a finite step count and failure count."""
+    if msg.header.frame_id != f"monitor/{run_id}":
+        return None
     if list(msg.name) != list(PROGRESS_FIELDS) or len(msg.position) != len(PROGRESS_FIELDS):
         return None
     step, steps, l2, failures = msg.position
@@ -102,12 +126,11 @@ def run_topics(n: int) -> list[Topic]:
         out += [
             Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
             Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),
-            Topic(robot(i, "packet"), JointState, qos.RADIO, f"robot_{i}", True),
-            Topic(robot(i, "inbox"), JointState, qos.RADIO, "relay", True),
+            # as offered (reliable): the monitor reads them reliably, relay and robots best effort
+            Topic(robot(i, "packet"), JointState, qos.RADIO_OUT, f"robot_{i}", True),
+            Topic(robot(i, "inbox"), JointState, qos.RADIO_OUT, "relay", True),
             Topic(robot(i, "path"), PoseArray, qos.CONTROL, f"robot_{i}", True),
-            Topic(robot(i, "lambda2_estimate"), Float64, qos.CONTROL, f"robot_{i}", False),
-            Topic(robot(i, "u_c"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True),
-            Topic(robot(i, "u_c_filtered"), Vector3Stamped, qos.CONTROL, f"robot_{i}", True),
+            Topic(robot(i, "telemetry"), JointState, qos.CONTROL, f"robot_{i}", True),
         ]
     return out
 
@@ -119,4 +142,5 @@ MONITOR_TOPICS = [
 HANDSHAKE = [
     Topic(READY, String, qos.LATCHED, "every node", False),
     Topic(START, String, qos.LATCHED, "supervisor", False),
+    Topic(END, String, qos.LATCHED, "supervisor", False),
 ]

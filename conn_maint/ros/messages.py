@@ -2,13 +2,18 @@
 
 Radio packet (``/robot_<i>/packet``, sensor_msgs/JointState): header.frame_id =
 ``robot_<i>/<run_id>`` (sender and run), header.stamp = sim time of step k, name = PACKET_FIELDS,
-position = their values (``seq`` = k).
+position = their values (``seq`` = k; x, y where the robot is at k, which the relay checks
+/world/poses against).
 
 Inbox (``/robot_<i>/inbox``, sensor_msgs/JointState): header.frame_id = ``relay/<run_id>``,
 header.stamp = step k, name = ``robot_<j>/<field>`` for every neighbour j in range and
 INBOX_FIELDS, position = values; ``arrived`` is 1 where j's nu came through and 0 where the radio
 lost it, ``nu`` is the value as received (noise included; 0 where lost). The relay is the radio
 only: what a robot makes of a lost value is its receiver policy's business (``core.receivers``).
+
+Telemetry (``/robot_<i>/telemetry``, sensor_msgs/JointState): header.frame_id =
+``robot_<i>/<run_id>``, header.stamp = the tick, name = TELEMETRY_FIELDS (the robot's estimate of
+lambda2, its raw and its filtered u^c), position = their values; one message per robot and tick.
 
 The run id (random per mission, chosen by the supervisor) lets a node tell its own run's radio
 traffic from a recording played back into the domain or another run sharing it; it is not a secret
@@ -33,11 +38,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ..errors import ConnMaintError
-from ..recording import cdr
+from ..recording import cdr, topics
 
-PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2")
+PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2", "x", "y")
 INBOX_FIELDS = ("seq", "arrived", "nu", "nu_sent", "z1", "z2", "w1", "w2", "x", "y")
 INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
+TELEMETRY_FIELDS = topics.TELEMETRY_FIELDS
 FRAME = "map"
 
 
@@ -105,17 +111,17 @@ def step_of_ns(t: int, dt_ns: int) -> int:
 # -------------------------------------------------------------------------------------------
 
 
-def packet(i: int, k: int, dt_ns: int, nu: float, z, w, run_id: str = "") -> JointState:
+def packet(i: int, k: int, dt_ns: int, nu: float, z, w, run_id: str = "", *, xy) -> JointState:
     m = JointState()
     m.header.stamp = step_time(k, dt_ns)
     m.header.frame_id = frame(f"robot_{i}", run_id)
     m.name = list(PACKET_FIELDS)
-    m.position = [float(k), float(nu), float(z[0]), float(z[1]), float(w[0]), float(w[1])]
+    m.position = [float(k), float(nu), *map(float, (*z[:2], *w[:2], *xy[:2]))]
     return m
 
 
 def parse_packet(m: JointState, n_robots: int, run_id: str = "") -> tuple[int, int, np.ndarray]:
-    """(sender, seq, values[nu, z1, z2, w1, w2]); raises BadMessage unless the packet is well
+    """(sender, seq, values[nu, z1, z2, w1, w2, x, y]); raises BadMessage unless the packet is well
     formed, from a robot of this run, finite, and its seq is the step of its stamp."""
     if list(m.name) != list(PACKET_FIELDS) or len(m.position) != len(PACKET_FIELDS):
         raise BadMessage("malformed", f"packet fields {list(m.name)} != {list(PACKET_FIELDS)}")
@@ -126,6 +132,27 @@ def parse_packet(m: JointState, n_robots: int, run_id: str = "") -> tuple[int, i
     if not np.all(np.isfinite(vals)):
         raise BadMessage("non_finite", f"packet from robot_{sender}")
     return sender, int(vals[0]), vals[1:]
+
+
+def telemetry(i: int, k: int, dt_ns: int, values, run_id: str = "") -> JointState:
+    """Robot i's telemetry at tick k: ``values`` in TELEMETRY_FIELDS order."""
+    m = JointState()
+    m.header.stamp = step_time(k, dt_ns)
+    m.header.frame_id = frame(f"robot_{i}", run_id)
+    m.name = list(TELEMETRY_FIELDS)
+    m.position = [float(x) for x in values]
+    return m
+
+
+def parse_telemetry(m, sender: str, run_id: str | None) -> np.ndarray:
+    """The values (TELEMETRY_FIELDS order) of a telemetry message from ``sender`` of this run
+    (``run_id`` None: from a recording, which holds only its run's); BadMessage unless laid out
+    as ``telemetry`` writes it."""
+    if run_id is not None:
+        check_frame(m.header.frame_id, sender, run_id)
+    if list(m.name) != list(TELEMETRY_FIELDS) or len(m.position) != len(TELEMETRY_FIELDS):
+        raise BadMessage("malformed", f"telemetry fields {list(m.name)}")
+    return np.asarray(m.position, dtype=float)
 
 
 def inbox(k: int, dt_ns: int, senders, rows: np.ndarray, run_id: str = "") -> JointState:

@@ -10,8 +10,9 @@ carry one message per tick.
 
 Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check
 it (layout, finite values, run id, the tick it must carry) and anything else is dropped and counted
-(``/diagnostics``). Log times are sim time: the header stamp of stamped messages, and tick index x
-M dt for the per-tick unstamped ones (std_msgs/Float64).
+(``/diagnostics``). Log times are sim time: the header stamp (every run topic is stamped).
+Messages without a run id (the geometry ones and /clock) are told apart by content: /world/poses
+must put every robot at the end of the path it sent (see _accept_poses).
 
 The true lambda2 is that of the robots still in the graph: one the world declared failed
 (``/world/robot_status``) stands still from the tick it failed and leaves the graph from the step
@@ -32,18 +33,18 @@ import sys
 
 import numpy as np
 import yaml
-from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from .. import warmup
-from ..core import graph, scenario
+from ..core import graph, law, scenario
 from ..recording import bag, cdr, health
 from . import graph_topics as gt
 from . import markers, messages, qos
-from .node_base import LockstepNode, run
+from .node_base import LockstepNode, run, sense_horizon
 
 PER_TICK = (
     "/clock",
@@ -53,15 +54,13 @@ PER_TICK = (
     "packet",
     "inbox",
     "path",
-    "lambda2_estimate",
-    "u_c",
-    "u_c_filtered",
+    "telemetry",
 )
 NEVER = np.iinfo(np.int64).max
-
-
-# doubles after the header of the fixed-layout stamped types
-FIXED_DOUBLES = {Vector3Stamped: 3, PoseStamped: 7}
+CLOCK = "/clock"
+MAX_CANDIDATES = 8  # /world/poses of one tick kept until one is told apart from the others
+# Geometry messages carry no run id: these are recorded once they agree with /world/poses.
+CHECKED_BY_CONTENT = ("pose", "obstacles", "path")
 
 
 def numbers(msg) -> list[float]:
@@ -70,6 +69,12 @@ def numbers(msg) -> list[float]:
     if isinstance(msg, JointState):
         return [*msg.position, *msg.velocity, *msg.effort]
     return []
+
+
+def _agree(candidate: np.ndarray, want: np.ndarray) -> bool:
+    """Poses equal to ``want`` where it is known (NaN: any position)."""
+    known = ~np.isnan(want[:, 0])
+    return np.array_equal(candidate[known], want[known])
 
 
 class MonitorNode(LockstepNode):
@@ -102,19 +107,22 @@ class MonitorNode(LockstepNode):
         per_tick = [
             t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_TICK or t.name in PER_TICK
         ]
-        # Completion waits for the reliable topics; best-effort (radio) ones may lose messages on
-        # the way to the recorder, which is counted (record_counts in the bag's metadata), never
-        # waited for.
-        ticks = self.ticks.count()
-        self.expected = {t.name: ticks for t in per_tick if qos.is_reliable(t.qos)}
-        self.expected["/monitor/lambda2"] = self.steps + 1  # every step
-        self.best_effort = {t.name: ticks for t in per_tick if not qos.is_reliable(t.qos)}
-        self.last_step = {t.name: -1 for t in per_tick if not qos.is_reliable(t.qos)}
-        self.last_poses_k = -1  # the last tick of /world/poses recorded
+        # Completion waits for one message per tick on each (the radio's too: its writers are
+        # reliable, and so is this reader, see qos.RADIO_OUT), and lambda2 at every step.
+        self.expected = {t.name: self.ticks.count() for t in per_tick}
+        self.expected["/monitor/lambda2"] = self.steps + 1
+        self.last_poses_k = -self.ticks.period  # the last tick of /world/poses recorded
         self.judged = 0  # the next tick whose steps get their lambda2
         self.tick_poses: dict[int, np.ndarray] = {}
+        self.pose_candidates: dict[int, list] = {}  # (bytes, positions) of the next tick
+        self.held: dict[int, list] = {}  # pose, obstacles, path messages per tick, see _release
+        self.obstacles = np.ascontiguousarray(self.sc.obstacles, dtype=float).reshape(-1, 2)
+        self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
+        self.sense_radius = sense_horizon(cfg)
         self.tick_paths: dict[int, dict[int, np.ndarray]] = {}
         self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
+        # async robots run on their own clocks: their paths are not the world's motion
+        self.checked_by_content = CHECKED_BY_CONTENT[:2] if self.linear else CHECKED_BY_CONTENT
         self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
         self.final_diagnostics: set[str] = set()
         self.left_graph_at = np.full(self.n, NEVER)
@@ -125,12 +133,15 @@ class MonitorNode(LockstepNode):
             self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2
         )
         for t in gt.run_topics(cfg.robots):
-            self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
+            if t.name != CLOCK:  # written here, at each recorded tick (see _accept_next_poses)
+                self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
         self.last_lambda2 = float("nan")
         self.closed = False
         self.mission_complete = False  # every per-step topic and final diagnostics recorded
         self.write_error = None
         self.synced_ns = 0
+        self.recorded_at = None  # wall clock of the last message recorded
+        self.create_timer(1.0, self._watchdog, clock=self.steady)
 
     # --- checking
     # ------------------------------------------------------------------------------------
@@ -138,8 +149,9 @@ class MonitorNode(LockstepNode):
     def _recorder(self, topic):
         name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
         owner = name.split("/")[1] if name.startswith("/robot_") else None
-        reliable_per_tick, radio = name in self.expected, name in self.best_effort
-        radio_sender = ("relay" if kind == "inbox" else owner) if radio else None
+        per_tick = name in self.expected
+        # the senders of the messages that carry a run id in their frame
+        radio_sender = {"inbox": "relay", "packet": owner}.get(kind)
 
         def on_message(data: bytes) -> None:
             if self.closed:
@@ -149,22 +161,18 @@ class MonitorNode(LockstepNode):
                 if not np.all(np.isfinite(values)):
                     raise messages.BadMessage("non_finite", name)
                 period = self.ticks.period
-                if stamp_ns is None:  # per-tick Float64: its place in the sequence is its tick
-                    k = self.writer.counts[name] * period
-                else:
-                    k = messages.step_of_ns(stamp_ns, self.dt_ns)
+                k = messages.step_of_ns(stamp_ns, self.dt_ns)
                 self._check_shape(name, kind, k, values)
-                if reliable_per_tick:
-                    messages.check_step(k, self.writer.counts[name] * period)
-                elif radio:
+                if radio_sender:
                     messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
-                    if k <= self.last_step[name]:
-                        raise messages.BadMessage("stale", f"{name} step {k}")
-                    # a packet is one tick ahead of the world, which is at most MAX_LEAD ahead of
-                    # this record
-                    if k > self.last_poses_k + period + qos.MAX_LEAD or k > self.steps:
-                        raise messages.BadMessage("future", f"{name} step {k}")
-                    self.last_step[name] = k
+                if kind == "telemetry":
+                    messages.parse_telemetry(msg, owner, self.run_id)
+                if name == "/world/poses":
+                    self._check_pose_candidate(k)
+                elif kind in self.checked_by_content:
+                    self._check_held(name, k)
+                elif per_tick:
+                    messages.check_step(k, self.writer.counts[name] * period)
                 elif name == health.ROBOT_STATUS:
                     self._on_status(msg)
                 elif name == health.DIAGNOSTICS:
@@ -180,14 +188,17 @@ class MonitorNode(LockstepNode):
                 return
             if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
                 return  # the monitor writes its own counters directly
+            if name == "/world/poses":  # written once told apart from another run's
+                self.pose_candidates.setdefault(k, []).append((data, values[:, :2]))
+                self._accept_poses()
+                self._maybe_finish()
+                return
+            if kind in self.checked_by_content:  # held until /world/poses of the tick is in
+                self.held.setdefault(k, []).append((name, kind, int(owner[6:]), data, values))
+                self._accept_poses()
+                self._maybe_finish()
+                return
             self._write(name, data, k * self.dt_ns)
-            if name == "/world/poses":
-                self.last_poses_k = k
-                self.tick_poses[k] = values[:, :2]
-                self._judge()
-            elif kind == "path":
-                self.tick_paths.setdefault(k, {})[int(owner[6:])] = values[:, :2]
-                self._judge()
             self._maybe_finish()
 
         return on_message
@@ -202,15 +213,13 @@ class MonitorNode(LockstepNode):
 
     @staticmethod
     def _read(name: str, msg_type, data: bytes):
-        """(message or None, every float it carries, stamp in ns or None). The per-step geometry
-        and Float64 topics are read straight from their bytes: building message objects for each
-        was half the recorder's CPU. The rest (radio, health) is deserialised."""
-        if msg_type in FIXED_DOUBLES:
-            return None, cdr.stamped_doubles(data, FIXED_DOUBLES[msg_type]), cdr.stamp_ns(data)
+        """(message or None, every float it carries, stamp in ns). The per-tick geometry topics
+        are read straight from their bytes: building message objects for each was half the
+        recorder's CPU. The rest (radio, telemetry, health) is deserialised."""
+        if msg_type is PoseStamped:
+            return None, cdr.stamped_doubles(data, 7), cdr.stamp_ns(data)
         if msg_type is PoseArray:
             return None, cdr.pose_array(data), cdr.stamp_ns(data)
-        if msg_type is Float64:
-            return None, np.array([cdr.float64(data)]), None
         if msg_type is Clock:
             return None, np.zeros(0), cdr.stamp_ns(data)
         msg = deserialize_message(data, msg_type)
@@ -231,7 +240,7 @@ class MonitorNode(LockstepNode):
             )
         if new:
             self._publish_progress(self.last_poses_k)  # acknowledge to the world
-            self._judge()
+            self._accept_poses()
 
     def _on_diagnostics(self, msg, k: int) -> None:
         node, step, _ = health.counters_of(msg, self.run_id)
@@ -245,7 +254,23 @@ class MonitorNode(LockstepNode):
     # --- ground truth and the record
     # -------------------------------------------------------------------
 
+    def _watchdog(self) -> None:
+        """Every wait has a deadline: a record that stops growing before it is complete (a message
+        lost for good, a node that went silent) is closed as incomplete, with what it lacks."""
+        if self.recorded_at is None or self.closed:
+            return
+        waited = (self.steady.now() - self.recorded_at).nanoseconds * 1e-9
+        limit = 2 * self.cfg.ros.step_timeout + self.cfg.radio_tick
+        if waited > limit:
+            counts = self.writer.counts
+            short = {n: want - counts[n] for n, want in self.expected.items() if counts[n] < want}
+            self.fail(
+                f"nothing recorded for {waited:.0f} s (limit 2 x ros.step_timeout + a radio "
+                f"tick); still missing, per topic: {dict(list(short.items())[:8])}"
+            )
+
     def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
+        self.recorded_at = self.steady.now()
         try:
             self.writer.write_raw(topic, data, t_ns)
             if flush:
@@ -260,6 +285,110 @@ class MonitorNode(LockstepNode):
         if flush:
             self.synced_ns = t_ns
 
+    def _check_pose_candidate(self, k: int) -> None:
+        """A /world/poses of a tick not yet recorded, at most as far ahead as the world can be
+        (it holds while this record is qos.BACKLOG steps behind), a few per tick."""
+        period = self.ticks.period
+        if k <= self.last_poses_k:
+            raise messages.BadMessage("stale", f"/world/poses step {k}")
+        ahead = qos.BACKLOG + qos.PROGRESS_EVERY + period
+        if k % period or k > min(self.last_poses_k + ahead, self.steps):
+            raise messages.BadMessage("future", f"/world/poses step {k}")
+        if len(self.pose_candidates.get(k, ())) >= MAX_CANDIDATES:
+            raise messages.BadMessage("duplicate", f"/world/poses step {k}")
+
+    def _check_held(self, name: str, k: int) -> None:
+        """A pose, obstacles or path of a tick not yet recorded for its topic, within reach."""
+        if k < self.writer.counts[name] * self.ticks.period:
+            raise messages.BadMessage("stale", f"{name} step {k}")
+        if k % self.ticks.period or k > self.last_poses_k + self._reach():
+            raise messages.BadMessage("future", f"{name} step {k}")
+        if len(self.held.get(k, ())) >= MAX_CANDIDATES * 3 * self.n:
+            raise messages.BadMessage("duplicate", f"{name} step {k}")
+
+    def _reach(self) -> int:
+        """How far ahead of the last recorded /world/poses a message of the run can be: the world
+        holds while this record is qos.BACKLOG steps behind."""
+        return qos.BACKLOG + qos.PROGRESS_EVERY + 2 * self.ticks.period
+
+    def _release_held(self, k: int) -> None:
+        """Record the pose, obstacles and path messages of tick k that agree with /world/poses
+        there (once it is recorded): robot i's pose is its entry, its obstacles those the world
+        senses for it (the same function, the same inputs), its path starts there (lockstep).
+        Others, of another run, are dropped as foreign_run; one per topic and tick is kept."""
+        p = self.tick_poses.get(k)
+        for name, kind, i, data, values in self.held.pop(k, ()):
+            if p is None:  # its tick is judged and gone: too late to be this run's
+                self.reject(messages.BadMessage("stale", f"{name} step {k}"))
+            elif self.writer.counts[name] * self.ticks.period != k:
+                self.reject(messages.BadMessage("duplicate", f"{name} step {k}"))
+            elif not self._agrees(kind, p[i], values):
+                self.reject(messages.BadMessage("foreign_run", f"{name} step {k}"))
+            else:
+                self._write(name, data, k * self.dt_ns)
+                if kind == "path":
+                    self.tick_paths.setdefault(k, {})[i] = values[:, :2]
+
+    def _agrees(self, kind: str, pose: np.ndarray, values: np.ndarray) -> bool:
+        if kind == "pose":
+            return np.array_equal(values[:2], pose)
+        if kind == "path":
+            return self.linear or np.array_equal(values[0, :2], pose)
+        count = law.sense_obstacles(*pose, self.obstacles, self.sense_radius, self._cand, 0)
+        return np.array_equal(values[:, :2], self.obstacles[self._cand[0, :count]])
+
+    def _accept_poses(self) -> None:
+        """Record what can be recorded now: held messages of recorded ticks, then the next ticks'
+        /world/poses as far as they can be told apart; then judge."""
+        while True:
+            for k in sorted(k for k in self.held if k <= self.last_poses_k):
+                self._release_held(k)
+            if not self._accept_next_poses():
+                break
+        self._judge()
+
+    def _accept_next_poses(self) -> bool:
+        """Record the next tick's /world/poses, which carries no run id, once told apart from
+        another run's: at tick 0 the team stands where the scenario puts it, then each robot is at
+        the end of the path it sent (a failed one where it stopped). Candidates that disagree are
+        dropped as foreign_run; ros.mode = async moves robots at their velocity, so there the
+        first is taken. A robot declared failed may have sent paths that the world got and this
+        reader never will (a reliable writer's unacknowledged samples die with its process): its
+        entry is then taken as the world gives it."""
+        k, period = self.last_poses_k + self.ticks.period, self.ticks.period
+        candidates = self.pose_candidates.get(k)
+        if not candidates:
+            return False
+        if self.linear:
+            want = None
+        elif k == 0:
+            want = self.sc.positions
+        else:
+            paths = self.tick_paths.get(k - period, {})
+            movers = [i for i in range(self.n) if self.left_graph_at[i] > k]
+            if any(self._path_awaited(i, paths) for i in movers):
+                return False  # told apart when the paths are in
+            want = self.tick_poses[k - period].copy()
+            for i in movers:
+                want[i] = paths[i][-1] if i in paths else np.nan
+        chosen = next((c for c in candidates if want is None or _agree(c[1], want)), None)
+        if chosen is None:
+            for _ in candidates:
+                self.reject(messages.BadMessage("foreign_run", f"/world/poses step {k}"))
+            del self.pose_candidates[k]
+            return False
+        for _ in range(len(candidates) - 1):
+            self.reject(messages.BadMessage("foreign_run", f"/world/poses step {k}"))
+        del self.pose_candidates[k]
+        self._write("/world/poses", chosen[0], k * self.dt_ns)
+        # /clock carries nothing but the tick's time: recording the world's would let a flood of
+        # stale clocks displace one from this reader's queue and leave the record short forever
+        clock = serialize_message(Clock(clock=messages.step_time(k, self.dt_ns)))
+        self._write(CLOCK, clock, k * self.dt_ns)
+        self.last_poses_k = k
+        self.tick_poses[k] = chosen[1]
+        return True
+
     def _judge(self) -> None:
         """lambda2 at every step of each tick whose positions are all in: /world/poses at the tick
         and at the next (the failures declared in between are then known), and in between the
@@ -273,11 +402,13 @@ class MonitorNode(LockstepNode):
             paths = self.tick_paths.get(j, {})
             if not last and (
                 j + period not in self.tick_poses
-                or (not self.linear and any(i not in paths for i in movers))
+                or (not self.linear and any(self._path_awaited(i, paths) for i in movers))
             ):
                 return
-            p = self.tick_poses.pop(j)
-            self.tick_paths.pop(j, None)
+            p = self.tick_poses[j]
+            # kept a tick longer: the next tick's poses are checked against them
+            self.tick_poses.pop(j - period, None)
+            self.tick_paths.pop(j - period, None)
             for s in range(1 if last else period):
                 self._record_lambda2(j + s, self._between(p, j, s, movers, paths), s == 0)
             self._after_tick(j, p)
@@ -288,12 +419,17 @@ class MonitorNode(LockstepNode):
         if not s:
             return p
         q = p.copy()
+        line = (self.tick_poses[j + self.ticks.period] - p) * (s / self.ticks.period)
         if self.linear:  # async: each robot at constant velocity from tick to tick
-            q += (self.tick_poses[j + self.ticks.period] - p) * (s / self.ticks.period)
-            return q
+            return q + line
         for i in movers:
-            q[i] = paths[i][s]
+            # a failed robot's lost path: the straight line between its tick poses
+            q[i] = paths[i][s] if i in paths else q[i] + line[i]
         return q
+
+    def _path_awaited(self, i: int, paths: dict) -> bool:
+        """Robot i's path of a tick is still to come (a failed robot's may never come)."""
+        return i not in paths and i not in self.failures
 
     def _record_lambda2(self, k: int, p: np.ndarray, publish: bool) -> None:
         in_graph = k < self.left_graph_at
@@ -326,7 +462,7 @@ class MonitorNode(LockstepNode):
 
     def _publish_progress(self, k: int) -> None:
         progress = gt.Progress(k, self.steps, self.last_lambda2, len(self.failures))
-        self.progress_pub.publish(gt.progress_msg(progress, self.dt_ns))
+        self.progress_pub.publish(gt.progress_msg(progress, self.dt_ns, self.run_id))
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
@@ -342,11 +478,6 @@ class MonitorNode(LockstepNode):
         self.closed = True
         counts = self.writer.counts
         short = {n: (counts[n], want) for n, want in self.expected.items() if counts[n] < want}
-        lost = {
-            n: want - counts[n]
-            for n, want in self.best_effort.items()
-            if counts[n] < want and int(n.split("/")[1][6:]) not in self.failures
-        }
         if self.write_error is not None:
             self.writer.abandon()
             print(
@@ -370,7 +501,6 @@ class MonitorNode(LockstepNode):
                 "missing_reliable": json.dumps(
                     {n: want - got for n, (got, want) in short.items()}
                 ),
-                "lost_best_effort": json.dumps(lost),
             },
         )
         self.writer.add_metadata(
@@ -388,12 +518,7 @@ class MonitorNode(LockstepNode):
             return
         if short:
             print(
-                f"monitor: record incomplete (reliable topics, got/expected): {short}", flush=True
-            )
-        if lost:
-            print(
-                f"monitor: best-effort messages that never reached the recorder: {lost}",
-                flush=True,
+                f"monitor: record incomplete (per-tick topics, got/expected): {short}", flush=True
             )
         state = "" if complete else " (incomplete: the mission did not finish; kept apart)"
         print(

@@ -25,6 +25,18 @@ from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
 
 
+# [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
+# counts whatever the rounding of the distance test (the law adds exact zeros for the others)
+SENSE_MARGIN = 1e-6
+
+
+def sense_horizon(cfg) -> float:
+    """How far from a robot's pose at a tick the world sends it obstacles: its sensing radius,
+    plus ros.sense_margin when it moves between ticks (radio period above dt)."""
+    margin = cfg.ros.sense_margin if cfg.radio_steps > 1 else 0.0
+    return cfg.obstacles.sensing_radius + SENSE_MARGIN + margin
+
+
 class Ticks:
     """The radio ticks of a run: every M = radio.period / dt steps, from 0 to the last step (a run
     ends on a tick)."""
@@ -83,8 +95,9 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
     def _check_ready(self) -> None:
         if all(p.get_subscription_count() >= n for p, n in self._expect):
             self._ready_timer.cancel()
+            name, digest = self.get_fully_qualified_name(), graph_topics.config_digest(self.cfg)
             self._ready_pub.publish(
-                String(data=graph_topics.ready_data(self.get_fully_qualified_name(), self.run_id))
+                String(data=graph_topics.ready_data(name, self.run_id, digest))
             )
 
     def _on_start(self, msg) -> None:

@@ -45,7 +45,7 @@ class RelayNode(LockstepNode):
         self.left_graph_at = np.full(n, NEVER)
         self.counts = dict(delivered=0, lost=0, dds_lost=0)
         self.inbox_pubs = [
-            self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO), 2)
+            self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO_OUT), 2)
             for i in range(n)
         ]
         self.trigger = (TimerDelivery if cfg.ros.mode == "async" else LockstepDelivery)(self)
@@ -106,7 +106,7 @@ class RelayNode(LockstepNode):
         present = np.array([j in got and j in members for j in range(self.n)])
         sent = np.zeros((self.n, channel.PACKET))
         for j, vals in got.items():  # nu, z1, z2, w1, w2 as robot j sent them; where it is
-            sent[j, : channel.X] = vals
+            sent[j, : channel.X] = vals[: channel.X]
         sent[:, channel.X :] = p
         # a lost packet (or a failed robot) reaches nobody
         a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2) * present[None, :]
@@ -144,12 +144,18 @@ class RelayNode(LockstepNode):
 class LockstepDelivery:
     """Tick k is delivered once /world/poses(k) and the packet(k) of every robot in the graph are
     in; a packet DDS lost (best effort) must not stall the lockstep, so after ros.radio_timeout
-    the tick goes out without it (counted as dds_lost)."""
+    the tick goes out without it (counted as dds_lost).
+
+    /world/poses carries no run id. The poses used are those every packet (which does) agrees
+    with: a robot sends where it is, so poses of another run (a recording played into the domain)
+    are told apart and dropped as foreign_run, even when they arrive first."""
+
+    MAX_CANDIDATES = 8  # poses of one tick kept while the packets are not all in
 
     def __init__(self, relay: RelayNode):
         self.relay = relay
         self.next = 0  # the tick being gathered: lockstep never has two in flight at the relay
-        self.poses: np.ndarray | None = None
+        self.poses: list[np.ndarray] = []  # candidates for tick `next`
         self.packets: dict[int, np.ndarray] = {}
         self.waiting_since = None
         relay.create_timer(0.1, self._radio_deadline, clock=relay.steady)
@@ -162,10 +168,10 @@ class LockstepDelivery:
 
     def on_poses(self, k: int, p: np.ndarray) -> None:
         messages.check_step(k, self.next)
-        if self.poses is not None:
+        if len(self.poses) >= self.MAX_CANDIDATES:
             raise messages.BadMessage("duplicate", f"poses of step {self.next}")
-        self.poses = p
-        self.waiting_since = self.relay.steady.now()
+        self.poses.append(p)
+        self.waiting_since = self.waiting_since or self.relay.steady.now()
         self._try_deliver()
 
     def on_packet(self, i: int, k: int, vals: np.ndarray) -> None:
@@ -190,11 +196,23 @@ class LockstepDelivery:
 
     def _try_deliver(self, force: bool = False) -> None:
         k, got = self.next, self.packets
-        if self.poses is None or (not force and any(j not in got for j in self.relay.in_graph(k))):
+        if not self.poses or (not force and any(j not in got for j in self.relay.in_graph(k))):
             return
-        p, self.poses, self.packets, self.waiting_since = self.poses, None, {}, None
+        agree = [p for p in self.poses if self._agrees(p, got)]
+        for _ in range(len(self.poses) - len(agree)):
+            self.relay.reject(messages.BadMessage("foreign_run", f"poses of step {k}"))
+        if not agree:
+            self.poses = []
+            return  # the real ones are still to come
+        self.poses, self.packets, self.waiting_since = [], {}, None
         self.next = k + self.relay.ticks.period
-        self.relay.deliver(k, p, got)
+        self.relay.deliver(k, agree[0], got)
+
+    @staticmethod
+    def _agrees(p: np.ndarray, got: dict[int, np.ndarray]) -> bool:
+        """Every robot is where its packet says it is (the same doubles: the world moved it to
+        the end of its path, the robot sent that)."""
+        return all(np.array_equal(p[j], vals[channel.X :]) for j, vals in got.items())
 
 
 class TimerDelivery:

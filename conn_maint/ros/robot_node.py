@@ -6,10 +6,10 @@ At each radio tick k (every M = radio.period / dt steps), once pose(k), obstacle
 are in: its receiver policy (``core.receivers.receive``) turns what arrived into the nu values it
 uses, then ``core.law.row_tick`` integrates its own state for M steps of dt with that inbox held
 (the functions the batch kernel calls for every robot) -> publish path(k) (geometry_msgs/PoseArray:
-its pose at step k, then its position after each step, k+1 .. k+M), lambda2_estimate(k), u_c(k),
-u_c_filtered(k) -> publish its radio packet for tick k+M. Sending the packet in the same callback
-keeps the radio off the world's critical path. ``RobotController`` is that computation; what
-triggers it (every input of the tick in, or the node's own timer) is the node's business.
+its pose at step k, then its position after each step, k+1 .. k+M) and telemetry(k) (its estimate,
+u^c and filtered u^c) -> publish its radio packet for tick k+M. Sending the packet in the same
+callback keeps the radio off the world's critical path. ``RobotController`` is that computation;
+what triggers it (every input of the tick in, or the node's own timer) is the node's business.
 """
 
 from __future__ import annotations
@@ -19,16 +19,15 @@ import re
 import sys
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
 
 from .. import warmup
 from ..core import channel, law, receivers, scenario
 from ..recording import cdr
 from . import messages, params, qos
-from .node_base import LockstepNode, run, run_nodes
+from .node_base import LockstepNode, run, run_nodes, sense_horizon
 
 
 class RobotController:
@@ -57,6 +56,7 @@ class RobotController:
         self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
         self.counts = dict(lost=0, substituted=0, dropped=0, sensing_exceeded=0)
         self.reach = cfg.ros.sense_margin if cfg.radio_steps > 1 else np.inf
+        self.sense_horizon = sense_horizon(cfg)  # the world's obstacles lie within this
 
     def packet(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(nu, z, w) as this robot broadcasts them now."""
@@ -118,14 +118,12 @@ class RobotNode(LockstepNode):
         self.brain = RobotController(cfg, self.i)
         self.k = 0  # the tick this robot is on
         # relative names: the supervisor starts each robot in namespace /robot_<i>
-        self.packet_pub = self.expect(self.create_publisher(JointState, "packet", qos.RADIO), 2)
-        self.path_pub = self.expect(self.create_publisher(PoseArray, "path", qos.CONTROL), 2)
-        self.est_pub = self.expect(
-            self.create_publisher(Float64, "lambda2_estimate", qos.CONTROL), 1
+        self.packet_pub = self.expect(
+            self.create_publisher(JointState, "packet", qos.RADIO_OUT), 2
         )
-        self.uc_pub = self.expect(self.create_publisher(Vector3Stamped, "u_c", qos.CONTROL), 1)
-        self.ucf_pub = self.expect(
-            self.create_publisher(Vector3Stamped, "u_c_filtered", qos.CONTROL), 1
+        self.path_pub = self.expect(self.create_publisher(PoseArray, "path", qos.CONTROL), 2)
+        self.telemetry_pub = self.expect(
+            self.create_publisher(JointState, "telemetry", qos.CONTROL), 1
         )
         self.trigger = (TimerTicks if cfg.ros.mode == "async" else LockstepTicks)(self)
         self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
@@ -143,7 +141,10 @@ class RobotNode(LockstepNode):
 
     def send_packet(self) -> None:
         nu, z, w = self.brain.packet()
-        self.packet_pub.publish(messages.packet(self.i, self.k, self.dt_ns, nu, z, w, self.run_id))
+        xy = self.brain.row.p[0]  # where it is at the tick it sends for
+        self.packet_pub.publish(
+            messages.packet(self.i, self.k, self.dt_ns, nu, z, w, self.run_id, xy=xy)
+        )
 
     def _on_pose(self, data: bytes) -> None:
         try:
@@ -182,13 +183,8 @@ class RobotNode(LockstepNode):
         if self.diagnostics_due(k):
             self.publish_diagnostics(k, **self.trigger.counters(), **self.brain.counts)
         self.path_pub.publish(cdr.encode_pose_array(t_ns, messages.FRAME, path))
-        self.est_pub.publish(messages.scalar(out[law.LAM]))
-        self.uc_pub.publish(
-            cdr.encode_vector3_stamped(t_ns, messages.FRAME, out[[law.UC_X, law.UC_Y]])
-        )
-        self.ucf_pub.publish(
-            cdr.encode_vector3_stamped(t_ns, messages.FRAME, out[[law.UF_X, law.UF_Y]])
-        )
+        values = out[[law.LAM, law.UC_X, law.UC_Y, law.UF_X, law.UF_Y]]
+        self.telemetry_pub.publish(messages.telemetry(self.i, k, self.dt_ns, values, self.run_id))
         self.k += max(substeps, 1)
         if self.k <= self.cfg.steps:
             self.send_packet()
@@ -240,10 +236,18 @@ class LockstepTicks:
         self._try_tick()
 
     def on_pose(self, k: int, xy) -> None:
+        # The world moves a robot along the path it sent, so its pose is where the robot already
+        # knows it is: a pose of another run (no run id on geometry messages) is told apart.
+        if not np.array_equal(xy, self.robot.brain.row.p[0]):
+            raise messages.BadMessage("foreign_run", f"pose {xy} is not where this robot is")
         self.pose_since = self.robot.steady.now()
         self._keep(k, self.pose, xy)
 
     def on_obstacles(self, k: int, pts) -> None:
+        # the world sends the obstacles within the sensing horizon of this robot's pose
+        reach = self.robot.brain.sense_horizon + 1e-9
+        if len(pts) and np.max(np.hypot(*(pts - self.robot.brain.row.p[0]).T)) > reach:
+            raise messages.BadMessage("foreign_run", "obstacles beyond this robot's horizon")
         self._keep(k, self.sensed, pts)
 
     def on_inbox(self, k: int, senders, rows) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+import re
 import secrets
 import shutil
 import signal
@@ -31,7 +32,14 @@ NODES = ("world", "relay", "monitor")
 EXIT_ROBOT_FAILED = (
     4  # the mission ran to its end, but robots failed (and --allow-robot-failures was not given)
 )
-DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "conn_maint_domains"
+# One lock file per domain id and machine; CONN_MAINT_DOMAIN_LOCK_DIR gives emulated hosts on one
+# machine (network namespaces sharing /tmp) a folder each.
+DOMAIN_LOCK_DIR = Path(
+    os.environ.get(
+        "CONN_MAINT_DOMAIN_LOCK_DIR", Path(tempfile.gettempdir()) / "conn_maint_domains"
+    )
+)
+END_GRACE_S = 10.0  # how long the core waits for the other parts to take the end
 DOMAIN_RANGE = range(1, 101)  # 0 is everybody's default; Fast DDS ports stay valid up to 232
 
 
@@ -97,25 +105,66 @@ def new_run_id() -> str:
     return f"run-{secrets.token_hex(6)}"
 
 
+@dataclass(frozen=True)
+class Part:
+    """What of a mission this supervisor starts: the core (world, relay, monitor) and/or a range
+    of robots. A mission over several machines is several parts with one run id and domain."""
+
+    core: bool = True
+    robots: range | None = None  # None: every robot
+
+    @classmethod
+    def parse(cls, text: str, n_robots: int) -> Part:
+        """``all``, ``core``, ``robots:A-B`` or ``robots:A`` (robot ids, inclusive)."""
+        if text in ("all", "core"):
+            return cls(core=True, robots=None if text == "all" else range(0))
+        m = re.fullmatch(r"robots:(\d+)(?:-(\d+))?", text)
+        if not m:
+            raise SupervisorError(f"--part {text!r}: expected all, core, robots:A-B or robots:A")
+        first, last = int(m.group(1)), int(m.group(2) or m.group(1))
+        if not first <= last < n_robots:
+            raise SupervisorError(
+                f"--part {text}: robots {first}..{last} are not in the team 0..{n_robots - 1}"
+            )
+        return cls(core=False, robots=range(first, last + 1))
+
+    def robot_ids(self, n_robots: int) -> range:
+        return range(n_robots) if self.robots is None else self.robots
+
+    @property
+    def whole(self) -> bool:
+        return self.core and self.robots is None
+
+
 def node_commands(
-    cfg, scenario_file: str, out: str, run_id: str = "", robots_per_process: int = 1
+    cfg,
+    scenario_file: str,
+    out: str,
+    run_id: str = "",
+    robots_per_process: int = 1,
+    part: Part = Part(),
 ) -> list[tuple[str, list[str]]]:
-    """(name, argv) of every child; each is ``python -m conn_maint.ros.<node>`` with ROS
-    arguments. Robots go ``robots_per_process`` to a process (named robot_<i> when alone, else
-    robots_<first>-<last>)."""
+    """(name, argv) of every child of ``part``; each is ``python -m conn_maint.ros.<node>`` with
+    ROS arguments. Robots go ``robots_per_process`` to a process (named robot_<i> when alone,
+    else robots_<first>-<last>)."""
     py = [sys.executable, "-m"]
     common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
 
     def node(module: str, name: str, *extra: str) -> list[str]:
         return py + [module, "--ros-args", "-r", f"__node:={name}", *common, *extra]
 
-    cmds = [
-        ("world", node("conn_maint.ros.world_node", "world")),
-        ("relay", node("conn_maint.ros.relay_node", "relay")),
-        ("monitor", node("conn_maint.ros.monitor_node", "monitor", "-p", f"out:={out}")),
-    ]
-    for first in range(0, cfg.robots, robots_per_process):
-        ids = list(range(first, min(first + robots_per_process, cfg.robots)))
+    cmds = (
+        [
+            ("world", node("conn_maint.ros.world_node", "world")),
+            ("relay", node("conn_maint.ros.relay_node", "relay")),
+            ("monitor", node("conn_maint.ros.monitor_node", "monitor", "-p", f"out:={out}")),
+        ]
+        if part.core
+        else []
+    )
+    robots = list(part.robot_ids(cfg.robots))
+    for at in range(0, len(robots), robots_per_process):
+        ids = robots[at : at + robots_per_process]
         if len(ids) == 1:
             i = ids[0]
             argv = node("conn_maint.ros.robot_node", "robot", "-r", f"__ns:=/robot_{i}")
@@ -127,8 +176,12 @@ def node_commands(
     return cmds
 
 
-def expected_ready(cfg) -> set[str]:
-    return {"/world", "/relay", "/monitor"} | {f"/robot_{i}/robot" for i in range(cfg.robots)}
+def expected_ready(cfg, part: Part = Part()) -> set[str]:
+    """The nodes a part waits for before the start: all of them (the core starts the mission),
+    or its own robots."""
+    robots = range(cfg.robots) if part.core else part.robot_ids(cfg.robots)
+    core = {"/world", "/relay", "/monitor"} if part.core else set()
+    return core | {f"/robot_{i}/robot" for i in robots}
 
 
 def is_robot_process(name: str) -> bool:
@@ -162,6 +215,8 @@ def supervise(
     allow_robot_failures: bool = False,
     watch=None,
     robots_per_process: int = 1,
+    part: Part = Part(),
+    run_id: str | None = None,
 ) -> MissionResult:
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
     code.
@@ -170,35 +225,54 @@ def supervise(
     after ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
     ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children,
     step)``, if given, is called between spins during the mission (benchmarks sample the children's
-    memory with it)."""
-    mission = Mission(
-        cfg,
-        out,
+    memory with it). ``part`` and ``run_id``: this machine's share of a mission over several
+    (see Part)."""
+    options = Options(
         log or (lambda s: print(s, file=sys.stderr, flush=True)),
         show_progress,
         allow_robot_failures,
         watch,
         robots_per_process,
+        part,
+        run_id or new_run_id(),
     )
-    return mission.run(DomainLease(domain_id), localhost)
+    return Mission(cfg, out, options).run(DomainLease(domain_id), localhost)
+
+
+@dataclass(frozen=True)
+class Options:
+    log: object
+    show_progress: object
+    allow_robot_failures: bool
+    watch: object
+    robots_per_process: int
+    part: Part
+    run_id: str
 
 
 class Mission:
     """One mission's processes, from start-up to shutdown (``supervise``)."""
 
-    def __init__(
-        self, cfg, out, log, show_progress, allow_robot_failures, watch, robots_per_process
-    ):
-        self.cfg, self.out, self.log = cfg, out, log
-        self.show_progress, self.watch = show_progress, watch
-        self.allow_robot_failures = allow_robot_failures
-        self.robots_per_process = robots_per_process
-        self.result = MissionResult(1, run_id=new_run_id())
+    def __init__(self, cfg, out, options: Options):
+        self.cfg, self.out, self.options = cfg, out, options
+        self.log, self.show_progress, self.watch = (
+            options.log,
+            options.show_progress,
+            options.watch,
+        )
+        self.part = options.part
+        self.result = MissionResult(1, run_id=options.run_id)
         self.group = ProcessGroup(out=sys.stderr)  # stdout is for results (e.g. --json)
         self.robots_gone: set[str] = set()  # robot processes that ended mid-mission
         self.ready: set[str] = set()
+        self.digest = gt.config_digest(cfg)
+        self.foreign: dict[str, str] = {}  # nodes of this run with another configuration
+        self.started = False
+        self.ended: int | None = None  # the core's exit code, once it announced the end
         self.progress = gt.Progress(0, cfg.steps, float("nan"), 0)
+        self.progress_seen = time.monotonic()
         self.node = None
+        self.start_pub = self.end_pub = None
 
     def run(self, lease: DomainLease, localhost: bool) -> MissionResult:
         import rclpy
@@ -211,13 +285,16 @@ class Mission:
             self.log(
                 f"supervisor: ROS_DOMAIN_ID={lease.domain_id}, discovery "
                 f"{'localhost only' if localhost else 'network'}, {self.cfg.robots} robots, "
-                f"{self.cfg.steps} steps, run id {self.result.run_id}"
+                f"{self.cfg.steps} steps, run id {self.result.run_id}{self._part_label()}"
             )
             self._start_children(rundir)
             self._open_node(lease.domain_id)
             self._wait_until_ready()
-            self._run_until_monitor_exits()
-            code = self._verdict()
+            if self.part.core:
+                self._run_until_monitor_exits()
+                code = self._verdict()
+            else:
+                code = self._run_until_the_core_ends()
         except _Interrupted as exc:
             self.log(
                 f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node"
@@ -229,6 +306,7 @@ class Mission:
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+            self._announce_end(code)
             code = self._shut_down(code)
             if self.node is not None:
                 rclpy.try_shutdown()
@@ -243,7 +321,12 @@ class Mission:
         scenario_file = os.path.join(rundir, "scenario.yaml")
         Path(scenario_file).write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
         for name, argv in node_commands(
-            self.cfg, scenario_file, self.out, self.result.run_id, self.robots_per_process
+            self.cfg,
+            scenario_file,
+            self.out,
+            self.result.run_id,
+            self.options.robots_per_process,
+            self.part,
         ):
             child = self.group.start(name, argv)
             self.log(f"supervisor: started {name} pid {child.pid}")
@@ -273,17 +356,36 @@ class Mission:
         node.create_subscription(
             DiagnosticArray, health.DIAGNOSTICS, self._on_diagnostics, qos.CONTROL
         )
-        self.start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
+        if self.part.core:
+            self.start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
+            self.end_pub = node.create_publisher(String, gt.END, qos.LATCHED)
+        else:
+            node.create_subscription(String, gt.START, self._on_start, qos.LATCHED)
+            node.create_subscription(String, gt.END, self._on_end, qos.LATCHED)
 
     def _on_ready(self, msg) -> None:
-        name = gt.parse_ready(msg.data, self.result.run_id)
-        if name is not None:  # another run's (or a stray) announcement does not count
+        got = gt.parse_ready(msg.data, self.result.run_id)
+        if got is None:  # another run's (or a stray) announcement does not count
+            return
+        name, digest = got
+        if digest == self.digest:
             self.ready.add(name)
+        else:
+            self.foreign[name] = digest
+
+    def _on_start(self, msg) -> None:
+        self.started = self.started or msg.data == gt.start_data(self.result.run_id)
+
+    def _on_end(self, msg) -> None:
+        code = gt.parse_end(msg.data, self.result.run_id)
+        if code is not None:
+            self.ended = code
 
     def _on_progress(self, msg) -> None:
-        progress = gt.parse_progress(msg)
+        progress = gt.parse_progress(msg, self.result.run_id)
         if progress is not None:
             self.progress = progress
+            self.progress_seen = time.monotonic()
 
     def _on_status(self, msg) -> None:
         from ..recording import health
@@ -317,10 +419,16 @@ class Mission:
         rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def _wait_until_ready(self) -> None:
-        want = expected_ready(self.cfg)
+        want = expected_ready(self.cfg, self.part)
         t0 = time.monotonic()
         while self.ready < want:
             self._spin()
+            if self.foreign:
+                raise SupervisorError(
+                    f"node(s) of run {self.result.run_id} with another configuration: "
+                    + ", ".join(f"{n} (config {d})" for n, d in sorted(self.foreign.items()))
+                    + f"; ours is {self.digest}: give every part the same scenario and --set"
+                )
             if self.group.exited():
                 raise SupervisorError(_exit_report(self.group, "exited during start-up"))
             if time.monotonic() - t0 > self.cfg.ros.startup_timeout:
@@ -341,9 +449,16 @@ class Mission:
         t_start = time.monotonic()
         last_show = 0.0
         monitor = next(c for c in self.group.children if c.name == "monitor")
+        self.progress_seen = time.monotonic()
+        silence = 3 * self.cfg.ros.step_timeout + self.cfg.radio_tick
         while monitor.alive():
             self._spin()
             self._note_robot_exits()
+            if time.monotonic() - self.progress_seen > silence:
+                raise SupervisorError(
+                    f"no progress from the monitor for {silence:g} s (3 x ros.step_timeout + a "
+                    "radio tick); the mission is stuck"
+                )
             if any(
                 c.name != "monitor" and not is_robot_process(c.name) for c in self.group.exited()
             ):
@@ -368,6 +483,53 @@ class Mission:
         )
         self._spin()  # the last status and diagnostics, if they are still on their way
 
+    def _run_until_the_core_ends(self) -> int:
+        """A part without the core: wait for the core's start, then run the robots until the
+        core announces the end (or falls silent for 3 x ros.step_timeout)."""
+        t0 = time.monotonic()
+        while not self.started:
+            self._spin()
+            if time.monotonic() - t0 > self.cfg.ros.startup_timeout:
+                raise SupervisorError(
+                    f"start-up: no start from the core part of run {self.result.run_id} after "
+                    f"{self.cfg.ros.startup_timeout} s (same --run-id, --domain-id, --network?)"
+                )
+        self.log(f"supervisor: the core started run {self.result.run_id}")
+        self.progress_seen = time.monotonic()
+        silent_for = 3 * self.cfg.ros.step_timeout
+        while self.ended is None:
+            self._spin()
+            self._note_robot_exits()
+            if time.monotonic() - self.progress_seen > silent_for:
+                raise SupervisorError(
+                    f"the core part of run {self.result.run_id} sent no progress for "
+                    f"{silent_for:g} s"
+                )
+        self.log(f"supervisor: the core ended run {self.result.run_id} with exit {self.ended}")
+        if self.ended not in (0, EXIT_ROBOT_FAILED):
+            raise SupervisorError(f"the core part stopped the mission (exit {self.ended})")
+        return self._verdict()
+
+    def _announce_end(self, code: int) -> None:
+        """The core tells the other parts the mission is over (latched: late joiners see it), and
+        gives their supervisors up to END_GRACE_S to take it and stop reading."""
+        if self.end_pub is None or self.part.whole:
+            return
+        from std_msgs.msg import String
+
+        self.end_pub.publish(String(data=gt.end_data(self.result.run_id, code)))
+        deadline = time.monotonic() + END_GRACE_S
+        while time.monotonic() < deadline and self.end_pub.get_subscription_count():
+            self._spin()
+
+    def _part_label(self) -> str:
+        p = self.part
+        if p.whole:
+            return ""
+        robots = p.robot_ids(self.cfg.robots)
+        what = "core" if p.core else f"robots {robots.start}..{robots.stop - 1}"
+        return f"; this part: {what}"
+
     def _show(self, elapsed: float, final: bool = False) -> None:
         p = self.progress
         rate = p.step / max(elapsed, 1e-9)
@@ -390,7 +552,7 @@ class Mission:
         )
         if not failed:
             return 0
-        if self.allow_robot_failures:
+        if self.options.allow_robot_failures:
             self.log(f"supervisor: robot failures allowed (--allow-robot-failures): {failed}")
             return 0
         self.log(

@@ -38,11 +38,7 @@ from ..core import law, scenario
 from ..recording import cdr, health
 from . import diagnostics, messages, qos
 from . import graph_topics as gt
-from .node_base import LockstepNode, run
-
-# [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
-# counts whatever the rounding of the distance test (the law adds exact zeros for the others)
-SENSE_MARGIN = 1e-6
+from .node_base import LockstepNode, run, sense_horizon
 
 
 class Pacer:
@@ -88,13 +84,13 @@ class WorldNode(LockstepNode):
         self.p = sc.positions.copy()
         self.obstacles = np.ascontiguousarray(sc.obstacles, dtype=float).reshape(-1, 2)
         self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
-        margin = cfg.ros.sense_margin if cfg.radio_steps > 1 else 0.0
-        self.sense_radius = cfg.obstacles.sensing_radius + SENSE_MARGIN + margin
+        self.sense_radius = sense_horizon(cfg)
         self.n = cfg.robots
         self.k = 0
         self.alive = np.ones(self.n, dtype=bool)
         self.failed: dict[int, health.Failure] = {}
-        self.clock_pub = self.expect(self.create_publisher(Clock, "/clock", qos.CONTROL), 1)
+        # for ros2 tools with use_sim_time; no node of ours reads it (the monitor writes its own)
+        self.clock_pub = self.create_publisher(Clock, "/clock", qos.CONTROL)
         self.poses_pub = self.expect(
             self.create_publisher(PoseArray, "/world/poses", qos.CONTROL), 2
         )
@@ -176,7 +172,7 @@ class WorldNode(LockstepNode):
         return on_path
 
     def _on_monitor_progress(self, msg: JointState) -> None:
-        progress = gt.parse_progress(msg)
+        progress = gt.parse_progress(msg, self.run_id)
         if progress is None:
             self.reject(messages.BadMessage("malformed", "monitor progress"))
             return

@@ -1,0 +1,185 @@
+"""The real ROS 2 Jazzy command line (ros2cli 0.32.2, from ../shared/ros2cli-wheels) against a live
+mission and against a replay, as a ROS user inspects them.
+
+The wheels go into a throw-away venv that sees the project's packages (a .pth file), so nothing is
+added to the project's own environment. Without the wheels the test skips, except under CI=true,
+where it must run.
+"""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from missions import alive, read_until, start_mission
+
+from conn_maint.ros import supervisor
+
+pytestmark = pytest.mark.timeout(900)
+
+REPO = Path(__file__).resolve().parents[1]
+WHEELS = Path(
+    os.environ.get("CONN_MAINT_ROS2CLI_WHEELS", REPO.parent / "shared" / "ros2cli-wheels")
+)
+# what a user needs to watch a mission: every topic of a 2-robot run (one robot's stand for both)
+ROBOT_TOPICS = ("pose", "obstacles", "packet", "inbox", "path", "telemetry")
+REQUIRED = [
+    "/clock",
+    "/world/poses",
+    "/world/robot_status",
+    "/diagnostics",
+    "/monitor/lambda2",
+    "/monitor/progress",
+    "/viz/markers",
+    "/conn_maint/ready",
+    "/conn_maint/start",
+    *[f"/robot_0/{k}" for k in ROBOT_TOPICS],
+]
+
+
+@pytest.fixture(scope="module")
+def ros2(tmp_path_factory):
+    """``ros2(args, domain)`` -> CompletedProcess, from a venv holding the ros2cli wheels."""
+    if not sorted(WHEELS.glob("ros2cli-*.whl")):
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but the ros2cli wheels are not in {WHEELS}")
+        pytest.skip(f"no ros2cli wheels in {WHEELS} (set CONN_MAINT_ROS2CLI_WHEELS)")
+    venv = tmp_path_factory.mktemp("ros2cli") / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    site = next((venv / "lib").glob("python3*/site-packages"))
+    project_site = next(p for p in sys.path if p.endswith("site-packages") and sys.prefix in p)
+    (site / "conn_maint_project.pth").write_text(project_site + "\n")
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet"]
+    subprocess.run(pip + ["argcomplete", "packaging", "psutil"], check=True)
+    subprocess.run(pip + ["--no-deps", *map(str, sorted(WHEELS.glob("*.whl")))], check=True)
+    exe = str(venv / "bin" / "ros2")
+
+    def env(domain):
+        return dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(domain),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            AMENT_PREFIX_PATH=sys.prefix,  # the ros-* wheels' share/ and ament index
+        )
+
+    def run(args, domain, timeout=60):
+        return subprocess.run(
+            [exe, *args], env=env(domain), capture_output=True, text=True, timeout=timeout
+        )
+
+    def popen(args, domain):
+        return subprocess.Popen(
+            [exe, *args],
+            env=env(domain),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+
+    run.popen = popen
+    return run
+
+
+DISCOVER = ["--no-daemon", "--spin-time", "5"]
+
+
+def echo_once(ros2, topics, domain, parallel=6) -> dict[str, str]:
+    """``ros2 topic echo --once`` of each topic, a few at a time (each is a Python process)."""
+    out = {}
+    for at in range(0, len(topics), parallel):
+        procs = {
+            t: ros2.popen(["topic", "echo", "--once", *DISCOVER, t], domain)
+            for t in topics[at : at + parallel]
+        }
+        for t, p in procs.items():
+            try:
+                stdout, stderr = p.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                stdout, stderr = p.communicate()
+            out[t] = stdout
+            assert p.returncode == 0 and stdout.strip().endswith("---"), (t, stderr[-500:])
+    return out
+
+
+def test_ros2cli_inspects_a_live_mission(tmp_path, ros2):
+    proc, out = start_mission(
+        tmp_path, "--realtime", "--set", "radio.period=0.01", robots="2", duration="120"
+    )
+    try:
+        lines, pids = read_until(proc, "starting")
+        domain = int(re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1))
+        nodes = ros2(["node", "list", *DISCOVER], domain)
+        assert set(nodes.stdout.split()) >= {
+            "/world",
+            "/relay",
+            "/monitor",
+            "/robot_0/robot",
+            "/robot_1/robot",
+        }, nodes.stdout
+        listed = ros2(["topic", "list", "-t", *DISCOVER], domain).stdout
+        for topic in REQUIRED:
+            assert re.search(rf"^{re.escape(topic)} \[\w+/msg/\w+\]$", listed, re.M), topic
+        assert "/robot_0/path [geometry_msgs/msg/PoseArray]" in listed
+        shown = echo_once(ros2, REQUIRED, domain)
+        assert 'level: "\\0"' in shown["/world/robot_status"]  # latched: a late echo gets it
+        assert "frame_id: robot_0/run-" in shown["/robot_0/packet"]
+        hz = ros2.popen(["topic", "hz", "-s", "/world/poses"], domain)
+        time.sleep(10)
+        hz.send_signal(signal.SIGINT)
+        rates = [float(x) for x in re.findall(r"average rate: ([\d.]+)", hz.communicate(30)[0])]
+        # a tick every 10 ms of sim time, the rate ros2 topic hz sees on /clock
+        assert rates and rates[-1] == pytest.approx(100.0, rel=0.05), rates
+        described = ros2(["param", "describe", "/world", "channel.p_fail"], domain).stdout
+        assert "Read only: true" in described and "[0.0, 1.0]" in described, described
+        refused = ros2(["param", "set", "/world", "channel.p_fail", "0.5"], domain)
+        assert "read-only" in refused.stdout + refused.stderr
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert not any(alive(p) for p in pids.values())
+
+
+def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
+    rec = tmp_path / "rec.mcap"
+    made = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "run", "--robots", "2"]
+        + ["--duration", "0.2", "--set", "radio.period=0.01", "--out", str(rec)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert made.returncode == 0, made.stderr[-2000:]
+    lease = supervisor.DomainLease()
+    topics = ["/world/robot_status", "/robot_1/telemetry", "/robot_0/inbox", "/diagnostics"]
+    replay = subprocess.Popen(
+        [sys.executable, "-m", "conn_maint.cli.main", "replay", str(rec), "--loop"]
+        + ["--rate", "0.05", "--domain-id", str(lease.domain_id), "--topics", *topics],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(3.0)  # the replay is running before the late subscribers join
+        shown = echo_once(ros2, topics, lease.domain_id, parallel=4)
+    finally:
+        replay.send_signal(signal.SIGINT)
+        replay.communicate(timeout=60)
+        lease.release()
+    for topic in topics:
+        ours = subprocess.run(
+            [sys.executable, "-m", "conn_maint.cli.main", "echo", str(rec), topic]
+            + ["--first", "0", "--count", "100000"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert ours.returncode == 0, ours.stderr
+        blocks = [b.strip() for b in ours.stdout.split("---") if b.strip()]
+        theirs = shown[topic].split("---")[0].strip()
+        # the message ros2 topic echo got is one of the recording's, shown the same way
+        assert theirs in blocks, f"{topic}:\n{theirs}\n--- ours, first:\n{blocks[0]}"
