@@ -1,9 +1,12 @@
 """conn_maint: distributed connectivity maintenance of a robot team under failure and noise.
 
-Layout (the folder tree is the architecture):
-  core/       middleware-free mathematics (numpy only); batch-first arrays
-  sim/        the vectorised batch simulator and the slow per-robot reference
+Layout (the folder tree is the architecture; README.md describes each module):
+  core/       middleware-free mathematics: numba-compiled row functions, the one implementation
+  sim/        the compiled batch kernel and the plain-Python per-robot reference (the oracle)
   recording/  ROS 2 MCAP bags written and read without ROS
+  studies/    sweeps, the trusted results file, presets, the reproduction and the calibration
+  ros/        the distributed system (the only package that imports rclpy)
+  launch/     child processes: process groups, graded shutdown, parent-death signals
   cli/        the ``conn-maint`` command line (one module per verb)
 """
 

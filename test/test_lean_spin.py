@@ -66,3 +66,26 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out  # Ctrl-C is a clean exit
+
+
+def test_an_untested_rclpy_is_served_by_the_stock_executor(monkeypatch, capsys):
+    import rclpy
+    from rclpy.node import Node
+
+    from conn_maint.ros import lean_spin
+
+    monkeypatch.setattr(lean_spin, "TESTED_RCLPY", ())
+    monkeypatch.setattr(lean_spin, "_warned", [])
+    lease = DomainLease()
+    rclpy.init(domain_id=lease.domain_id)
+    try:
+        node = Node("stock_spin_probe")
+        ticks = []
+        node.create_timer(0.01, lambda: ticks.append(1))
+        lean_spin.spin([node], until=lambda: len(ticks) >= 3)
+        assert len(ticks) >= 3
+        assert "using rclpy's SingleThreadedExecutor" in capsys.readouterr().err
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        lease.release()

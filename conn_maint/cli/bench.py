@@ -1,6 +1,9 @@
-"""conn-maint bench sim: throughput of the batch simulator against the per-robot reference, the
-projected time of the paper's full grid on this machine, and peak memory of a large batch. Figures
-are measured side by side in one invocation (machines here are noisy); nothing is asserted."""
+"""conn-maint bench sim: throughput of the batch simulator (on one thread and on every core)
+against the per-robot reference, the projected time of the paper's full grid on this machine, teams
+of 100 robots x 100 runs (dense and sparse graphs: time and peak memory), peak memory of a large
+batch, and what a robot node pays for its compiled code before it is ready (from the cache and
+compiled from nothing). Figures are measured side by side in one invocation (machines here are
+noisy); nothing is asserted."""
 
 from __future__ import annotations
 
@@ -8,6 +11,9 @@ import json
 import multiprocessing as mp
 import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -17,6 +23,20 @@ HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
 GRID_P_FAIL = 15  # 0, 0.05, ..., 0.70
 GRID_NOISE = 6  # 0, 0.1, 0.3, 0.5, 1.0, 5.0
 GRID_ROBOTS = range(3, 11)
+# Teams of 100: the default geometry (every robot in range of every other: a dense graph, at the
+# paper's dt, which its gains need at N = 100) and a wide one (formation and start spread over
+# 60 m: about 16 neighbours each), where culling makes the cost follow the neighbours in range.
+LARGE_TEAMS = {
+    "dense": {"dt": 1e-4},
+    "sparse": {"dt": 5e-4, "formation.radius": 60.0, "init.spread": 60.0},
+}
+LARGE_STEPS = 500
+# What a robot node runs before it reports ready: its compiled functions, from wherever they are.
+WARM_UP_ROBOT = (
+    "import time; t = time.perf_counter(); from conn_maint import warmup; "
+    "from conn_maint.core import config; warmup.warm_up_robot(config.Config()); "
+    "print(time.perf_counter() - t)"
+)
 
 
 def add_arguments(parser) -> None:
@@ -75,12 +95,56 @@ def _cfg(robots=5, steps=200, **sets):
     return config.load(None, {"robots": robots, "duration": steps * base.dt, **sets})
 
 
-def _rate_batch(cfg, runs: int) -> float:
+def _rate_batch(cfg, runs: int, threads: int | None = None) -> float:
+    import numba
+
     from ..sim import batch
 
+    numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
+    try:
+        t = time.perf_counter()
+        batch.simulate(cfg, range(runs))
+        return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
+def _large_probe(sets: dict) -> dict:
+    """100 runs of a 100-robot team in this (fresh) process: time, rate, peak memory."""
+    from ..sim import batch
+
+    cfg = _cfg(100, LARGE_STEPS, **sets)
+    batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
     t = time.perf_counter()
-    batch.simulate(cfg, range(runs))
-    return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
+    batch.simulate(cfg, range(100))
+    seconds = time.perf_counter() - t
+    return dict(
+        runs=100,
+        robots=100,
+        steps=cfg.steps,
+        sets=sets,
+        seconds=seconds,
+        robot_steps_per_s=100 * 100 * cfg.steps / seconds,
+        peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    )
+
+
+def _robot_warm_up_seconds(cache_dir: str | None) -> float:
+    """Seconds a fresh process spends loading (or, with an empty cache, compiling) a robot's
+    compiled code."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, "-c", WARM_UP_ROBOT], env=env, capture_output=True, text=True, check=True
+    )
+    return float(out.stdout.split()[-1])
+
+
+def _startup() -> dict:
+    with tempfile.TemporaryDirectory() as empty:
+        cold = _robot_warm_up_seconds(empty)
+    return dict(robot_warm_up_cached_s=_robot_warm_up_seconds(None), robot_compile_s=cold)
 
 
 def _rate_reference(cfg) -> float:
@@ -128,18 +192,52 @@ def main(args) -> int:
         from . import bench_memory
 
         return bench_memory.main(args)
+    out = _sim_figures(args)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        _print_sim(out)
+    return 0
+
+
+def _sim_figures(args) -> dict:
+    """Every figure of bench sim, measured in this one invocation."""
+    cfg = _cfg(5, args.steps)
+    batch_rate = _rate_batch(cfg, args.runs)
+    one_thread = _rate_batch(cfg, args.runs, threads=1)
+    ref_rate = _rate_reference(_cfg(5, args.ref_steps))
+    projection = _grid_projection(args)
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        peak_mib = pool.map(_memory_probe, [(1024, 10, 20)])[0]
+    large = {}
+    for name, sets in LARGE_TEAMS.items():
+        with ctx.Pool(1) as pool:  # a process each: its own peak memory
+            large[name] = pool.apply(_large_probe, (sets,))
+    return dict(
+        batch_robot_steps_per_s=batch_rate,
+        batch_one_thread_robot_steps_per_s=one_thread,
+        threads=_threads(),
+        reference_robot_steps_per_s=ref_rate,
+        ratio=batch_rate / ref_rate,
+        batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
+        reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
+        grid_projection=projection,
+        memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib),
+        large_teams=large,
+        startup=_startup(),
+    )
+
+
+def _grid_projection(args) -> dict:
+    """The paper's full grid on this machine: every worker measures the same cells at once, so
+    contention is included."""
     from ..core import config
 
     full = config.Config()
-    cfg = _cfg(5, args.steps)
-    batch_rate = _rate_batch(cfg, args.runs)
-    ref_rate = _rate_reference(_cfg(5, args.ref_steps))
-
-    # Grid projection: every worker measures the same cells at once, so contention is included.
     grid_steps = args.grid_steps or full.steps
     jobs = [(n, args.seeds_per_cell, grid_steps) for n in GRID_ROBOTS]
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(args.workers) as pool:
+    with mp.get_context("spawn").Pool(args.workers) as pool:
         per_worker = {}
         for n in GRID_ROBOTS:
             rates = pool.map(_grid_probe, [jobs[n - GRID_ROBOTS.start]] * args.workers)
@@ -148,44 +246,58 @@ def main(args) -> int:
     grid_seconds = sum(
         cells * args.seeds_per_cell * n * full.steps / per_worker[n] for n in GRID_ROBOTS
     )
-    grid_seconds /= args.workers
-    with ctx.Pool(1) as pool:
-        peak_mib = pool.map(_memory_probe, [(1024, 10, 20)])[0]
-
-    out = dict(
-        batch_robot_steps_per_s=batch_rate,
-        reference_robot_steps_per_s=ref_rate,
-        ratio=batch_rate / ref_rate,
-        batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
-        reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
-        grid_projection=dict(
-            robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1],
-            p_fail_values=GRID_P_FAIL,
-            noise_values=GRID_NOISE,
-            seeds_per_cell=args.seeds_per_cell,
-            duration_s=full.duration,
-            dt=full.dt,
-            workers=args.workers,
-            probe=f"per N: one batch of {len(GRID_ETA)} eta cells x {args.seeds_per_cell} seeds, "
-            f"p_fail 0.3, {grid_steps} steps, all workers at once",
-            robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
-            projected_minutes=grid_seconds / 60.0,
-        ),
-        memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib),
+    return dict(
+        robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1],
+        p_fail_values=GRID_P_FAIL,
+        noise_values=GRID_NOISE,
+        seeds_per_cell=args.seeds_per_cell,
+        duration_s=full.duration,
+        dt=full.dt,
+        workers=args.workers,
+        probe=f"per N: one batch of {len(GRID_ETA)} eta cells x {args.seeds_per_cell} seeds, "
+        f"p_fail 0.3, {grid_steps} steps, all workers at once",
+        robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
+        projected_minutes=grid_seconds / args.workers / 60.0,
     )
-    if args.json:
-        print(json.dumps(out))
-    else:
+
+
+def _print_sim(out: dict) -> None:
+    b, g = out["batch"], out["grid_projection"]
+    print(
+        f"batch:     {out['batch_robot_steps_per_s']:12.0f} robot-steps/s ({b['runs']} runs, N=5, "
+        f"{b['obstacles']} obstacles)"
+    )
+    print(
+        f"reference: {out['reference_robot_steps_per_s']:12.0f} robot-steps/s   ratio "
+        f"{out['ratio']:.0f}x"
+    )
+    print(
+        f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {g['seeds_per_cell']} "
+        f"seeds, T={g['duration_s']:g} s, dt={g['dt']:g}) on {g['workers']} workers: "
+        f"{g['projected_minutes']:.1f} min"
+    )
+    print(f"peak memory, 1024 runs of N=10: {out['memory']['peak_rss_mib']:.0f} MiB")
+    _print_more(out)
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.config.NUMBA_NUM_THREADS
+
+
+def _print_more(out: dict) -> None:
+    print(
+        f"batch on 1 thread: {out['batch_one_thread_robot_steps_per_s']:.0f} robot-steps/s; on "
+        f"{out['threads']}: {out['batch_robot_steps_per_s']:.0f}"
+    )
+    for name, r in out["large_teams"].items():
         print(
-            f"batch:     {batch_rate:12.0f} robot-steps/s ({args.runs} runs, N=5, "
-            f"{cfg.obstacles.count} obstacles)"
+            f"N=100 x 100 runs, {name} ({r['sets']}), {r['steps']} steps: {r['seconds']:.1f} s, "
+            f"{r['robot_steps_per_s']:.0f} robot-steps/s, peak {r['peak_rss_mib']:.0f} MiB"
         )
-        print(f"reference: {ref_rate:12.0f} robot-steps/s   ratio {batch_rate / ref_rate:.0f}x")
-        print(
-            f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x "
-            f"{args.seeds_per_cell} seeds, "
-            f"T={full.duration:g} s, dt={full.dt:g}) on {args.workers} workers: "
-            f"{grid_seconds / 60:.1f} min"
-        )
-        print(f"peak memory, 1024 runs of N=10: {peak_mib:.0f} MiB")
-    return 0
+    s = out["startup"]
+    print(
+        f"robot node's compiled code: {s['robot_warm_up_cached_s']:.2f} s from the cache, "
+        f"{s['robot_compile_s']:.1f} s compiled from nothing"
+    )

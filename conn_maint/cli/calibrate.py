@@ -60,9 +60,41 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
+    from ..studies import calibrate
+
+    preset_text, base = _check(args)
+    study = calibrate.open_study(args.study, args.seed)
+    executor = (
+        calibrate.DaskExecutor(args.scheduler, args.workers)
+        if args.executor == "dask"
+        else calibrate.LocalExecutor(args.workers)
+    )
+    t0 = time.monotonic()
+    before = len([t for t in study.trials if t.state.is_finished()])
+    try:
+        best, final = _fit(args, study, base, executor)
+    except KeyboardInterrupt:
+        print(
+            f"\ncalibrate: interrupted; the study is in {args.study} (rerun to resume)",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        executor.close()
+    elapsed = time.monotonic() - t0
+    _write(args, study, preset_text, best, final, elapsed)
+    print(
+        f"calibrate: {len(study.trials) - before} evaluations this time ({elapsed:.0f} s); best "
+        f"{study.best_value:.3f}; wrote {args.out_config} and {args.out_doc}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _check(args):
+    """The preset's text and configuration, every output writable; raises UsageError."""
     from .. import files
     from ..core import config
-    from ..studies import calibrate
 
     if args.quick:
         args.trials, args.seeds, args.eval_seeds = (
@@ -79,33 +111,30 @@ def main(args) -> int:
         raise common.UsageError(str(exc)) from None
     for out in (args.out_config, args.out_doc, args.study):
         common.check_writable(out)
-    study = calibrate.open_study(args.study, args.seed)
-    executor = (
-        calibrate.DaskExecutor(args.scheduler, args.workers)
-        if args.executor == "dask"
-        else calibrate.LocalExecutor(args.workers)
+    return preset_text, base
+
+
+def _fit(args, study, base, executor):
+    """Run the study to its budget; then the best candidate on the evaluation seeds."""
+    from ..studies import calibrate
+
+    calibrate.run_study(
+        study, base, args.trials, list(range(args.seeds)), executor, calibrate.progress_line
     )
-    t0 = time.monotonic()
-    before = len([t for t in study.trials if t.state.is_finished()])
-    try:
-        calibrate.run_study(
-            study, base, args.trials, list(range(args.seeds)), executor, calibrate.progress_line
-        )
-        if sys.stderr.isatty():
-            sys.stderr.write("\n")
-        best = study.best_params
-        final = executor(
-            calibrate.candidate_config(base, best).to_dict(), list(range(args.eval_seeds))
-        ).result()
-    except KeyboardInterrupt:
-        print(
-            f"\ncalibrate: interrupted; the study is in {args.study} (rerun to resume)",
-            file=sys.stderr,
-        )
-        return 130
-    finally:
-        executor.close()
-    elapsed = time.monotonic() - t0
+    if sys.stderr.isatty():
+        sys.stderr.write("\n")
+    best = study.best_params
+    final = executor(
+        calibrate.candidate_config(base, best).to_dict(), list(range(args.eval_seeds))
+    ).result()
+    return best, final
+
+
+def _write(args, study, preset_text, best, final, elapsed) -> None:
+    """The fitted preset and CALIBRATION.md, each saying the command that made it."""
+    from .. import files
+    from ..studies import calibrate
+
     command = _command(args)
     rows = calibrate.final_table(final)
     splits = {k: v["split"] for k, v in final.items()}
@@ -118,12 +147,6 @@ def main(args) -> int:
         rows, best, study, elapsed, command, args.seeds, args.eval_seeds, splits
     )
     files.write_text(args.out_doc, doc)
-    print(
-        f"calibrate: {len(study.trials) - before} evaluations this time ({elapsed:.0f} s); best "
-        f"{study.best_value:.3f}; wrote {args.out_config} and {args.out_doc}",
-        file=sys.stderr,
-    )
-    return 0
 
 
 def _command(args) -> str:

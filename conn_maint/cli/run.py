@@ -33,6 +33,11 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the summary to a file"
     )
+    _add_deployment_arguments(parser)
+
+
+def _add_deployment_arguments(parser) -> None:
+    """Where the mission's parts run, how ticks are released, how robots share processes."""
     parser.add_argument(
         "--part",
         default="all",

@@ -53,6 +53,9 @@ def _doubles(data: bytes, off: int, count: int) -> np.ndarray:
     return np.frombuffer(data, dtype="<f8", count=count, offset=off) if count else np.zeros(0)
 
 
+POSE_DOUBLES = 7  # geometry_msgs/Pose: x, y, z, qx, qy, qz, qw
+
+
 def stamped_doubles(data: bytes, count: int) -> np.ndarray:
     """The ``count`` doubles after the header: Vector3Stamped 3, TwistStamped 6, PoseStamped 7."""
     return _doubles(data, _align(_header_end(data), 8), count)
@@ -62,7 +65,7 @@ def pose_array(data: bytes) -> np.ndarray:
     """geometry_msgs/PoseArray -> (n, 7): x, y, z, qx, qy, qz, qw of each pose."""
     off = _align(_header_end(data), 4)
     (n,) = _U32.unpack_from(data, off)
-    return _doubles(data, _align(off + 4, 8), 7 * n).reshape(n, 7)
+    return _doubles(data, _align(off + 4, 8), POSE_DOUBLES * n).reshape(n, POSE_DOUBLES)
 
 
 def float64(data: bytes) -> float:
@@ -87,9 +90,9 @@ def _pad(buf: bytearray, n: int) -> None:
 
 def _planar_poses(xy: np.ndarray) -> np.ndarray:
     """(n, 7) poses at (x, y, 0) with the identity orientation."""
-    poses = np.zeros((len(xy), 7))
+    poses = np.zeros((len(xy), POSE_DOUBLES))
     poses[:, :2] = xy
-    poses[:, 6] = 1.0
+    poses[:, POSE_DOUBLES - 1] = 1.0  # qw
     return poses
 
 

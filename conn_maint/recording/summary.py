@@ -21,6 +21,8 @@ import numpy as np
 from ..core import config, metrics, scenario
 from . import bag, cdr, health, topics
 
+REJECTED = "rejected_"  # the prefix of a node's rejection counters in /diagnostics
+
 
 def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: bool = False) -> dict:
     """Arrays: t (T,) the steps lambda2 was recorded at, lambda2 (T,), positions (T, N, 2) at those
@@ -28,62 +30,75 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: boo
     between ticks, as the world moves robots in ros.mode = async); t_tick (K,) the ticks,
     estimates (K, N), u_c and u_c_filtered (K, N, 2) from each robot's telemetry. Truncated files
     give what was recorded before the cut (see ``status``)."""
-    telemetry = {f"/robot_{i}/telemetry": i for i in range(n_robots)}
-    path_topics = {f"/robot_{i}/path": i for i in range(n_robots)}
-    want = [topics.POSES, topics.LAMBDA2, *telemetry, *path_topics]
-    per_robot: list[list] = [[] for _ in range(n_robots)]
-    tick_times, tick_poses, lambda_t, lambda_v = [], [], [], []
-    paths: dict[tuple[int, int], np.ndarray] = {}
-    failures: dict[int, health.Failure] = {}
-    counters: dict[str, dict[str, int]] = {}
-    for schema, topic, t_ns, raw in bag.scan_messages(
-        path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
-    ):
-        if topic in path_topics:
-            paths[(t_ns, path_topics[topic])] = cdr.pose_array(raw)[:, :2]
-            continue
-        msg = bag.TYPESTORE.deserialize_cdr(raw, schema)
-        if topic == health.ROBOT_STATUS:
-            failures.update(health.failures_of(msg, n_robots, None))
-        elif topic == health.DIAGNOSTICS:
-            node, _, values = health.counters_of(msg, None)
-            counters[node] = values
-        elif topic == topics.POSES:
-            tick_poses.append([[p.position.x, p.position.y] for p in msg.poses])
-            tick_times.append(t_ns)
-        elif topic == topics.LAMBDA2:
-            lambda_t.append(t_ns)
-            lambda_v.append(msg.data)
-        else:
-            per_robot[telemetry[topic]].append(np.asarray(msg.position, dtype=float))
-    alive = [v for i, v in enumerate(per_robot) if i not in failures]
-    ticks = min([len(tick_times), *map(len, alive)])
-    if ticks == 0 or not lambda_t:
+    scan = _Scan(n_robots)
+    scan.read(path, status)
+    alive = [v for i, v in enumerate(scan.per_robot) if i not in scan.failures]
+    ticks = min([len(scan.tick_times), *map(len, alive)])
+    if ticks == 0 or not scan.lambda_t:
         raise ValueError(f"{path}: no complete step recorded")
-    tick_t = np.asarray(tick_times[:ticks])
-    tick_p = np.asarray(tick_poses[:ticks])
+    tick_t = np.asarray(scan.tick_times[:ticks])
+    tick_p = np.asarray(scan.tick_poses[:ticks])
     # the steps of the ticks recorded whole: up to the next tick's
     end = tick_t[-1] + (tick_t[1] - tick_t[0] if ticks > 1 else 0)
-    t = np.asarray([x for x in lambda_t if x <= tick_t[-1] or x < end])
+    t = np.asarray([x for x in scan.lambda_t if x <= tick_t[-1] or x < end])
     values = np.full((ticks, n_robots, len(topics.TELEMETRY_FIELDS)), np.nan)
-    for i, rows in enumerate(per_robot):  # a failed robot has nothing from the tick it stopped
+    for i, rows in enumerate(scan.per_robot):  # a failed robot has nothing from its failure on
         if rows:
             values[: min(len(rows), ticks), i] = np.stack(rows[:ticks])
     return dict(
         t=t * 1e-9,
-        positions=_positions_between(t, tick_t, tick_p, {} if linear else paths, linear),
-        lambda2=np.asarray(lambda_v[: len(t)]),
+        positions=_positions_between(t, tick_t, tick_p, {} if linear else scan.paths, linear),
+        lambda2=np.asarray(scan.lambda_v[: len(t)]),
         t_tick=tick_t * 1e-9,
         estimates=values[:, :, 0],
         u_c=values[:, :, 1:3],
         u_c_filtered=values[:, :, 3:5],
         counts={
-            topics.POSES: len(tick_times),
-            **{t: len(per_robot[i]) for t, i in telemetry.items()},
+            topics.POSES: len(scan.tick_times),
+            **{t: len(scan.per_robot[i]) for t, i in scan.telemetry.items()},
         },
-        failures=failures,
-        counters=counters,
+        failures=scan.failures,
+        counters=scan.counters,
     )
+
+
+class _Scan:
+    """What ``series`` collects from one pass over a recording, topic by topic."""
+
+    def __init__(self, n_robots: int):
+        self.n = n_robots
+        self.telemetry = {f"/robot_{i}/telemetry": i for i in range(n_robots)}
+        self.path_topics = {f"/robot_{i}/path": i for i in range(n_robots)}
+        self.per_robot: list[list] = [[] for _ in range(n_robots)]
+        self.tick_times, self.tick_poses, self.lambda_t, self.lambda_v = [], [], [], []
+        self.paths: dict[tuple[int, int], np.ndarray] = {}
+        self.failures: dict[int, health.Failure] = {}
+        self.counters: dict[str, dict[str, int]] = {}
+
+    def read(self, path, status) -> None:
+        want = [topics.POSES, topics.LAMBDA2, *self.telemetry, *self.path_topics]
+        for schema, topic, t_ns, raw in bag.scan_messages(
+            path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
+        ):
+            if topic in self.path_topics:  # the bulk: read straight from CDR
+                self.paths[(t_ns, self.path_topics[topic])] = cdr.pose_array(raw)[:, :2]
+            else:
+                self._take(topic, t_ns, bag.TYPESTORE.deserialize_cdr(raw, schema))
+
+    def _take(self, topic: str, t_ns: int, msg) -> None:
+        if topic == health.ROBOT_STATUS:
+            self.failures.update(health.failures_of(msg, self.n, None))
+        elif topic == health.DIAGNOSTICS:
+            node, _, values = health.counters_of(msg, None)
+            self.counters[node] = values
+        elif topic == topics.POSES:
+            self.tick_poses.append([[p.position.x, p.position.y] for p in msg.poses])
+            self.tick_times.append(t_ns)
+        elif topic == topics.LAMBDA2:
+            self.lambda_t.append(t_ns)
+            self.lambda_v.append(msg.data)
+        else:
+            self.per_robot[self.telemetry[topic]].append(np.asarray(msg.position, dtype=float))
 
 
 def _positions_between(t, tick_t, tick_p, paths, linear=False) -> np.ndarray:
@@ -108,10 +123,41 @@ def _positions_between(t, tick_t, tick_p, paths, linear=False) -> np.ndarray:
 
 
 def from_series(cfg, s: dict) -> dict:
-    l2 = s["lambda2"]
+    """The summary of ``sim --json`` for one recorded run (``series``), plus what only a
+    distributed run has: failures, rejections, radio counts, pacing and message ages."""
     t, t_tick = s["t"], s.get("t_tick", s["t"])
     step = float(np.median(np.diff(t))) if len(t) > 1 else cfg.dt
     tick = float(np.median(np.diff(t_tick))) if len(t_tick) > 1 else step
+    run = _run_metrics(cfg, s, tick)
+    k = int(not run["connected"])
+    lo, hi = metrics.wilson_interval(k, 1)
+    counters = s.get("counters", {})
+    return dict(
+        runs=[run],
+        p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1, diverged=0),
+        steps_recorded=int(len(s["lambda2"])),
+        steps_expected=cfg.steps + 1,
+        sample_interval_s=step,
+        telemetry_interval_s=tick,
+        robot_failures=[
+            dict(
+                robot=f.robot,
+                step=f.left_graph_at_step,
+                t=f.left_graph_at_step * cfg.dt,
+                reason=f.reason,
+            )
+            for f in sorted(s.get("failures", {}).values(), key=lambda f: f.robot)
+        ],
+        rejected=_rejected(counters),
+        radio={k: v for k, v in counters.get("relay", {}).items() if not k.startswith(REJECTED)},
+        realtime=_realtime(counters.get("world", {}), cfg),
+        message_ages=_ages(counters, cfg),
+    )
+
+
+def _run_metrics(cfg, s: dict, tick: float) -> dict:
+    """The per-run metrics of ``sim --json``, over the robots still in the graph at the end."""
+    l2, t, t_tick = s["lambda2"], s["t"], s.get("t_tick", s["t"])
     bad = np.nonzero(l2 <= metrics.CONNECTED_TOL)[0]
     offsets = scenario.ngon_offsets(cfg.robots, cfg.formation.radius)
     failures = s.get("failures", {})
@@ -124,21 +170,13 @@ def from_series(cfg, s: dict) -> dict:
     )
     never_failed = np.array([i not in failures for i in range(cfg.robots)])
     split_at = float(t[bad[0]]) if len(bad) else None
-    negative = np.nanmin(s["estimates"], axis=1) < 0.0
-    before = split_at is not None and bool(
-        np.any(
-            negative
-            & (t_tick <= split_at + 1e-12)
-            & (t_tick >= split_at - metrics.NEGATIVE_WINDOW - 1e-12)
-        )
-    )
-    run = dict(
+    return dict(
         seed=cfg.seed,
         diverged=False,
         t_diverged=None,
         connected=len(bad) == 0,
         min_lambda2=float(l2.min()),
-        t_disconnect=float(t[bad[0]]) if len(bad) else None,
+        t_disconnect=split_at,
         lambda2_final=float(l2[-1]),
         estimate_final=float(s["estimates"][-1, in_graph].mean()),
         formation_error_final=float(
@@ -152,43 +190,27 @@ def from_series(cfg, s: dict) -> dict:
         estimate_spread_mean=float(np.mean(np.nanstd(s["estimates"][:-1], axis=1)))
         if len(t_tick) > 1
         else None,
-        negative_before_split=before,
+        negative_before_split=_negative_before(s["estimates"], t_tick, split_at),
     )
-    k = int(not run["connected"])
-    lo, hi = metrics.wilson_interval(k, 1)
-    rejected = {
-        node: {
-            key[len("rejected_") :]: v
-            for key, v in values.items()
-            if key.startswith("rejected_") and v
-        }
-        for node, values in sorted(s.get("counters", {}).items())
-    }
-    return dict(
-        runs=[run],
-        p_disconnect=dict(estimate=float(k), ci95=[lo, hi], disconnected=k, runs=1, diverged=0),
-        steps_recorded=int(len(l2)),
-        steps_expected=cfg.steps + 1,
-        sample_interval_s=step,
-        telemetry_interval_s=tick,
-        robot_failures=[
-            dict(
-                robot=f.robot,
-                step=f.left_graph_at_step,
-                t=f.left_graph_at_step * cfg.dt,
-                reason=f.reason,
-            )
-            for f in sorted(failures.values(), key=lambda f: f.robot)
-        ],
-        rejected={node: r for node, r in rejected.items() if r},
-        radio={
-            k: v
-            for k, v in s.get("counters", {}).get("relay", {}).items()
-            if not k.startswith("rejected_")
-        },
-        realtime=_realtime(s.get("counters", {}).get("world", {}), cfg),
-        message_ages=_ages(s.get("counters", {}), cfg),
-    )
+
+
+def _negative_before(estimates: np.ndarray, t_tick: np.ndarray, split_at: float | None) -> bool:
+    """Some robot's estimate went negative within metrics.NEGATIVE_WINDOW before the split."""
+    if split_at is None:
+        return False
+    negative = np.nanmin(estimates, axis=1) < 0.0
+    window = (t_tick <= split_at + 1e-12) & (t_tick >= split_at - metrics.NEGATIVE_WINDOW - 1e-12)
+    return bool(np.any(negative & window))
+
+
+def _rejected(counters: dict) -> dict:
+    """Each node's rejected messages by reason (only the reasons with some)."""
+    out = {}
+    for node, values in sorted(counters.items()):
+        r = {k[len(REJECTED) :]: v for k, v in values.items() if k.startswith(REJECTED) and v}
+        if r:
+            out[node] = r
+    return out
 
 
 def _realtime(world: dict[str, int], cfg) -> dict | None:

@@ -15,9 +15,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import MarkerArray
 
-from ..recording import health
+from ..recording import health, topics
 from . import qos
 
+# the names the recording also needs live in recording.topics (no rclpy there)
+CLOCK, POSES, LAMBDA2 = topics.CLOCK, topics.POSES, topics.LAMBDA2
 READY = "/conn_maint/ready"
 START = "/conn_maint/start"
 END = "/conn_maint/end"
@@ -117,8 +119,8 @@ def robot(i: int, name: str) -> str:
 
 def run_topics(n: int) -> list[Topic]:
     out = [
-        Topic("/clock", Clock, qos.CONTROL, "world", True),
-        Topic("/world/poses", PoseArray, qos.CONTROL, "world", True),
+        Topic(CLOCK, Clock, qos.CONTROL, "world", True),
+        Topic(POSES, PoseArray, qos.CONTROL, "world", True),
         Topic(health.ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", True),
         Topic(health.DIAGNOSTICS, DiagnosticArray, qos.CONTROL, "every node", True),
     ]
@@ -136,7 +138,7 @@ def run_topics(n: int) -> list[Topic]:
 
 
 MONITOR_TOPICS = [
-    Topic("/monitor/lambda2", Float64, qos.CONTROL, "monitor", False),
+    Topic(LAMBDA2, Float64, qos.CONTROL, "monitor", False),
     Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", True),
 ]
 HANDSHAKE = [

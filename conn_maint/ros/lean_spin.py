@@ -12,18 +12,59 @@ for instance halfway through the recorder writing a chunk, which left a corrupt 
 once in 20 interrupted missions). ``stop_on_signals`` replaces them: SIGINT and SIGTERM only set a
 flag, which ``spin`` checks between wake-ups, so no callback is ever cut in two. Initialise rclpy
 with ``SignalHandlerOptions.NO`` to use it.
+
+The loop uses rclpy's private handles (``_rclpy.WaitSet``, entity ``handle``s), which are not a
+stable API: on an rclpy version it was not tested with, ``spin`` warns once and serves the nodes
+with rclpy's own SingleThreadedExecutor instead (slower, same behaviour).
 """
 
 from __future__ import annotations
 
+import importlib.metadata
+import re
 import signal
+import sys
+from pathlib import Path
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
 WAKE_NS = 100_000_000  # how soon a stop request or a context shut down elsewhere is noticed
+TESTED_RCLPY = ("7.1.6",)  # the versions whose private handles this loop was tested against
+_warned = []
+
+
+def rclpy_version() -> str | None:
+    """The installed rclpy's version: the PyPI wheel's, or a ROS install's package.xml."""
+    try:
+        return importlib.metadata.version("ros-rclpy")
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    import rclpy
+
+    for parent in Path(rclpy.__file__).resolve().parents:
+        xml = parent / "share" / "rclpy" / "package.xml"
+        if xml.is_file():
+            m = re.search(r"<version>([^<]+)</version>", xml.read_text())
+            return m.group(1) if m else None
+    return None
+
+
+def lean_loop_supported() -> bool:
+    """True on a tested rclpy; otherwise warns (once) that the stock executor serves the nodes."""
+    version = rclpy_version()
+    if version in TESTED_RCLPY:
+        return True
+    if not _warned:
+        _warned.append(version)
+        print(
+            f"lean_spin: rclpy {version or '(version unknown)'} is not one this loop was tested "
+            f"with ({', '.join(TESTED_RCLPY)}); using rclpy's SingleThreadedExecutor",
+            file=sys.stderr,
+        )
+    return False
 
 
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
@@ -66,6 +107,9 @@ def spin(nodes, until=None) -> None:
     """Serve ``nodes`` (one node or several, of one context, on one wait set) until ``until()`` is
     true (then return) or their context shuts down (then raise ExternalShutdownException)."""
     nodes = list(nodes) if isinstance(nodes, list | tuple) else [nodes]
+    if not lean_loop_supported():
+        _stock_spin(nodes, until)
+        return
     for node in nodes:
         if list(node.clients) or list(node.waitables):
             raise ValueError(
@@ -108,6 +152,24 @@ def spin(nodes, until=None) -> None:
         if wait_set is not None:
             wait_set.clear_entities()
         wait_set = entities = subs = timers = services = guards = None
+
+
+def _stock_spin(nodes, until) -> None:
+    """``spin`` on rclpy's own executor: the same contract (return when ``until()``, raise
+    ExternalShutdownException when the context shuts down)."""
+    ctx = nodes[0].context
+    executor = SingleThreadedExecutor(context=ctx)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while ctx.ok():
+            if until is not None and until():
+                return
+            executor.spin_once(timeout_sec=WAKE_NS * 1e-9)
+        raise ExternalShutdownException()
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
 
 
 def _serve(wait_set, ctx, subs, timers, services, guards) -> None:

@@ -47,8 +47,8 @@ from . import markers, messages, qos
 from .node_base import LockstepNode, run, sense_horizon
 
 PER_TICK = (
-    "/clock",
-    "/world/poses",
+    gt.CLOCK,
+    gt.POSES,
     "pose",
     "obstacles",
     "packet",
@@ -57,7 +57,6 @@ PER_TICK = (
     "telemetry",
 )
 NEVER = np.iinfo(np.int64).max
-CLOCK = "/clock"
 MAX_CANDIDATES = 8  # /world/poses of one tick kept until one is told apart from the others
 # Geometry messages carry no run id: these are recorded once they agree with /world/poses.
 CHECKED_BY_CONTENT = ("pose", "obstacles", "path")
@@ -88,6 +87,45 @@ class MonitorNode(LockstepNode):
         self.n = cfg.robots
         self.steps = cfg.steps
         self.sc = scenario.generate(cfg)
+        self._open_record(path)
+        self.last_poses_k = -self.ticks.period  # the last tick of /world/poses recorded
+        self.judged = 0  # the next tick whose steps get their lambda2
+        self.tick_poses: dict[int, np.ndarray] = {}
+        self.pose_candidates: dict[int, list] = {}  # (bytes, positions) of the next tick
+        self.held: dict[int, list] = {}  # pose, obstacles, path messages per tick, see _release
+        self.obstacles = np.ascontiguousarray(self.sc.obstacles, dtype=float).reshape(-1, 2)
+        self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
+        self.sense_radius = sense_horizon(cfg)
+        self.tick_paths: dict[int, dict[int, np.ndarray]] = {}
+        self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
+        # async robots run on their own clocks: their paths are not the world's motion
+        self.checked_by_content = CHECKED_BY_CONTENT[:2] if self.linear else CHECKED_BY_CONTENT
+        self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
+        self.final_diagnostics: set[str] = set()
+        self.left_graph_at = np.full(self.n, NEVER)
+        self.failures: dict[int, health.Failure] = {}
+        self.lambda2_pub = self.create_publisher(Float64, gt.LAMBDA2, qos.CONTROL)
+        self.marker_pub = self.create_publisher(gt.MONITOR_TOPICS[1].type, gt.MARKERS, qos.CONTROL)
+        self.progress_pub = self.expect(
+            self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2
+        )
+        for t in gt.run_topics(cfg.robots):
+            if t.name != gt.CLOCK:  # written here, at each recorded tick (see _accept_next_poses)
+                self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
+        self.last_lambda2 = float("nan")
+        self.closed = False
+        self.mission_complete = False  # every per-step topic and final diagnostics recorded
+        self.write_error = None
+        self.synced_ns = 0
+        self.recorded_at = None  # wall clock of the last message recorded
+        self.create_timer(1.0, self._watchdog, clock=self.steady)
+
+    # --- checking
+    # ------------------------------------------------------------------------------------
+
+    def _open_record(self, path: str) -> None:
+        """The bag with every run topic declared, and how many messages each must get."""
+        cfg = self.cfg
         self.writer = bag.BagWriter(path)
         self.writer.add_run_info(
             cfg.to_json(),
@@ -110,41 +148,7 @@ class MonitorNode(LockstepNode):
         # Completion waits for one message per tick on each (the radio's too: its writers are
         # reliable, and so is this reader, see qos.RADIO_OUT), and lambda2 at every step.
         self.expected = {t.name: self.ticks.count() for t in per_tick}
-        self.expected["/monitor/lambda2"] = self.steps + 1
-        self.last_poses_k = -self.ticks.period  # the last tick of /world/poses recorded
-        self.judged = 0  # the next tick whose steps get their lambda2
-        self.tick_poses: dict[int, np.ndarray] = {}
-        self.pose_candidates: dict[int, list] = {}  # (bytes, positions) of the next tick
-        self.held: dict[int, list] = {}  # pose, obstacles, path messages per tick, see _release
-        self.obstacles = np.ascontiguousarray(self.sc.obstacles, dtype=float).reshape(-1, 2)
-        self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
-        self.sense_radius = sense_horizon(cfg)
-        self.tick_paths: dict[int, dict[int, np.ndarray]] = {}
-        self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
-        # async robots run on their own clocks: their paths are not the world's motion
-        self.checked_by_content = CHECKED_BY_CONTENT[:2] if self.linear else CHECKED_BY_CONTENT
-        self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
-        self.final_diagnostics: set[str] = set()
-        self.left_graph_at = np.full(self.n, NEVER)
-        self.failures: dict[int, health.Failure] = {}
-        self.lambda2_pub = self.create_publisher(Float64, "/monitor/lambda2", qos.CONTROL)
-        self.marker_pub = self.create_publisher(gt.MONITOR_TOPICS[1].type, gt.MARKERS, qos.CONTROL)
-        self.progress_pub = self.expect(
-            self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2
-        )
-        for t in gt.run_topics(cfg.robots):
-            if t.name != CLOCK:  # written here, at each recorded tick (see _accept_next_poses)
-                self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
-        self.last_lambda2 = float("nan")
-        self.closed = False
-        self.mission_complete = False  # every per-step topic and final diagnostics recorded
-        self.write_error = None
-        self.synced_ns = 0
-        self.recorded_at = None  # wall clock of the last message recorded
-        self.create_timer(1.0, self._watchdog, clock=self.steady)
-
-    # --- checking
-    # ------------------------------------------------------------------------------------
+        self.expected[gt.LAMBDA2] = self.steps + 1
 
     def _recorder(self, topic):
         name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
@@ -167,7 +171,7 @@ class MonitorNode(LockstepNode):
                     messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
                 if kind == "telemetry":
                     messages.parse_telemetry(msg, owner, self.run_id)
-                if name == "/world/poses":
+                if name == gt.POSES:
                     self._check_pose_candidate(k)
                 elif kind in self.checked_by_content:
                     self._check_held(name, k)
@@ -188,7 +192,7 @@ class MonitorNode(LockstepNode):
                 return
             if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
                 return  # the monitor writes its own counters directly
-            if name == "/world/poses":  # written once told apart from another run's
+            if name == gt.POSES:  # written once told apart from another run's
                 self.pose_candidates.setdefault(k, []).append((data, values[:, :2]))
                 self._accept_poses()
                 self._maybe_finish()
@@ -204,7 +208,7 @@ class MonitorNode(LockstepNode):
         return on_message
 
     def _check_shape(self, name: str, kind: str, k: int, values: np.ndarray) -> None:
-        if name == "/world/poses" and values.shape != (self.n, 7):
+        if name == gt.POSES and values.shape != (self.n, cdr.POSE_DOUBLES):
             raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
         if kind == "path" and len(values) != self.ticks.substeps(k) + 1:
             raise messages.BadMessage(
@@ -217,7 +221,7 @@ class MonitorNode(LockstepNode):
         are read straight from their bytes: building message objects for each was half the
         recorder's CPU. The rest (radio, telemetry, health) is deserialised."""
         if msg_type is PoseStamped:
-            return None, cdr.stamped_doubles(data, 7), cdr.stamp_ns(data)
+            return None, cdr.stamped_doubles(data, cdr.POSE_DOUBLES), cdr.stamp_ns(data)
         if msg_type is PoseArray:
             return None, cdr.pose_array(data), cdr.stamp_ns(data)
         if msg_type is Clock:
@@ -380,11 +384,11 @@ class MonitorNode(LockstepNode):
         for _ in range(len(candidates) - 1):
             self.reject(messages.BadMessage("foreign_run", f"/world/poses step {k}"))
         del self.pose_candidates[k]
-        self._write("/world/poses", chosen[0], k * self.dt_ns)
+        self._write(gt.POSES, chosen[0], k * self.dt_ns)
         # /clock carries nothing but the tick's time: recording the world's would let a flood of
         # stale clocks displace one from this reader's queue and leave the record short forever
         clock = serialize_message(Clock(clock=messages.step_time(k, self.dt_ns)))
-        self._write(CLOCK, clock, k * self.dt_ns)
+        self._write(gt.CLOCK, clock, k * self.dt_ns)
         self.last_poses_k = k
         self.tick_poses[k] = chosen[1]
         return True
@@ -442,7 +446,7 @@ class MonitorNode(LockstepNode):
         if publish:
             self.last_lambda2 = l2
             self.lambda2_pub.publish(out)
-        self._write("/monitor/lambda2", serialize_message(out), k * self.dt_ns)
+        self._write(gt.LAMBDA2, serialize_message(out), k * self.dt_ns)
 
     def _after_tick(self, k: int, p: np.ndarray) -> None:
         """Markers, diagnostics and progress at the ticks that reach their period."""

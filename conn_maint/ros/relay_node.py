@@ -49,7 +49,7 @@ class RelayNode(LockstepNode):
             for i in range(n)
         ]
         self.trigger = (TimerDelivery if cfg.ros.mode == "async" else LockstepDelivery)(self)
-        self.create_subscription(PoseArray, "/world/poses", self._on_poses, qos.CONTROL, raw=True)
+        self.create_subscription(PoseArray, gt.POSES, self._on_poses, qos.CONTROL, raw=True)
         self.create_subscription(
             DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
         )

@@ -90,10 +90,8 @@ class WorldNode(LockstepNode):
         self.alive = np.ones(self.n, dtype=bool)
         self.failed: dict[int, health.Failure] = {}
         # for ros2 tools with use_sim_time; no node of ours reads it (the monitor writes its own)
-        self.clock_pub = self.create_publisher(Clock, "/clock", qos.CONTROL)
-        self.poses_pub = self.expect(
-            self.create_publisher(PoseArray, "/world/poses", qos.CONTROL), 2
-        )
+        self.clock_pub = self.create_publisher(Clock, gt.CLOCK, qos.CONTROL)
+        self.poses_pub = self.expect(self.create_publisher(PoseArray, gt.POSES, qos.CONTROL), 2)
         self.status_pub = self.expect(
             self.create_publisher(DiagnosticArray, health.ROBOT_STATUS, qos.LATCHED), 2
         )
