@@ -45,13 +45,16 @@ def pytest_sessionfinish(session, exitstatus):
 
 # What the table cannot show: limits by design, explained in the README.
 _NOT_YET = (
-    'Not covered, by design (README, "Rogue messages, and what can and cannot be guaranteed '
-    "without DDS\n"
-    "security\"): a malicious participant in the mission's domain that publishes well-formed "
-    "messages for\n"
-    "the current step; stopping it needs SROS 2 access control. Memory over a 100 000-step run is "
-    "a\n"
-    "benchmark (`conn-maint bench memory`, docs/BENCHMARKS.md), not a test."
+    'Not covered, by design (README, "Rogue messages, other runs, and what a domain id does not '
+    'protect"):\n'
+    "a malicious participant in the mission's domain that publishes well-formed messages for the "
+    "current\n"
+    "tick agreeing with the run's content, or that floods a topic until queued messages are "
+    "displaced (the\n"
+    "mission then ends by its deadlines, without completing); stopping it needs SROS 2 access "
+    "control.\n"
+    "Memory over a 100 000-step run is a benchmark (`conn-maint bench memory`, "
+    "docs/BENCHMARKS.md), not a test."
 )
 
 

@@ -1,9 +1,13 @@
 """Helpers for tests that start real missions: start one, follow its start-up, check PIDs."""
 
+import os
 import re
 import subprocess
 import sys
 import time
+from pathlib import Path
+
+ROGUE = Path(__file__).with_name("rogue.py")
 
 
 def start_mission(tmp_path, *args, robots="3", duration="60"):
@@ -60,3 +64,21 @@ def alive(pid):
             return b"conn_maint" in fh.read()
     except OSError:
         return False
+
+
+def start_rogue(lines, *args):
+    """test/rogue.py in the domain the supervisor printed in ``lines`` (localhost only)."""
+    domain = re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1)
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=domain,
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]),
+    )
+    return subprocess.Popen(
+        [sys.executable, str(ROGUE), *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from missions import alive, read_until, start_mission
+from missions import alive, read_until, start_mission, start_rogue
 
 from conn_maint.core import config
 from conn_maint.recording import summary
@@ -31,7 +31,6 @@ from conn_maint.ros import supervisor
 from conn_maint.sim import batch
 
 pytestmark = pytest.mark.timeout(600)
-ROGUE = Path(__file__).with_name("rogue.py")
 
 
 def running(pid: int) -> bool:
@@ -115,20 +114,7 @@ def test_sweep_killed_takes_its_workers_with_it(tmp_path, reliability):
 def test_a_flood_of_stale_messages_never_hangs_a_mission(tmp_path, topic, reliability):
     proc, out = start_mission(tmp_path, "--json", robots="3", duration="4")
     lines, pids = read_until(proc, "nodes ready")
-    domain = re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1)
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=domain,
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]),
-    )
-    rogue = subprocess.Popen(
-        [sys.executable, str(ROGUE), "3", "0.001", "--flood", topic, "8"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    rogue = start_rogue(lines, "3", "0.001", "--flood", topic, "8")
     t0 = time.monotonic()
     try:
         stdout, rest = proc.communicate(timeout=300)  # a hang fails here

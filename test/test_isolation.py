@@ -5,23 +5,18 @@ or malformed message that got into a node's computation would break the 1e-9 agr
 """
 
 import json
-import os
 import re
 import signal
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from missions import alive, child_pids, read_until, start_mission
+from missions import alive, child_pids, read_until, start_mission, start_rogue
 
 from conn_maint.core import config
 from conn_maint.recording import summary
 from conn_maint.sim import batch
 
 pytestmark = pytest.mark.timeout(600)
-ROGUE = Path(__file__).with_name("rogue.py")
 ALL_NODES = {"world", "relay", "monitor", "robot_0", "robot_1", "robot_2"}
 
 
@@ -37,20 +32,7 @@ def assert_equals_batch(out, robots, duration, seed=0):
 def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliability):
     proc, out = start_mission(tmp_path, "--json", robots="3", duration="3")
     lines, pids = read_until(proc, "nodes ready")
-    domain = re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1)
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=domain,
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]),
-    )
-    rogue = subprocess.Popen(
-        [sys.executable, str(ROGUE), "3", "0.001"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    rogue = start_rogue(lines, "3", "0.001")
     try:
         stdout, rest = proc.communicate(timeout=400)
     finally:
