@@ -39,8 +39,8 @@ def test_the_pacer_counts_late_ticks_against_their_wall_deadlines():
 
 def test_cpu_per_tick_from_the_first_and_last_samples(monkeypatch):
     class Child:
-        def __init__(self, pid):
-            self.pid = pid
+        def __init__(self, pid, name):
+            self.pid, self.name = pid, name
 
         def alive(self):
             return True
@@ -48,10 +48,13 @@ def test_cpu_per_tick_from_the_first_and_last_samples(monkeypatch):
     s = bench_ros.CpuSampler()
     cpu = iter([1.0, 2.0, 4.0, 8.0])
     monkeypatch.setattr(bench_ros, "cpu_seconds", lambda pid: next(cpu))
-    s([Child(1), Child(2)], 0)  # not started: ignored
-    s([Child(1), Child(2)], 100)  # 3 s in all
-    s([Child(1), Child(2)], 300)  # 12 s in all
+    team = [Child(1, "world"), Child(2, "robot_0")]
+    s(team, 0)  # not started: ignored
+    s(team, 100)  # world 1 s, robots 2 s
+    s(team, 300)  # world 4 s, robots 8 s
     assert s.per_tick_ms(radio_steps=10) == pytest.approx(1e3 * 9.0 / 20)
+    by_role = s.per_tick_ms_by_role(radio_steps=10)
+    assert by_role == pytest.approx({"world": 1e3 * 3.0 / 20, "robots": 1e3 * 6.0 / 20})
 
 
 def test_the_async_comparison_on_runs_whose_answer_is_known():

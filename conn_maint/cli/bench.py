@@ -89,10 +89,11 @@ def add_arguments(parser) -> None:
 
 
 def _cfg(robots=5, steps=200, **sets):
+    """``steps`` steps of the reference scenario (at the dt in ``sets``, if any)."""
     from ..core import config
 
-    base = config.Config()
-    return config.load(None, {"robots": robots, "duration": steps * base.dt, **sets})
+    dt = sets.get("dt", config.Config().dt)
+    return config.load(None, {"robots": robots, "duration": steps * dt, **sets})
 
 
 def _rate_batch(cfg, runs: int, threads: int | None = None) -> float:
@@ -102,6 +103,7 @@ def _rate_batch(cfg, runs: int, threads: int | None = None) -> float:
 
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
+        batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
         t = time.perf_counter()
         batch.simulate(cfg, range(runs))
         return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
@@ -168,6 +170,7 @@ def _grid_probe(args):
     robots, seeds_per_cell, steps = args
     cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3})
     eta = np.repeat(GRID_ETA, seeds_per_cell)
+    batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
     t = time.perf_counter()
     batch.simulate(cfg, np.tile(np.arange(seeds_per_cell), len(GRID_ETA)), noise_var=eta)
     return robots, len(eta) * robots * cfg.steps / (time.perf_counter() - t)

@@ -21,9 +21,18 @@ import tempfile
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
-REALTIME = (("N5_10ms", 5, 0.010, 1), ("N10_20ms", 10, 0.020, 1))
+# The targets (N = 5 at 10 ms, N = 10 at 20 ms), and slower radios, to find what is real time here
+REALTIME = (
+    ("N5_10ms", 5, 0.010, 1),
+    ("N10_20ms", 10, 0.020, 1),
+    ("N5_20ms", 5, 0.020, 1),
+    ("N10_30ms", 10, 0.030, 1),  # at 25 and 40 ms seed 0 diverges (the inbox held too long)
+)
 SCALE_PERIOD = 0.010
 SCALE = (("N5", 5, 1), ("N10", 10, 1), ("N20", 20, 4), ("N50", 50, 10))
+# From N = 20 the default gains diverge on the dense graph the team makes at an 8 m formation
+# (k3 < k2 lambda2, a warning of Config.validate), so larger teams fly a formation 1.6 N m wide.
+WIDE_FROM = 20
 PER_DT = ("N5_per_dt", 5, 0.001, 1)
 
 
@@ -37,30 +46,49 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS  # utime, stime
 
 
+def role(child_name: str) -> str:
+    """world, relay, monitor or robots (every robot process together)."""
+    return "robots" if child_name.startswith("robot") else child_name
+
+
 class CpuSampler:
-    """The mission's summed CPU time at its progress steps (``supervise(watch=...)``): the first
-    sample once it has started stepping, the last before it ends."""
+    """The mission's CPU time, per role, at its progress steps (``supervise(watch=...)``): the
+    first sample once it has started stepping, the last before it ends."""
 
     def __init__(self):
-        self.first: tuple[int, float] | None = None
-        self.last: tuple[int, float] | None = None
+        self.first: tuple[int, dict[str, float]] | None = None
+        self.last: tuple[int, dict[str, float]] | None = None
 
     def __call__(self, children, step: int) -> None:
         if step <= 0:
             return
-        cpu = [cpu_seconds(c.pid) for c in children if c.alive()]
-        if len(cpu) != len(children) or None in cpu:
+        cpu = [(role(c.name), cpu_seconds(c.pid)) for c in children if c.alive()]
+        if len(cpu) != len(children) or any(t is None for _, t in cpu):
             return  # a process is ending: the mission is over
-        sample = (step, sum(cpu))
+        by_role: dict[str, float] = {}
+        for name, t in cpu:
+            by_role[name] = by_role.get(name, 0.0) + t
+        sample = (step, by_role)
         if self.first is None:
             self.first = sample
         self.last = sample
 
-    def per_tick_ms(self, radio_steps: int) -> float | None:
+    def per_tick_ms_by_role(self, radio_steps: int) -> dict[str, float] | None:
         if self.first is None or self.last is None or self.last[0] <= self.first[0]:
             return None
         ticks = (self.last[0] - self.first[0]) / radio_steps
-        return 1e3 * (self.last[1] - self.first[1]) / ticks
+        return {k: 1e3 * (self.last[1][k] - self.first[1][k]) / ticks for k in self.last[1]}
+
+    def per_tick_ms(self, radio_steps: int) -> float | None:
+        by_role = self.per_tick_ms_by_role(radio_steps)
+        return None if by_role is None else sum(by_role.values())
+
+
+def _geometry(robots: int) -> dict:
+    """The formation and start spread of a bench team (wider for large teams, see WIDE_FROM)."""
+    if robots < WIDE_FROM:
+        return {}
+    return {"formation.radius": 1.6 * robots, "init.spread": 1.6 * robots}
 
 
 def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: float, mode: str):
@@ -70,7 +98,13 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
 
     cfg = config.load(
         None,
-        {"robots": robots, "duration": duration, "radio.period": period, "ros.mode": mode},
+        {
+            "robots": robots,
+            "duration": duration,
+            "radio.period": period,
+            "ros.mode": mode,
+            **_geometry(robots),
+        },
     )
     sampler = CpuSampler()
     path = os.path.join(tmp, f"bench_{key}.mcap")
@@ -79,6 +113,7 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
         raise RuntimeError(f"bench mission {key} failed with exit code {res.code}")
     out = dict(
         robots=robots,
+        geometry=_geometry(robots),
         radio_period_s=period,
         robots_per_process=k,
         processes=3 + -(-robots // k),
@@ -90,6 +125,7 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
         real_time_factor=res.lockstep_steps_per_s * cfg.dt,
         startup_s=res.startup_s,
         cpu_ms_per_tick=sampler.per_tick_ms(cfg.radio_steps),
+        cpu_ms_per_tick_by_role=sampler.per_tick_ms_by_role(cfg.radio_steps),
     )
     if mode == "realtime":
         out["realtime"] = summary.from_bag(path)["realtime"]
@@ -154,7 +190,7 @@ def main(args) -> int:
             f"realtime N={r['robots']} at {1e3 * r['radio_period_s']:g} ms: {rt['late_ticks']} of "
             f"{rt['ticks']} ticks late ({100 * rt['late_share']:.2f} %, tolerance "
             f"{1e3 * rt['late_tolerance_s']:g} ms), worst {1e3 * rt['worst_lateness_s']:.2f} ms; "
-            f"CPU {_ms(r['cpu_ms_per_tick'])} per tick"
+            f"CPU {_cpu(r)}"
         )
     for key, *_ in SCALE:
         _print_lockstep(out[f"scale_{key}"])
@@ -166,10 +202,17 @@ def _ms(x) -> str:
     return "n/a" if x is None else f"{x:.2f} ms"
 
 
+def _cpu(r: dict) -> str:
+    """CPU per tick, in all and per role."""
+    roles = r.get("cpu_ms_per_tick_by_role") or {}
+    parts = ", ".join(f"{k} {v:.2f}" for k, v in sorted(roles.items()))
+    return f"{_ms(r['cpu_ms_per_tick'])} per tick ({parts})" if roles else "CPU n/a"
+
+
 def _print_lockstep(r: dict) -> None:
     print(
         f"lockstep N={r['robots']} at {1e3 * r['radio_period_s']:g} ms ({r['processes']} "
         f"processes, {r['robots_per_process']} robot(s) each): {r['ticks_per_s']:.0f} ticks/s = "
         f"{r['steps_per_s']:.0f} steps/s, real-time factor {r['real_time_factor']:.2f}, CPU "
-        f"{_ms(r['cpu_ms_per_tick'])} per tick, start-up {r['startup_s']:.1f} s"
+        f"{_cpu(r)}, start-up {r['startup_s']:.1f} s"
     )

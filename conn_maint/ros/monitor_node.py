@@ -57,6 +57,10 @@ PER_TICK = (
     "telemetry",
 )
 NEVER = np.iinfo(np.int64).max
+# Ticks whose poses (and paths) are kept after they are judged, for the pose and obstacle messages
+# of those ticks still to come: in async nobody waits, and this node may take several ticks of one
+# topic before another topic's messages of the first of them.
+RETAIN_TICKS = 64
 MAX_CANDIDATES = 8  # /world/poses of one tick kept until one is told apart from the others
 # Geometry messages carry no run id: these are recorded once they agree with /world/poses.
 CHECKED_BY_CONTENT = ("pose", "obstacles", "path")
@@ -410,9 +414,9 @@ class MonitorNode(LockstepNode):
             ):
                 return
             p = self.tick_poses[j]
-            # kept a tick longer: the next tick's poses are checked against them
-            self.tick_poses.pop(j - period, None)
-            self.tick_paths.pop(j - period, None)
+            # kept longer: the next tick's poses are checked against them, late messages too
+            self.tick_poses.pop(j - RETAIN_TICKS * period, None)
+            self.tick_paths.pop(j - RETAIN_TICKS * period, None)
             for s in range(1 if last else period):
                 self._record_lambda2(j + s, self._between(p, j, s, movers, paths), s == 0)
             self._after_tick(j, p)
