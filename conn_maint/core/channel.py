@@ -200,25 +200,20 @@ def radio_tick(
     packets,
     a,
     keep_held,
-    ring,
-    last,
-    bad,
-    held,
-    listed,
-    arrived,
-    seq,
-    value,
-    noise,
+    state,
+    into,
 ):
     """The radio of one tick for a team. ``packets (N, PACKET)``: what each robot sends now;
-    ``a (N, N)``: weights at the current positions (a link is in range where a > 0); state
-    ``ring, last, bad, held`` (``radio_state``); ``step`` is a tick, ``period`` steps after the
-    last. Fills, per link (receiver i, sender j):
+    ``a (N, N)``: weights at the current positions (a link is in range where a > 0); ``state``
+    = (ring, last, bad, held) (``radio_state``); ``step`` is a tick, ``period`` steps after the
+    last. Fills ``into`` = (listed, arrived, seq, value, noise), per link (receiver i, sender j):
     ``listed`` (in range and a packet has arrived, ever), ``arrived`` (a new packet came and its nu
     was not lost), ``seq`` (the send tick of the packet held), ``value`` (its nu as received,
     noise included), ``noise`` (that packet's noise, which the paper's receiver adds to upsilon*),
     and, with ``keep_held`` or a delay, ``held[i, j]`` (the packet held). Without delay
     (``chp.delay_max == 0``) the packet delivered is the one sent now."""
+    ring, last, bad, held = state
+    listed, arrived, seq, value, noise = into
     n = packets.shape[0]
     direct = chp.delay_max == 0
     tick = step // period
@@ -300,12 +295,8 @@ def deliver(
         np.ascontiguousarray(sent, dtype=float),
         np.ascontiguousarray(a, dtype=float),
         True,
-        *state,
-        listed,
-        arrived,
-        seq,
-        value,
-        noise,
+        tuple(state),
+        (listed, arrived, seq, value, noise),
     )
     return Delivery(listed, arrived, seq, value, noise, state[3])
 

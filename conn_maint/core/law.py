@@ -226,80 +226,72 @@ def sense_obstacles(px, py, obst, radius, cand, i):
 
 
 @inline_jit
-def robot_law(
-    prm,
-    i,
-    p,
-    nu,
-    z,
-    w,
-    uf,
-    off,
-    nbrs,
-    sender,
-    src,
-    src_p,
-    src_z,
-    src_w,
-    src_nu,
-    src_off,
-    nb_a,
-    nb_nu,
-    nb_use,
-    obst,
-    cand,
-    n_cand,
-    out,
-):
-    """Rates and commands of robot i: fills ``out[i]`` (slots LAM .. V_Y, OUT_LEN of them).
-
-    Own state, row i: p, z, w, uf (filter state), off (formation target) ``(., 2)``, nu ``(.,)``.
-    Neighbours, slots q < nbrs[i]: the position, z, w and clean nu of neighbour q are row src[i, q]
-    of src_p, src_z, src_w ``(., 2)``, src_nu ``(.,)`` (as held since the radio delivered them) and
-    its formation target row sender[i, q] of src_off; its weight is nb_a[i, q]
-    (``neighbour_weight``), its nu as the receiver's policy made it nb_nu[i, q], usable nb_use[i,
-    q]. Obstacles: obst[cand[i, :n_cand[i]]], any superset of those within the sensing radius in
-    ascending order (the others add exact zeros). Rows are indexed rather than sliced, so no array
-    view is made per call: the batch kernel passes a whole run, a robot node its own row as row 0
-    and its inbox as the source rows.
-    """
-    px, py = p[i, 0], p[i, 1]
-    nu_i, z1, z2 = nu[i], z[i, 0], z[i, 1]
-    lam = lambda2_estimate(prm, z2)
-    g_conn, g_bias = gains(prm, lam)
+def _neighbour_sums(prm, i, own, nb, src, g_bias):
+    """Robot i's sums over its neighbours in range: the Laplacian terms of nu, z and w, the
+    connectivity pull sum a nu'-weighted (p_i - p_j), the formation error sum (e_i - e_j) and the
+    bias sum a_bar (pbar_i - pbar_j) (``robot_law``)."""
+    px, py = own.p[i, 0], own.p[i, 1]
+    nu_i, z1, z2 = own.nu[i], own.z[i, 0], own.z[i, 1]
     lap_nu = lap_z1 = lap_z2 = lap_w1 = lap_w2 = 0.0
     pull_x = pull_y = cons_x = cons_y = bias_x = bias_y = 0.0
-    for q in range(nbrs[i]):
-        a = nb_a[i, q]
+    for q in range(nb.count[i]):
+        a = nb.a[i, q]
         if a == 0.0:
             continue  # out of range (the neighbour list was made at the last radio tick)
-        j = src[i, q]
-        o = sender[i, q]
-        a_nu = a if nb_use[i, q] else 0.0
-        dnu = nu_i - nb_nu[i, q]
+        j = nb.src[i, q]
+        o = nb.sender[i, q]
+        a_nu = a if nb.usable[i, q] else 0.0
+        dnu = nu_i - nb.nu[i, q]
         if prm.clean_estimator > 0.0:  # the estimator on clean values, every link in range
-            lap_nu += a * (nu_i - src_nu[j])
+            lap_nu += a * (nu_i - src.nu[j])
         else:
             lap_nu += a_nu * dnu
-        lap_z1 += a * (z1 - src_z[j, 0])
-        lap_z2 += a * (z2 - src_z[j, 1])
-        lap_w1 += a * (w[i, 0] - src_w[j, 0])
-        lap_w2 += a * (w[i, 1] - src_w[j, 1])
-        dx = px - src_p[j, 0]
-        dy = py - src_p[j, 1]
+        lap_z1 += a * (z1 - src.z[j, 0])
+        lap_z2 += a * (z2 - src.z[j, 1])
+        lap_w1 += a * (own.w[i, 0] - src.w[j, 0])
+        lap_w2 += a * (own.w[i, 1] - src.w[j, 1])
+        dx = px - src.p[j, 0]
+        dy = py - src.p[j, 1]
         wgt = a_nu * dnu * dnu
         pull_x += wgt * dx
         pull_y += wgt * dy
-        bx = off[i, 0] - src_off[o, 0]
-        by = off[i, 1] - src_off[o, 1]
+        bx = own.off[i, 0] - src.off[o, 0]
+        by = own.off[i, 1] - src.off[o, 1]
         cons_x += dx - bx
         cons_y += dy - by
         abar = prm.kappa * g_bias * wgt / prm.s2
         bias_x += abar * bx
         bias_y += abar * by
+    return (lap_nu, lap_z1, lap_z2, lap_w1, lap_w2, pull_x, pull_y, cons_x, cons_y, bias_x, bias_y)
+
+
+@inline_jit
+def robot_law(prm, i, own, nb, src, sensed, out):
+    """Rates and commands of robot i: fills ``out[i]`` (slots LAM .. V_Y, OUT_LEN of them).
+
+    ``own`` (``Row``): the rows being advanced, row i is robot i's: p, z, w, uf (filter state),
+    off (formation target) ``(., 2)``, nu ``(.,)``. ``nb`` (``Neighbours``), slots q < nb.count[i]:
+    neighbour q's values are row nb.src[i, q] of ``src`` (``Sources``: p, z, w ``(., 2)`` and clean
+    nu ``(.,)``, as held since the radio delivered them) and its formation target row
+    nb.sender[i, q] of src.off; its weight is nb.a[i, q] (``neighbour_weight``), its nu as the
+    receiver's policy made it nb.nu[i, q], usable nb.usable[i, q]. ``sensed`` (``Sensed``):
+    obst[cand[i, :count[i]]], any superset of the obstacles within the sensing radius in
+    ascending order (the others add exact zeros). Rows are indexed rather than sliced, so no array
+    view is made per call: the batch kernel passes a whole run, a robot node its own row as row 0
+    and its inbox as the source rows. Grouped in named tuples so that no two arrays of the same
+    shape can swap places unnoticed.
+    """
+    p, uf = own.p, own.uf
+    px, py = p[i, 0], p[i, 1]
+    nu_i, z1, z2 = own.nu[i], own.z[i, 0], own.z[i, 1]
+    lam = lambda2_estimate(prm, z2)
+    g_conn, g_bias = gains(prm, lam)
+    sums = _neighbour_sums(prm, i, own, nb, src, g_bias)
+    lap_nu, lap_z1, lap_z2, lap_w1, lap_w2 = sums[:5]
+    pull_x, pull_y, cons_x, cons_y, bias_x, bias_y = sums[5:]
     k_uc = -(prm.kappa / prm.s2) * g_conn
     uc_x, uc_y = saturate(k_uc * pull_x, k_uc * pull_y, prm.uc_max)
-    ob_x, ob_y = obstacle_repulsion(prm, px, py, obst, cand, i, n_cand[i])
+    ob_x, ob_y = obstacle_repulsion(prm, px, py, sensed.obst, sensed.cand, i, sensed.count[i])
     ud_x = prm.formation_gain * (bias_x - cons_x) + prm.vx + ob_x
     ud_y = prm.formation_gain * (bias_y - cons_y) + prm.vy + ob_y
     ud_x, ud_y = saturate(ud_x, ud_y, prm.u_max)
@@ -363,7 +355,8 @@ def _fill_weights(prm, p, i, src_p, sender, nbrs, nb_a):
 
 
 class Row(NamedTuple):
-    """One robot's own state as arrays of one row (what a robot node holds), shapes (1, ...)."""
+    """Own state, one row per robot advanced: shapes (1, ...) in a robot node (what it holds),
+    (N, ...) for a whole team in the batch kernel."""
 
     p: np.ndarray  # (1, 2)
     nu: np.ndarray  # (1,)
@@ -371,6 +364,36 @@ class Row(NamedTuple):
     w: np.ndarray  # (1, 2)
     uf: np.ndarray  # (1, 2)
     off: np.ndarray  # (1, 2)
+
+
+class Neighbours(NamedTuple):
+    """Row i's neighbour slots q < count[i] (``robot_law``)."""
+
+    count: np.ndarray  # (n,) int64
+    sender: np.ndarray  # (n, m) int64: the neighbour's robot index (its formation target row)
+    src: np.ndarray  # (n, m) int64: its row in the ``Sources``
+    a: np.ndarray  # (n, m) weights
+    nu: np.ndarray  # (n, m) nu' as the receiver policy made it
+    usable: np.ndarray  # (n, m) bool
+
+
+class Sources(NamedTuple):
+    """Rows the neighbours' values are read from (``Neighbours.src``, formation targets by
+    ``Neighbours.sender``)."""
+
+    p: np.ndarray  # (s, 2)
+    z: np.ndarray  # (s, 2)
+    w: np.ndarray  # (s, 2)
+    nu: np.ndarray  # (s,) clean nu
+    off: np.ndarray  # (N, 2) formation targets
+
+
+class Sensed(NamedTuple):
+    """Obstacle candidates per row: obst[cand[i, :count[i]]]."""
+
+    obst: np.ndarray  # (k, 2)
+    cand: np.ndarray  # (n, k) int64
+    count: np.ndarray  # (n,) int64
 
 
 class Inbox(NamedTuple):
@@ -387,69 +410,20 @@ class Inbox(NamedTuple):
 
 
 @jit
-def _row_substeps(
-    prm,
-    substeps,
-    p,
-    nu,
-    z,
-    w,
-    uf,
-    off,
-    nbrs,
-    sender,
-    src_p,
-    src_z,
-    src_w,
-    src_nu,
-    src_off,
-    nb_a,
-    nb_nu,
-    nb_use,
-    obst,
-    cand,
-    n_cand,
-    out,
-    first,
-    path,
-):
+def _row_substeps(prm, substeps, own, nb, src, sensed, out, first, path):
     """``substeps`` steps of robot 0 between two radio ticks (its neighbours held): the law's
     output of the first step into ``first``, the position after each step into ``path``; 0 steps:
     the law once, nothing integrated (the final step)."""
     for s in range(max(substeps, 1)):
-        _fill_weights(prm, p, 0, src_p, sender, nbrs, nb_a)
-        robot_law(
-            prm,
-            0,
-            p,
-            nu,
-            z,
-            w,
-            uf,
-            off,
-            nbrs,
-            sender,
-            sender,
-            src_p,
-            src_z,
-            src_w,
-            src_nu,
-            src_off,
-            nb_a,
-            nb_nu,
-            nb_use,
-            obst,
-            cand,
-            n_cand,
-            out,
-        )
+        _fill_weights(prm, own.p, 0, src.p, nb.sender, nb.count, nb.a)
+        robot_law(prm, 0, own, nb, src, sensed, out)
         if s == 0:
             first[:] = out[0]
         if substeps == 0:
             return
-        euler_step(0, p, nu, z, w, uf, out, prm.dt)
-        path[s, 0] = p[0, 0]
-        path[s, 1] = p[0, 1]
+        euler_step(0, own.p, own.nu, own.z, own.w, own.uf, out, prm.dt)
+        path[s, 0] = own.p[0, 0]
+        path[s, 1] = own.p[0, 1]
 
 
 def row_tick(
@@ -463,32 +437,28 @@ def row_tick(
     width = max(m, 1)
     k = len(obstacles)
     first, path = np.zeros(OUT_LEN), np.zeros((substeps, 2))
-    _row_substeps(
-        prm,
-        substeps,
-        row.p,
-        row.nu,
-        row.z,
-        row.w,
-        row.uf,
-        row.off,
-        np.array([m], np.int64),
-        np.arange(width, dtype=np.int64)[None],
-        inbox.p,
-        inbox.z,
-        inbox.w,
-        np.ascontiguousarray(inbox.nu_sent, dtype=float),
-        inbox.off,
-        np.zeros((1, width)),
-        np.asarray(inbox.nu, float).reshape(1, -1),
-        np.asarray(inbox.usable, np.bool_).reshape(1, -1),
-        np.ascontiguousarray(obstacles, dtype=float).reshape(k, 2),
-        np.arange(max(k, 1), dtype=np.int64)[None],
-        np.array([k], np.int64),
-        np.zeros((1, OUT_LEN)),
-        first,
-        path,
+    slots = np.arange(width, dtype=np.int64)[None]  # neighbour q is inbox row q
+    nb = Neighbours(
+        count=np.array([m], np.int64),
+        sender=slots,
+        src=slots,
+        a=np.zeros((1, width)),
+        nu=np.asarray(inbox.nu, float).reshape(1, -1),
+        usable=np.asarray(inbox.usable, np.bool_).reshape(1, -1),
     )
+    src = Sources(
+        p=inbox.p,
+        z=inbox.z,
+        w=inbox.w,
+        nu=np.ascontiguousarray(inbox.nu_sent, dtype=float),
+        off=inbox.off,
+    )
+    sensed = Sensed(
+        obst=np.ascontiguousarray(obstacles, dtype=float).reshape(k, 2),
+        cand=np.arange(max(k, 1), dtype=np.int64)[None],
+        count=np.array([k], np.int64),
+    )
+    _row_substeps(prm, substeps, row, nb, src, sensed, np.zeros((1, OUT_LEN)), first, path)
     return first, path
 
 
@@ -524,30 +494,11 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
     obst = np.zeros((0, 2)) if obstacles is None else np.ascontiguousarray(obstacles, dtype=float)
     cand = np.broadcast_to(np.arange(max(len(obst), 1), dtype=np.int64), (n, max(len(obst), 1)))
     out = np.zeros((n, OUT_LEN))
+    own = Row(p=p, nu=nu, z=z, w=w, uf=uf, off=off)
+    nb = Neighbours(count=nbrs, sender=sender, src=sender, a=nb_a, nu=nb_nu, usable=nb_use)
+    src = Sources(p=p, z=z, w=w, nu=nu, off=off)
+    counts = np.full(n, len(obst), np.int64)
+    sensed = Sensed(obst=obst, cand=np.ascontiguousarray(cand), count=counts)
     for i in range(n):
-        robot_law(
-            prm,
-            i,
-            p,
-            nu,
-            z,
-            w,
-            uf,
-            off,
-            nbrs,
-            sender,
-            sender,
-            p,
-            z,
-            w,
-            nu,
-            off,
-            nb_a,
-            nb_nu,
-            nb_use,
-            obst,
-            np.ascontiguousarray(cand),
-            np.full(n, len(obst), np.int64),
-            out,
-        )
+        robot_law(prm, i, own, nb, src, sensed, out)
     return out

@@ -90,9 +90,8 @@ class Stats(NamedTuple):
     re: np.ndarray  # (R, N, 2, B) DFT bins 0..B-1 of the raw u^c
     im: np.ndarray
     energy: np.ndarray  # (R, N, 2) sum of u^c^2
-    bins: (
-        np.ndarray
-    )  # (R, B) int64: (b k) mod steps, the twiddle index of bin b at the current step
+    # (R, B) int64: (b k) mod steps, the twiddle index of bin b at the current step
+    bins: np.ndarray
     cos_tab: np.ndarray  # (steps,) cos(2 pi m / steps)
     sin_tab: np.ndarray
     spread: np.ndarray  # (R,) sum over steps of the std over robots of the estimates
@@ -129,20 +128,66 @@ def _advance_run(
 ):
     """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
     per-step helpers get plain arrays."""
-    p, nu, z, w, uf, off = team.p[r], team.nu[r], team.z[r], team.w[r], team.uf[r], team.off[r]
-    nbrs, sender, src = links.count[r], links.sender[r], links.src[r]
-    nb_nu, nb_use, link_state = links.nu[r], links.usable[r], links.state[r]
-    n = nu.shape[0]
-    # the neighbours' positions, z and w: the team's own where a packet is used the step it is
-    # sent, else the per-link packets the radio holds (rows i * N + j)
     direct = radio.period == 1 and chp.delay_max == 0
-    held = radio.held[r]
-    flat = held.reshape(n * n, channel.PACKET)
-    src_p = p if direct else flat[:, channel.X : channel.Y + 1]
-    src_z = z if direct else flat[:, channel.Z1 : channel.Z2 + 1]
-    src_w = w if direct else flat[:, channel.W1 : channel.W2 + 1]
-    src_nu = nu if direct else flat[:, channel.NU]
-    radio_run = (
+    own, nb, sources, sensed = _law_views(r, direct, team, links, radio, sensing)
+    p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
+    n = nu.shape[0]
+    link_state = links.state[r]
+    radio_run = _radio_run(radio, r)
+    p_ref = sensing.p_ref[r]
+    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
+    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
+    acc = _load_acc(stats, r)
+    slot, every = trace.slot[r], trace.every
+    a = np.zeros((n, n))
+    b = np.zeros((n - 1, n - 1))
+    work = np.zeros(n)
+    mon = (x, run_min, t_split, solves, tracked, np.zeros((n - 1, n - 1)), np.zeros(n - 1))
+    out = np.zeros((n, law.OUT_LEN))
+    scratch = _radio_scratch(n)
+    twiddles = (np.zeros(stats.bins.shape[1]), np.zeros(stats.bins.shape[1]))
+    for k in range(k0, k1):
+        if not math.isnan(acc[3]):
+            break
+        spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
+        tick = k % radio.period == 0
+        if tick:
+            _radio_tick(
+                k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
+            )
+        for i in range(n):
+            _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
+            _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
+            law.robot_law(prm, i, own, nb, sources, sensed, out)
+        spectrum.deflated_laplacian(a, b, work)
+        intact = math.isnan(t_split[0])
+        recording = slot >= 0 and (k % every == 0 or k == steps)
+        l2 = math.nan
+        if intact:
+            l2 = _monitor_step(k, b, prm.dt, recording or k == steps, mon)
+        split_now = intact and not math.isnan(t_split[0])
+        _estimate_stats(k, steps, split_now, out, prm.dt, acc)
+        if (recording or k == steps) and math.isnan(l2):  # split earlier: still recorded
+            l2 = spectrum.smallest_eigenpair(b, mon[6])
+        if recording:
+            t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
+            _record(trace, slot, t, l2, p, out)
+        if k == steps:
+            stats.lambda2_final[r] = l2
+            stats.estimate_final[r] = _mean_estimate(out)
+            break
+        _spectrum_bins(out, stats, r, twiddles)
+        for i in range(n):
+            law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
+        if not _finite(p, nu, z, w, uf):
+            acc[3] = (k + 1) * prm.dt
+    _store_acc(stats, r, acc)
+
+
+@jit
+def _radio_run(radio, r):
+    """Run r's radio: its keys, loss and noise, and the per-link state of its loss models."""
+    return (
         radio.key0[r],
         radio.key1[r],
         radio.p_fail[r],
@@ -151,131 +196,54 @@ def _advance_run(
         radio.ring[r],
         radio.last[r],
         radio.bad[r],
-        held,
+        radio.held[r],
     )
-    obst, cand, n_cand = sensing.obst[r], sensing.cand[r], sensing.count[r]
-    p_ref = sensing.p_ref[r]
-    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
-    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
-    re, im, energy, bins = stats.re[r], stats.im[r], stats.energy[r], stats.bins[r]
-    cos_tab, sin_tab = stats.cos_tab, stats.sin_tab
-    acc = np.zeros(4)  # spread, last_negative, negative_before_split, t_diverged
+
+
+@jit
+def _load_acc(stats, r):
+    """The run's running statistics: spread, last_negative, negative_before_split, t_diverged."""
+    acc = np.zeros(4)
     acc[0], acc[1] = stats.spread[r], stats.last_negative[r]
     acc[2] = 1.0 if stats.negative_before_split[r] else 0.0
     acc[3] = stats.t_diverged[r]
-    slot, every = trace.slot[r], trace.every
-    a = np.zeros((n, n))
-    b = np.zeros((n - 1, n - 1))
-    work = np.zeros(n)
-    scratch_m = np.zeros((n - 1, n - 1))
-    scratch_y = np.zeros(n - 1)
-    out = np.zeros((n, law.OUT_LEN))
-    nb_a = np.zeros((n, n))
-    scratch = _radio_scratch(n)
-    tw_c = np.zeros(bins.shape[0])
-    tw_s = np.zeros(bins.shape[0])
-    for k in range(k0, k1):
-        if not math.isnan(acc[3]):
-            break
-        spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
-        tick = k % radio.period == 0
-        if tick:
-            _radio_tick(
-                k,
-                radio.period,
-                a,
-                rp,
-                chp,
-                radio_run,
-                direct,
-                p,
-                nu,
-                z,
-                w,
-                nbrs,
-                sender,
-                src,
-                nb_nu,
-                nb_use,
-                link_state,
-                scratch,
-            )
-        for i in range(n):
-            _refresh_sensing(i, p, obst, cand, n_cand, p_ref, prm.sensing_radius, sensing.reach)
-            _neighbour_weights(i, tick and direct, a, p, nbrs, sender, src, src_p, prm, nb_a)
-            law.robot_law(
-                prm,
-                i,
-                p,
-                nu,
-                z,
-                w,
-                uf,
-                off,
-                nbrs,
-                sender,
-                src,
-                src_p,
-                src_z,
-                src_w,
-                src_nu,
-                off,
-                nb_a,
-                nb_nu,
-                nb_use,
-                obst,
-                cand,
-                n_cand,
-                out,
-            )
-        spectrum.deflated_laplacian(a, b, work)
-        intact = math.isnan(t_split[0])
-        recording = slot >= 0 and (k % every == 0 or k == steps)
-        l2 = math.nan
-        if intact:
-            l2 = _monitor_step(
-                k,
-                b,
-                x,
-                prm.dt,
-                recording or k == steps,
-                run_min,
-                t_split,
-                solves,
-                tracked,
-                scratch_m,
-                scratch_y,
-            )
-        split_now = intact and not math.isnan(t_split[0])
-        _estimate_stats(k, steps, split_now, out, prm.dt, acc)
-        if recording:
-            if math.isnan(l2):
-                l2 = spectrum.smallest_eigenpair(b, scratch_y)
-            t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
-            _record(
-                trace.p[slot, t],
-                trace.lambda2[slot, t : t + 1],
-                trace.estimates[slot, t],
-                trace.u_c[slot, t],
-                trace.u_c_filtered[slot, t],
-                l2,
-                p,
-                out,
-            )
-        if k == steps:
-            if math.isnan(l2):
-                l2 = spectrum.smallest_eigenpair(b, scratch_y)
-            stats.lambda2_final[r] = l2
-            stats.estimate_final[r] = _mean_estimate(out)
-            break
-        _spectrum_bins(out, re, im, energy, bins, cos_tab, sin_tab, tw_c, tw_s)
-        for i in range(n):
-            law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
-        if not _finite(p, nu, z, w, uf):
-            acc[3] = (k + 1) * prm.dt
+    return acc
+
+
+@jit
+def _store_acc(stats, r, acc):
     stats.spread[r], stats.last_negative[r] = acc[0], acc[1]
     stats.negative_before_split[r] = acc[2] > 0.0
     stats.t_diverged[r] = acc[3]
+
+
+@jit
+def _law_views(r, direct, team, links, radio, sensing):
+    """Run r's arrays as the law takes them (``law.Row``, ``Neighbours``, ``Sources``,
+    ``Sensed``, built in each tuple's field order). The neighbours' positions, z and w: the team's
+    own where a packet is used the step it is sent, else the per-link packets the radio holds
+    (rows i N + j)."""
+    p, nu, z, w = team.p[r], team.nu[r], team.z[r], team.w[r]
+    own = law.Row(p, nu, z, w, team.uf[r], team.off[r])
+    n = nu.shape[0]
+    nb = law.Neighbours(
+        links.count[r],
+        links.sender[r],
+        links.src[r],
+        np.zeros((n, n)),
+        links.nu[r],
+        links.usable[r],
+    )
+    flat = radio.held[r].reshape(n * n, channel.PACKET)
+    sources = law.Sources(
+        p if direct else flat[:, channel.X : channel.Y + 1],
+        z if direct else flat[:, channel.Z1 : channel.Z2 + 1],
+        w if direct else flat[:, channel.W1 : channel.W2 + 1],
+        nu if direct else flat[:, channel.NU],
+        team.off[r],
+    )
+    sensed = law.Sensed(sensing.obst[r], sensing.cand[r], sensing.count[r])
+    return own, nb, sources, sensed
 
 
 @jit
@@ -291,33 +259,14 @@ def _radio_scratch(n):
 
 
 @jit
-def _radio_tick(
-    k,
-    period,
-    a,
-    rp,
-    chp,
-    radio_run,
-    direct,
-    p,
-    nu,
-    z,
-    w,
-    nbrs,
-    sender,
-    src,
-    nb_nu,
-    nb_use,
-    link_state,
-    scratch,
-):
-    """Each receiver's inbox of tick k: the radio (``core.channel.radio_tick``) decides what
-    arrives, when and how corrupted, the receiver's policy (``core.receivers.receive``) the value
-    it uses."""
+def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch):
+    """Each receiver's inbox of tick k into ``nb`` (``law.Neighbours``): the radio
+    (``core.channel.radio_tick``) decides what arrives, when and how corrupted, the receiver's
+    policy (``core.receivers.receive``) the value it uses."""
     n = a.shape[0]
     key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
     packets, listed, arrived, seq, value, noise = scratch
-    channel.fill_packets(nu, z, w, p, packets)
+    channel.fill_packets(own.nu, own.z, own.w, own.p, packets)
     channel.radio_tick(
         chp,
         key0,
@@ -329,60 +278,57 @@ def _radio_tick(
         packets,
         a,
         not direct,
-        ring,
-        last,
-        bad,
-        held,
-        listed,
-        arrived,
-        seq,
-        value,
-        noise,
+        (ring, last, bad, held),
+        (listed, arrived, seq, value, noise),
     )
     for i in range(n):
         m = 0
         for j in range(n):
             if not listed[i, j]:
                 continue
-            nb_nu[i, m], nb_use[i, m] = receivers.receive(
+            nb.nu[i, m], nb.usable[i, m] = receivers.receive(
                 rp, link_state, i, j, arrived[i, j], value[i, j], noise[i, j], noise_var
             )
-            sender[i, m] = j
-            src[i, m] = j if direct else i * n + j
+            nb.sender[i, m] = j
+            nb.src[i, m] = j if direct else i * n + j
             m += 1
-        nbrs[i] = m
+        nb.count[i] = m
 
 
 @jit
-def _neighbour_weights(i, same_positions, a, p, nbrs, sender, src, src_p, prm, nb_a):
-    """a_ij of robot i's held neighbours: from the team's matrix where the positions held are this
-    step's (a tick, no delay), else from its own position and the position held."""
-    for q in range(nbrs[i]):
+def _neighbour_weights(i, same_positions, a, p, nb, src_p, prm):
+    """a_ij of robot i's held neighbours into nb.a: from the team's matrix where the positions
+    held are this step's (a tick, no delay), else from its own position and the position held."""
+    for q in range(nb.count[i]):
         if same_positions:
-            nb_a[i, q] = a[i, sender[i, q]]
+            nb.a[i, q] = a[i, nb.sender[i, q]]
         else:
-            s = src[i, q]
-            nb_a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[s, 0], src_p[s, 1])
+            s = nb.src[i, q]
+            nb.a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[s, 0], src_p[s, 1])
 
 
 @jit
-def _refresh_sensing(i, p, obst, cand, n_cand, p_ref, radius, reach):
-    """Rebuild robot i's obstacle candidates when it has moved more than ``reach`` since the last
-    list."""
+def _refresh_sensing(i, p, sensed, p_ref, radius, reach):
+    """Rebuild robot i's obstacle candidates (``law.Sensed``) when it has moved more than
+    ``reach`` since the last list."""
     dx = p[i, 0] - p_ref[i, 0]
     dy = p[i, 1] - p_ref[i, 1]
-    if n_cand[i] >= 0 and dx * dx + dy * dy <= reach * reach:
+    if sensed.count[i] >= 0 and dx * dx + dy * dy <= reach * reach:
         return
-    n_cand[i] = law.sense_obstacles(p[i, 0], p[i, 1], obst, radius + reach, cand, i)
+    sensed.count[i] = law.sense_obstacles(
+        p[i, 0], p[i, 1], sensed.obst, radius + reach, sensed.cand, i
+    )
     p_ref[i, 0] = p[i, 0]
     p_ref[i, 1] = p[i, 1]
 
 
 @jit
-def _monitor_step(k, b, x, dt, exact, run_min, t_split, solves, tracked, m, y):
+def _monitor_step(k, b, dt, exact, mon):
     """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
     run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor
-    a split) and ``exact`` is not asked; a split is recorded at its first step."""
+    a split) and ``exact`` is not asked; a split is recorded at its first step. ``mon``: the run's
+    (Fiedler estimate x, [min], [t_split], [solves], [tracked], scratch m, scratch y)."""
+    x, run_min, t_split, solves, tracked, m, y = mon
     if not exact and run_min[0] < math.inf and spectrum.positive_definite(b, run_min[0], m):
         return math.nan
     l2, solved = spectrum.track_lambda2(b, x, m, y)
@@ -419,9 +365,13 @@ def _estimate_stats(k, steps, split_now, out, dt, acc):
 
 
 @jit
-def _spectrum_bins(out, re, im, energy, bins, cos_tab, sin_tab, tw_c, tw_s):
+def _spectrum_bins(out, stats, r, twiddles):
     """Add u^c of this step to the low DFT bins (X_b = sum_t u_t e^(-2 pi i b t / steps)) and the
-    energy; ``bins[b]`` is (b t) mod steps, the twiddle index of bin b at this step t."""
+    energy; ``bins[b]`` is (b t) mod steps, the twiddle index of bin b at this step t. Run r's
+    statistics; ``twiddles`` is scratch for this step's cos and sin per bin."""
+    re, im, energy, bins = stats.re[r], stats.im[r], stats.energy[r], stats.bins[r]
+    cos_tab, sin_tab = stats.cos_tab, stats.sin_tab
+    tw_c, tw_s = twiddles
     steps = cos_tab.shape[0]
     nb = tw_c.shape[0]
     for q in range(nb):
@@ -440,14 +390,15 @@ def _spectrum_bins(out, re, im, energy, bins, cos_tab, sin_tab, tw_c, tw_s):
 
 
 @jit
-def _record(tr_p, tr_l2, tr_est, tr_uc, tr_uf, l2, p, out):
-    tr_l2[0] = l2
+def _record(trace, slot, t, l2, p, out):
+    """Sample t of trace slot ``slot``: lambda2, positions, estimates, raw and filtered u^c."""
+    trace.lambda2[slot, t] = l2
     for i in range(out.shape[0]):
-        tr_est[i] = out[i, law.LAM]
+        trace.estimates[slot, t, i] = out[i, law.LAM]
         for c in range(2):
-            tr_p[i, c] = p[i, c]
-            tr_uc[i, c] = out[i, law.UC_X + c]
-            tr_uf[i, c] = out[i, law.UF_X + c]
+            trace.p[slot, t, i, c] = p[i, c]
+            trace.u_c[slot, t, i, c] = out[i, law.UC_X + c]
+            trace.u_c_filtered[slot, t, i, c] = out[i, law.UF_X + c]
 
 
 @jit
