@@ -19,32 +19,15 @@ def rates(a, nu, z, w, prm=GAINS, a_nu=None):
     use = np.ones((n, n), bool) if a_nu is None else a_nu > 0
     nb_nu = np.broadcast_to(nu[None, :], (n, n)).copy()
     zeros, out = np.zeros((n, 2)), np.zeros((n, law.OUT_LEN))
+    own = law.Row(p=zeros, nu=nu, z=z, w=w, uf=zeros, off=zeros)
+    count = np.full(n, n)
+    nb = law.Neighbours(count=count, sender=sender, src=sender, a=nb_a, nu=nb_nu, usable=use)
+    src = law.Sources(p=zeros, z=z, w=w, nu=nu, off=zeros)
+    sensed = law.Sensed(
+        obst=np.zeros((0, 2)), cand=np.zeros((n, 1), np.int64), count=np.zeros(n, np.int64)
+    )
     for i in range(n):
-        law.robot_law(
-            prm,
-            i,
-            zeros,
-            nu,
-            z,
-            w,
-            zeros,
-            zeros,
-            np.full(n, n),
-            sender,
-            sender,
-            zeros,
-            z,
-            w,
-            nu,
-            zeros,
-            nb_a,
-            nb_nu,
-            use,
-            np.zeros((0, 2)),
-            np.zeros((n, 1), np.int64),
-            np.zeros(n, np.int64),
-            out,
-        )
+        law.robot_law(prm, i, own, nb, src, sensed, out)
     return out[:, law.NU_DOT], out[:, [law.Z1_DOT, law.Z2_DOT]], out[:, [law.W1_DOT, law.W2_DOT]]
 
 
