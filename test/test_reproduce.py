@@ -2,12 +2,31 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+from conn_maint.core import config
 from conn_maint.studies import stats
 
+REPO = Path(__file__).resolve().parents[1]
+
 pytestmark = pytest.mark.timeout(900)
+
+
+def test_calibrate_quick_fits_and_writes_a_loadable_preset(tmp_path):
+    files = dict(
+        study=tmp_path / "s.journal", config=tmp_path / "fitted.yaml", doc=tmp_path / "CAL.md"
+    )
+    cmd = [sys.executable, "-m", "conn_maint.cli.main", "calibrate", "--quick"]
+    cmd += ["--preset", str(REPO / "config" / "paper.yaml"), "--study", str(files["study"])]
+    cmd += ["--out-config", str(files["config"]), "--out-doc", str(files["doc"])]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=850)
+    assert r.returncode == 0, r.stderr[-3000:]
+    fitted = config.load(files["config"])  # the paper's law with the fitted values: it loads
+    paper = config.load(REPO / "config" / "paper.yaml")
+    assert fitted.dt == paper.dt and fitted.control.gain_cap == paper.control.gain_cap
+    assert "conn-maint calibrate --quick" in files["doc"].read_text()
 
 
 def test_reproduce_quick(tmp_path):

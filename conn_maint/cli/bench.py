@@ -23,6 +23,7 @@ HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
 GRID_P_FAIL = 15  # 0, 0.05, ..., 0.70
 GRID_NOISE = 6  # 0, 0.1, 0.3, 0.5, 1.0, 5.0
 GRID_ROBOTS = range(3, 11)
+PAPER_DT = 1e-4
 # Teams of 100: the default geometry (every robot in range of every other: a dense graph, at the
 # paper's dt, which its gains need at N = 100) and a wide one (formation and start spread over
 # 60 m: about 16 neighbours each), where culling makes the cost follow the neighbours in range.
@@ -167,10 +168,11 @@ def _grid_probe(args):
     """One batch as a sweep runs it: the six eta cells of one p_fail value, seeds_per_cell each."""
     from ..sim import batch
 
-    robots, seeds_per_cell, steps = args
-    cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3})
+    robots, seeds_per_cell, steps, *sets = args
+    cfg = _cfg(robots, steps, **{"channel.p_fail": 0.3, **(sets[0] if sets else {})})
     eta = np.repeat(GRID_ETA, seeds_per_cell)
-    batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
+    # compiled code loaded, for the same argument types as the timed call
+    batch.simulate(cfg.replace(duration=2 * cfg.dt), np.arange(2), noise_var=eta[:2])
     t = time.perf_counter()
     batch.simulate(cfg, np.tile(np.arange(seeds_per_cell), len(GRID_ETA)), noise_var=eta)
     return robots, len(eta) * robots * cfg.steps / (time.perf_counter() - t)
@@ -249,6 +251,9 @@ def _grid_projection(args) -> dict:
     grid_seconds = sum(
         cells * args.seeds_per_cell * n * full.steps / per_worker[n] for n in GRID_ROBOTS
     )
+    # The paper's dt = 1e-4: ten times the steps, at the rate the same 5000 steps (the mission's
+    # first half second there) run at each dt, measured here for N = 5.
+    slowdown = _dt_slowdown(args.seeds_per_cell)
     return dict(
         robots=[GRID_ROBOTS.start, GRID_ROBOTS.stop - 1],
         p_fail_values=GRID_P_FAIL,
@@ -261,7 +266,23 @@ def _grid_projection(args) -> dict:
         f"p_fail 0.3, {grid_steps} steps, all workers at once",
         robot_steps_per_s_per_worker={str(k): v for k, v in per_worker.items()},
         projected_minutes=grid_seconds / args.workers / 60.0,
+        paper_dt=dict(
+            dt=PAPER_DT,
+            rate_ratio_vs_default_dt=1.0 / slowdown,
+            projected_minutes=grid_seconds * (full.dt / PAPER_DT) * slowdown / args.workers / 60,
+        ),
     )
+
+
+def _dt_slowdown(seeds_per_cell: int) -> float:
+    """How much slower a robot-step runs at the paper's dt than at the default one (N = 5, the
+    same number of steps, the same runs): rate at dt / rate at PAPER_DT."""
+    from ..core import config
+
+    rates = []
+    for dt in (config.Config().dt, PAPER_DT):
+        rates.append(_grid_probe((5, seeds_per_cell, 5000, {"dt": dt}))[1])
+    return rates[0] / rates[1]
 
 
 def _print_sim(out: dict) -> None:
@@ -277,7 +298,8 @@ def _print_sim(out: dict) -> None:
     print(
         f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {g['seeds_per_cell']} "
         f"seeds, T={g['duration_s']:g} s, dt={g['dt']:g}) on {g['workers']} workers: "
-        f"{g['projected_minutes']:.1f} min"
+        f"{g['projected_minutes']:.1f} min; at the paper's dt = {PAPER_DT:g}: "
+        f"{g['paper_dt']['projected_minutes']:.0f} min"
     )
     print(f"peak memory, 1024 runs of N=10: {out['memory']['peak_rss_mib']:.0f} MiB")
     _print_more(out)

@@ -44,6 +44,11 @@ def _async_runs(cfg, seeds, log) -> list[dict]:
     return rows
 
 
+def _periods_old(ages: dict, cfg) -> float:
+    """The mean age of the inputs an async tick used, in radio periods."""
+    return 0.5 * (ages["pose_age_mean_s"] + ages["inbox_age_mean_s"]) / cfg.radio_tick
+
+
 def _mean_ci(x) -> tuple[float, float, float]:
     x = np.asarray(x, dtype=float)
     half = sps.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else np.nan
@@ -144,7 +149,11 @@ def report(cfg, seeds: int, result: dict) -> str:
         "",
         "Reading: the async runs differ from lockstep by construction (inputs one tick old or "
         "fresh, depending on the phase of the timers); agreement means the model's statistics "
-        "hold for a team run this way, within these intervals.",
+        "hold for a team run this way, within these intervals. "
+        f"The inputs a robot used were on average {_periods_old(a, cfg):.1f} radio periods old "
+        f"and {result['late_ticks'] / max(result['ticks'], 1):.0%} of the world's ticks were "
+        "late: where that is far above one period, the nodes did not hold the radio rate on this "
+        "machine, and the agreement is for a team running that far behind its nominal rate.",
     ]
     return "\n".join(lines) + "\n"
 

@@ -96,11 +96,12 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
     from ..recording import summary
     from ..ros import supervisor
 
+    ticks = int(duration / period + 1e-9)  # a distributed run ends on a radio tick
     cfg = config.load(
         None,
         {
             "robots": robots,
-            "duration": duration,
+            "duration": ticks * period,
             "radio.period": period,
             "ros.mode": mode,
             **_geometry(robots),
