@@ -57,10 +57,6 @@ PER_TICK = (
     "telemetry",
 )
 NEVER = np.iinfo(np.int64).max
-# Ticks whose poses (and paths) are kept after they are judged, for the pose and obstacle messages
-# of those ticks still to come: in async nobody waits, and this node may take several ticks of one
-# topic before another topic's messages of the first of them.
-RETAIN_TICKS = 64
 MAX_CANDIDATES = 8  # /world/poses of one tick kept until one is told apart from the others
 # Geometry messages carry no run id: these are recorded once they agree with /world/poses.
 CHECKED_BY_CONTENT = ("pose", "obstacles", "path")
@@ -104,6 +100,10 @@ class MonitorNode(LockstepNode):
         self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
         # async robots run on their own clocks: their paths are not the world's motion
         self.checked_by_content = CHECKED_BY_CONTENT[:2] if self.linear else CHECKED_BY_CONTENT
+        self.content_topics = [
+            gt.robot(i, kind) for i in range(self.n) for kind in self.checked_by_content
+        ]
+        self.forgotten = 0  # tick poses and paths below this tick are dropped (_forget)
         self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
         self.final_diagnostics: set[str] = set()
         self.left_graph_at = np.full(self.n, NEVER)
@@ -414,13 +414,27 @@ class MonitorNode(LockstepNode):
             ):
                 return
             p = self.tick_poses[j]
-            # kept longer: the next tick's poses are checked against them, late messages too
-            self.tick_poses.pop(j - RETAIN_TICKS * period, None)
-            self.tick_paths.pop(j - RETAIN_TICKS * period, None)
             for s in range(1 if last else period):
                 self._record_lambda2(j + s, self._between(p, j, s, movers, paths), s == 0)
             self._after_tick(j, p)
             self.judged = j + period
+            self._forget()
+
+    def _forget(self) -> None:
+        """Drop the tick poses and paths nothing can still need: those before the last judged
+        tick (the next tick's poses are checked against it) and before the oldest tick whose pose,
+        obstacles or path a live robot's topic is still to record (this node may take many
+        messages of one topic before another's: in async nobody waits, and in lockstep the world
+        runs up to qos.BACKLOG steps ahead)."""
+        period = self.ticks.period
+        waiting = [
+            self.writer.counts[t] * period for t in self.content_topics if t in self.expected
+        ]
+        limit = min(min(waiting, default=self.judged), self.judged - period)
+        while self.forgotten < limit:
+            self.tick_poses.pop(self.forgotten, None)
+            self.tick_paths.pop(self.forgotten, None)
+            self.forgotten += period
 
     def _between(self, p: np.ndarray, j: int, s: int, movers: list[int], paths) -> np.ndarray:
         """Positions s steps after tick j."""
