@@ -340,26 +340,15 @@ def test_bad_configurations_exit_2_before_any_process_starts(verb, reliability):
     )
 
 
-def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliability):
-    scen = tmp_path / "s.yaml"
-    scen.write_text("robots: 3\n")
+def run_node_alone(module: str, *ros_args: str):
+    """``python -m conn_maint.ros.<module> --ros-args ...`` on a domain of its own (localhost), as
+    every test that starts a node."""
     from conn_maint.ros.supervisor import DomainLease
 
-    lease = DomainLease()  # its own domain, like every test that starts a node
+    lease = DomainLease()
     try:
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "conn_maint.ros.robot_node",
-                "--ros-args",
-                "-r",
-                "__ns:=/robot_7",
-                "-p",
-                f"scenario_file:={scen}",
-                "-p",
-                "robot_id:=7",
-            ],
+        return subprocess.run(
+            [sys.executable, "-m", f"conn_maint.ros.{module}", "--ros-args", *ros_args],
             capture_output=True,
             text=True,
             timeout=60,
@@ -371,6 +360,14 @@ def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliabilit
         )
     finally:
         lease.release()
+
+
+def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliability):
+    scen = tmp_path / "s.yaml"
+    scen.write_text("robots: 3\n")
+    r = run_node_alone(
+        "robot_node", "-r", "__ns:=/robot_7", "-p", f"scenario_file:={scen}", "-p", "robot_id:=7"
+    )
     assert r.returncode == 2
     assert "robot_id = 7: must be an integer in [0, 2] (the scenario has robots = 3)" in r.stderr
     reliability(
@@ -383,32 +380,7 @@ def test_robot_with_an_id_outside_the_team_refuses_to_start(tmp_path, reliabilit
 def test_node_with_parameters_contradicting_the_scenario_refuses_to_start(tmp_path, reliability):
     scen = tmp_path / "s.yaml"
     scen.write_text("robots: 3\n")
-    from conn_maint.ros.supervisor import DomainLease
-
-    lease = DomainLease()
-    try:
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "conn_maint.ros.world_node",
-                "--ros-args",
-                "-p",
-                f"scenario_file:={scen}",
-                "-p",
-                "robots:=7",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            env=dict(
-                os.environ,
-                ROS_DOMAIN_ID=str(lease.domain_id),
-                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-            ),
-        )
-    finally:
-        lease.release()
+    r = run_node_alone("world_node", "-p", f"scenario_file:={scen}", "-p", "robots:=7")
     assert r.returncode == 2, r.stderr
     line = r.stderr.strip().splitlines()[-1]
     assert "robots = 7 contradicts the scenario file" in line and "robots = 3" in line

@@ -140,6 +140,13 @@ def test_other_columns_in_the_results_file_are_refused(tmp_path):
     assert r.returncode == 2 and "are not this sweep's" in r.stderr
 
 
+# 16 cells of 50 runs on two workers: long enough to interrupt mid-way
+INTERRUPTED_SWEEP = (
+    *("--grid", "robots=3:10", "--grid", "channel.p_fail=0,0.2", "--seeds", "50"),
+    *("--duration", "1.0", "--workers", "2", "--out"),
+)
+
+
 def test_interrupt_loses_only_batches_in_flight(tmp_path):
     import signal
     import time
@@ -151,17 +158,7 @@ def test_interrupt_loses_only_batches_in_flight(tmp_path):
             "-m",
             "conn_maint.cli.main",
             "sweep",
-            "--grid",
-            "robots=3:10",
-            "--grid",
-            "channel.p_fail=0,0.2",
-            "--seeds",
-            "50",
-            "--duration",
-            "1.0",
-            "--workers",
-            "2",
-            "--out",
+            *INTERRUPTED_SWEEP,
             str(out),
         ],
         stderr=subprocess.PIPE,
@@ -179,21 +176,7 @@ def test_interrupt_loses_only_batches_in_flight(tmp_path):
     for r in done:
         counts[r["config_hash"]] = counts.get(r["config_hash"], 0) + 1
     assert counts and set(counts.values()) == {50}  # whole cells only
-    r = cli(
-        "sweep",
-        "--grid",
-        "robots=3:10",
-        "--grid",
-        "channel.p_fail=0,0.2",
-        "--seeds",
-        "50",
-        "--duration",
-        "1.0",
-        "--workers",
-        "2",
-        "--out",
-        str(out),
-    )
+    r = cli("sweep", *INTERRUPTED_SWEEP, str(out))
     assert r.returncode == 0 and f"{len(counts)} already in" in r.stderr
     assert len(rows(out)) == 16 * 50
 
