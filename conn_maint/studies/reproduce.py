@@ -87,8 +87,14 @@ def _lambda2_figure(plt, out, label, cfg, tr, undisturbed, preset) -> str:
     ax.set(xlabel="t [s]", ylabel="lambda2", title=f"lambda2 and estimates, {label} ({preset})")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    name = f"lambda2_{label}.png"
+    return _save(plt, fig, out, f"lambda2_{label}.png")
+
+
+def _save(plt, fig, out: Path, name: str, tight: bool = True) -> str:
+    """Write ``fig`` as ``out/name`` (laid out tight unless it places its own colour bar), close
+    it, and return the name the page links to."""
+    if tight:
+        fig.tight_layout()
     files.save_figure(fig, out / name, dpi=110)
     plt.close(fig)
     return name
@@ -99,11 +105,7 @@ def _uc_figure(plt, out, label, tr, preset) -> str:
     ax.semilogy(tr["t"], np.linalg.norm(tr["u_c"][:, 0], axis=-1) + 1e-12, lw=0.7)
     ax.set(xlabel="t [s]", ylabel="|u^c| [m/s]", title=f"u^c per robot, {label} ({preset})")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    name = f"u_c_{label}.png"
-    files.save_figure(fig, out / name, dpi=110)
-    plt.close(fig)
-    return name
+    return _save(plt, fig, out, f"u_c_{label}.png")
 
 
 def _spectrum_figure(plt, out, cfg, undisturbed, noisy, preset) -> str:
@@ -116,10 +118,7 @@ def _spectrum_figure(plt, out, cfg, undisturbed, noisy, preset) -> str:
     ax.set(xlabel="f [Hz]", ylabel="power of u^c", title=f"Spectrum of u^c ({preset})")
     ax.legend()
     ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    files.save_figure(fig, out / "spectrum_u_c.png", dpi=110)
-    plt.close(fig)
-    return "spectrum_u_c.png"
+    return _save(plt, fig, out, "spectrum_u_c.png")
 
 
 def headline_figure(out: Path, curves: dict) -> str:
@@ -136,10 +135,7 @@ def headline_figure(out: Path, curves: dict) -> str:
     )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    files.save_figure(fig, out / "p_disconnect_vs_p_fail.png", dpi=110)
-    plt.close(fig)
-    return "p_disconnect_vs_p_fail.png"
+    return _save(plt, fig, out, "p_disconnect_vs_p_fail.png")
 
 
 def radio_rate_figure(out: Path, tables: dict[str, Runs]) -> str:
@@ -170,10 +166,7 @@ def radio_rate_figure(out: Path, tables: dict[str, Runs]) -> str:
     )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    files.save_figure(fig, out / "radio_rate.png", dpi=110)
-    plt.close(fig)
-    return "radio_rate.png"
+    return _save(plt, fig, out, "radio_rate.png")
 
 
 def grid_figure(summary_rows: list[dict], out: Path, name: str, title: str) -> str:
@@ -212,9 +205,7 @@ def grid_figure(summary_rows: list[dict], out: Path, name: str, title: str) -> s
     fig.supylabel("eta")
     fig.colorbar(im, ax=axes, shrink=0.8, label="P(disconnect)")
     fig.suptitle(title, fontsize=10)
-    files.save_figure(fig, out / f"{name}_heatmap.png", dpi=110)
-    plt.close(fig)
-    return f"{name}_heatmap.png"
+    return _save(plt, fig, out, f"{name}_heatmap.png", tight=False)
 
 
 def reproduce(out_dir: str | Path, quick: bool = False, workers: int = 1, log=print) -> Path:
