@@ -1,10 +1,16 @@
 """Compile every compiled function of the package once, into numba's on-disk cache.
 
 ``make setup`` runs ``python -m conn_maint.warmup`` so that the first simulation or mission pays no
-compilation (about a minute on this 2-core machine, once per source change); the nodes also call
-the part they use before they announce themselves ready (``warm_up_robot`` etc.), so a mission
-never waits on a compiler. The calls use the argument types of the real callers: numba compiles one
-version per combination of types, so a warm-up with other types would not help.
+compilation (about a minute on this 2-core machine, once per source change). Each node also runs
+the part it uses before it announces itself ready (``warm_up_robot`` etc.: loaded from the cache in
+well under a second) and then freezes compilation (``core.jit.freeze``), so a mission never waits
+on a compiler: a call with argument types the warm-up did not cover raises at once instead.
+
+The warm-up drives the nodes' own computations (``roles``) with inputs made as the nodes make them
+from messages (CDR bytes read back, as ``ros.messages`` reads them): read-only views, no, one and
+several obstacles and neighbours, lost and arrived values, a whole tick and the final step. The
+functions that take arrays from messages copy them into owned arrays (``core.jit.owned``), so each
+has one signature whatever the message; the warm-up's variety is the check of that.
 """
 
 from __future__ import annotations
@@ -14,63 +20,55 @@ import time
 
 import numpy as np
 
-from .core import channel, config, graph, law, receivers
+from .core import config, law
+from .recording import cdr
+from .recording.topics import INBOX_FIELDS
+from .roles.radio import Radio
+from .roles.robot import RobotController
+
+
+def _points_as_received(points: np.ndarray) -> np.ndarray:
+    """(n, 2) positions as a node reads them from a PoseArray: a view into the message's bytes."""
+    return cdr.pose_array(cdr.encode_pose_array(0, "map", points))[:, :2]
+
+
+def _inbox_rows(senders: list[int], lost: set[int]) -> tuple[np.ndarray, np.ndarray]:
+    """An inbox as ``ros.messages.parse_inbox`` returns it: senders and their rows."""
+    rows = np.zeros((len(senders), len(INBOX_FIELDS)))
+    rows[:, INBOX_FIELDS.index("arrived")] = [0.0 if j in lost else 1.0 for j in senders]
+    rows[:, INBOX_FIELDS.index("x")] = np.arange(len(senders)) + 1.0
+    return np.asarray(senders, dtype=int), rows
 
 
 def warm_up_robot(cfg) -> None:
-    """The robot node's path: its receiver policy on a lost and an arrived value, then its law."""
-    prm = law.LawParams.from_config(cfg)
-    rp = receivers.ReceiverParams.from_config(cfg)
-    states = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
-    receivers.reset_all(rp, states)
-    key = tuple(np.uint64(x) for x in channel.run_key(0))
-    rx = channel.receiver_word(cfg.channel.scope == "link", 0)
-    noise = channel.link_noise(*key, 0, 1, rx, 0.5)
-    for arrived in (np.True_, np.False_):
-        receivers.receive(rp, states, 0, 1, arrived, np.float64(0.1), noise, 0.25)
-    row = law.Row(
-        np.zeros((1, 2)),
-        np.zeros(1),
-        np.array([[0.0, 0.8]]),
-        np.zeros((1, 2)),
-        np.zeros((1, 2)),
-        np.zeros((1, 2)),
-    )
-    inbox = law.Inbox(
-        p=np.ones((1, 2)),
-        z=np.zeros((1, 2)),
-        w=np.zeros((1, 2)),
-        off=np.zeros((1, 2)),
-        nu_sent=np.zeros(1),
-        nu=np.zeros(1),
-        usable=np.ones(1, np.bool_),
-    )
-    out = law.row_law(prm, row, inbox, np.ones((1, 2)))
-    law.euler_step(0, row.p, row.nu, row.z, row.w, row.uf, out[None], cfg.dt)
+    """A robot's tick: its receiver policy on inboxes of 0, 1 and 2 neighbours (one value lost),
+    then its law over a whole tick and at the final step, with 0, 1 and 3 obstacles sensed."""
+    n = cfg.robots
+    robot = RobotController(cfg, 0)
+    inboxes = [([], set()), ([1 % n], set()), ([1 % n, (2 % n) or 1], {1 % n})]
+    obstacles = [np.zeros((0, 2)), np.ones((1, 2)), np.ones((3, 2)) * [[1.0], [2.0], [3.0]]]
+    for (senders, lost), sensed in zip(inboxes, obstacles, strict=True):
+        inbox = robot.receive(*_inbox_rows(senders, lost))
+        pose = _points_as_received(robot.row.p)[0]
+        for substeps in (cfg.radio_steps, 0):
+            robot.tick(pose, _points_as_received(sensed), inbox, substeps)
 
 
 def warm_up_relay(cfg) -> None:
-    """The relay's radio: one delivery between two robots."""
-    chp = channel.ChannelParams.from_config(cfg)
-    n = 2
-    channel.deliver(
-        chp,
-        channel.run_key(0),
-        0,
-        cfg.radio_steps,
-        0.1,
-        0.5,
-        np.zeros((n, channel.PACKET)),
-        np.ones((n, n)) - np.eye(n),
-        channel.radio_state(n, chp),
-    )
+    """The radio's tick for the whole team at its initial placement (every robot heard)."""
+    from .core import scenario
+
+    radio = Radio(cfg)
+    p = _points_as_received(scenario.generate(cfg).positions)
+    got = {j: np.zeros(7) for j in range(cfg.robots)}
+    radio.tick(0, p, got, list(range(cfg.robots)))
 
 
 def warm_up_world(cfg) -> None:
-    """The world's sensing of obstacles and the weights every node computes."""
+    """The world's (and the monitor's) sensing of obstacles."""
     cand = np.zeros((1, 1), np.int64)
-    law.sense_obstacles(np.float64(0.0), np.float64(0.0), np.ones((1, 2)), 1.0, cand, 0)
-    graph.weights(np.zeros((2, 2)), cfg.radio.range, cfg.sigma2)
+    pose = _points_as_received(np.zeros((1, 2)))[0]
+    law.sense_obstacles(*pose, np.ones((1, 2)), 1.0, cand, 0)
 
 
 def warm_up_batch(cfg) -> None:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import inline_jit, jit
+from .jit import inline_jit, jit, owned
 
 _M0 = np.uint64(0xD2511F53)
 _M1 = np.uint64(0xCD9E8D57)
@@ -292,8 +292,8 @@ def deliver(
         period,
         p_fail,
         noise_sd,
-        np.ascontiguousarray(sent, dtype=float),
-        np.ascontiguousarray(a, dtype=float),
+        owned(sent, np.float64),
+        owned(a, np.float64),
         True,
         tuple(state),
         (listed, arrived, seq, value, noise),

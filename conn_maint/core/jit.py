@@ -10,7 +10,11 @@ core did; no fastmath, so the compiled arithmetic rounds as the plain-Python ref
 
 from __future__ import annotations
 
+import sys
+
 import numba
+import numpy as np
+from numba.core.dispatcher import Dispatcher
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 # For the few-line helpers of the hot loop: inlined into their callers at numba's level, so the
@@ -19,3 +23,39 @@ jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 inline_jit = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 parallel_jit = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 prange = numba.prange
+
+
+def owned(a, dtype) -> np.ndarray:
+    """``a`` as a writable, aligned, C-contiguous array of ``dtype`` (copied only if it is not).
+
+    numba compiles one version per argument type, and a read-only or strided view is another type
+    (a PoseArray of one obstacle read straight from CDR is a read-only (1, 2) view). The functions
+    that Python callers reach with arrays built from messages pass them through this, so each has
+    exactly one signature whatever the message, and the warm-up compiles it.
+    """
+    return np.require(a, dtype, ("C", "W", "A"))
+
+
+def dispatchers(package: str = __package__.rsplit(".", 1)[0]) -> list[Dispatcher]:
+    """Every compiled function of ``package``'s modules imported so far."""
+    found = {}
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name == package or name.startswith(package + ".")):
+            continue
+        for obj in vars(module).values():
+            if isinstance(obj, Dispatcher):
+                found[id(obj)] = obj
+    return list(found.values())
+
+
+def freeze() -> int:
+    """Forbid compilation from now on (a node after its warm-up): a call whose argument types have
+    no compiled version raises at once (numba's TypeError naming the function and the types)
+    instead of compiling for seconds mid-mission. Returns how many functions were frozen."""
+    frozen = dispatchers()
+    for d in frozen:
+        if d.signatures:
+            d.disable_compile()
+        else:  # never called from Python (only inlined or called by compiled code): stays so
+            d._can_compile = False  # disable_compile() asserts a signature exists
+    return len(frozen)

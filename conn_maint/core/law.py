@@ -35,7 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import inline_jit, jit
+from .jit import inline_jit, jit, owned
 
 X_LIMIT = 300.0  # |x| beyond which csch^2(x) underflows to 0 anyway; clipping avoids sinh overflow
 
@@ -438,23 +438,24 @@ def row_tick(
     k = len(obstacles)
     first, path = np.zeros(OUT_LEN), np.zeros((substeps, 2))
     slots = np.arange(width, dtype=np.int64)[None]  # neighbour q is inbox row q
+    # inputs as owned arrays: one compiled signature whatever message views they came from
     nb = Neighbours(
         count=np.array([m], np.int64),
         sender=slots,
         src=slots,
         a=np.zeros((1, width)),
-        nu=np.asarray(inbox.nu, float).reshape(1, -1),
-        usable=np.asarray(inbox.usable, np.bool_).reshape(1, -1),
+        nu=owned(inbox.nu, np.float64).reshape(1, -1),
+        usable=owned(inbox.usable, np.bool_).reshape(1, -1),
     )
     src = Sources(
-        p=inbox.p,
-        z=inbox.z,
-        w=inbox.w,
-        nu=np.ascontiguousarray(inbox.nu_sent, dtype=float),
-        off=inbox.off,
+        p=owned(inbox.p, np.float64),
+        z=owned(inbox.z, np.float64),
+        w=owned(inbox.w, np.float64),
+        nu=owned(inbox.nu_sent, np.float64),
+        off=owned(inbox.off, np.float64),
     )
     sensed = Sensed(
-        obst=np.ascontiguousarray(obstacles, dtype=float).reshape(k, 2),
+        obst=owned(obstacles, np.float64).reshape(k, 2),
         cand=np.arange(max(k, 1), dtype=np.int64)[None],
         count=np.array([k], np.int64),
     )

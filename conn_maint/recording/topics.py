@@ -57,6 +57,11 @@ def float_msg(x: float):
     return bag.msg("std_msgs/msg/Float64", data=float(x))
 
 
+# An inbox row per neighbour (ros.messages.inbox): the send step of the packet held, whether its nu
+# arrived (1) or was lost (0), nu as received (noise included; 0 where lost), nu as sent, the clean
+# consensus variables and the neighbour's true position.
+INBOX_FIELDS = ("seq", "arrived", "nu", "nu_sent", "z1", "z2", "w1", "w2", "x", "y")
+
 # sensor_msgs/JointState of a robot's estimate, raw and filtered u^c (ros.messages.telemetry)
 TELEMETRY_FIELDS = ("lambda2_estimate", "u_c_x", "u_c_y", "u_c_filtered_x", "u_c_filtered_y")
 

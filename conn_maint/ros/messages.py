@@ -41,8 +41,7 @@ from ..errors import ConnMaintError
 from ..recording import cdr, topics
 
 PACKET_FIELDS = ("seq", "nu", "z1", "z2", "w1", "w2", "x", "y")
-INBOX_FIELDS = ("seq", "arrived", "nu", "nu_sent", "z1", "z2", "w1", "w2", "x", "y")
-INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
+INBOX_FIELDS = topics.INBOX_FIELDS
 TELEMETRY_FIELDS = topics.TELEMETRY_FIELDS
 FRAME = "map"
 

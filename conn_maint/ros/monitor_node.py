@@ -42,9 +42,10 @@ from std_msgs.msg import Float64, Header
 from .. import warmup
 from ..core import graph, law, scenario
 from ..recording import bag, cdr, health
+from ..roles.robot import sense_horizon
 from . import graph_topics as gt
 from . import markers, messages, qos
-from .node_base import LockstepNode, run, sense_horizon
+from .node_base import LockstepNode, run
 
 PER_TICK = (
     gt.CLOCK,

@@ -18,23 +18,12 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from ..core import jit
 from ..launch import orphans
 from ..recording import health
 from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
-
-
-# [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
-# counts whatever the rounding of the distance test (the law adds exact zeros for the others)
-SENSE_MARGIN = 1e-6
-
-
-def sense_horizon(cfg) -> float:
-    """How far from a robot's pose at a tick the world sends it obstacles: its sensing radius,
-    plus ros.sense_margin when it moves between ticks (radio period above dt)."""
-    margin = cfg.ros.sense_margin if cfg.radio_steps > 1 else 0.0
-    return cfg.obstacles.sensing_radius + SENSE_MARGIN + margin
 
 
 class Ticks:
@@ -183,6 +172,7 @@ def run_nodes(factories, args=None) -> int:
             name = getattr(make, "__name__", None) or make.func.__name__
             print(f"{name}: refusing to start: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMS
+        jit.freeze()  # each node warmed up what it calls: from here a compilation is a bug
         if os.environ.get("CONN_MAINT_PROFILE"):
             import cProfile
 

@@ -19,8 +19,9 @@ from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import JointState
 
 from .. import warmup
-from ..core import channel, graph, scenario
+from ..core import channel, scenario
 from ..recording import health
+from ..roles.radio import Radio
 from . import graph_topics as gt
 from . import messages, qos
 from .node_base import LockstepNode, run
@@ -38,10 +39,7 @@ class RelayNode(LockstepNode):
         warmup.warm_up_relay(self.cfg)
         cfg, n = self.cfg, self.cfg.robots
         self.n = n
-        self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
-        self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
-        self.chp = channel.ChannelParams.from_config(cfg)
-        self.state = channel.radio_state(n, self.chp)  # ring, last, bad, held
+        self.radio = Radio(cfg)
         self.left_graph_at = np.full(n, NEVER)
         self.counts = dict(delivered=0, lost=0, dds_lost=0)
         self.inbox_pubs = [
@@ -102,38 +100,11 @@ class RelayNode(LockstepNode):
     def deliver(self, k: int, p: np.ndarray, got: dict[int, np.ndarray]) -> None:
         """Radio tick k: the packets ``got`` (robot -> nu, z1, z2, w1, w2) sent from positions
         ``p`` through the channel, and each robot still in the graph its inbox."""
-        members = self.in_graph(k)
-        present = np.array([j in got and j in members for j in range(self.n)])
-        sent = np.zeros((self.n, channel.PACKET))
-        for j, vals in got.items():  # nu, z1, z2, w1, w2 as robot j sent them; where it is
-            sent[j, : channel.X] = vals[: channel.X]
-        sent[:, channel.X :] = p
-        # a lost packet (or a failed robot) reaches nobody
-        a = graph.weights(p, self.cfg.radio.range, self.cfg.sigma2) * present[None, :]
-        r = channel.deliver(
-            self.chp,
-            self.key,
-            k,
-            self.cfg.radio_steps,
-            self.cfg.channel.p_fail,
-            self.noise_sd,
-            sent,
-            a,
-            self.state,
-        )
-        self.counts["lost"] += int(np.sum(r.listed & ~r.arrived))
+        inboxes = self.radio.tick(k, p, got, self.in_graph(k))
+        self.counts["lost"] = self.radio.lost
         if self.diagnostics_due(k):
             self.publish_diagnostics(k, **self.counts)
-        for i in members:
-            nb = np.nonzero(r.listed[i])[0]
-            rows = np.column_stack(
-                [
-                    r.seq[i, nb],
-                    r.arrived[i, nb],
-                    np.where(r.arrived[i, nb], r.value[i, nb], 0.0),
-                    r.held[i, nb, channel.NU :],
-                ]
-            )
+        for i, nb, rows in inboxes:
             self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
             self.counts["delivered"] += len(nb)
 

@@ -36,9 +36,10 @@ from sensor_msgs.msg import JointState
 from .. import warmup
 from ..core import law, scenario
 from ..recording import cdr, health
+from ..roles.robot import sense_horizon
 from . import diagnostics, messages, qos
 from . import graph_topics as gt
-from .node_base import LockstepNode, run, sense_horizon
+from .node_base import LockstepNode, run
 
 
 class Pacer:

@@ -1,0 +1,113 @@
+"""Nothing compiles after the warm-up: the nodes' computations, fed what their messages give them,
+find every compiled version they need, and a mission started on a cache the warm-up filled adds
+no entry to it (a robot that compiled mid-mission for seconds was declared dead by the world)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.timeout(900)
+
+# In a child process (compilation is frozen for the whole process): warm up as a node does, freeze,
+# then feed the roles what the nodes' message parsing returns, in every shape a mission produces.
+AFTER_FREEZE = """
+import numpy as np
+from conn_maint import warmup
+from conn_maint.core import config, jit
+from conn_maint.recording import cdr
+from conn_maint.roles.radio import Radio
+from conn_maint.roles.robot import EMPTY_INBOX, RobotController
+from conn_maint.ros import messages
+
+for sets in ({}, {"radio.period": 0.01, "receiver.policy": "lqe", "channel.noise_var": 0.5}):
+    cfg = config.Config().replace(**sets)
+    warmup.warm_up_world(cfg); warmup.warm_up_relay(cfg); warmup.warm_up_robot(cfg)
+    frozen = jit.freeze()
+    assert frozen > 20, frozen
+    robot = RobotController(cfg, 1)
+    for count in (0, 1, 2, 7):
+        _, obstacles = messages.raw_points(
+            cdr.encode_pose_array(0, "map", np.arange(2.0 * count).reshape(count, 2)), 1000)
+        for senders in ([], [0], [0, 2, 3]):
+            rows = np.random.default_rng(count).random((len(senders), len(messages.INBOX_FIELDS)))
+            rows[:, 0] = 0.0
+            msg = messages.inbox(0, 1000, senders, rows)
+            got = messages.parse_inbox(msg, cfg.robots) if senders else EMPTY_INBOX
+            inbox = robot.receive(*got)
+            for substeps in (cfg.radio_steps, 0):
+                robot.tick(robot.row.p[0].copy(), obstacles, inbox, substeps)
+    _, poses = messages.raw_points(cdr.encode_pose_array(0, "map", np.eye(5, 2)), 1000, 5)
+    Radio(cfg).tick(0, poses, {0: np.zeros(7), 3: np.ones(7)}, [0, 1, 3])
+print("ok")
+"""
+
+
+def test_the_roles_need_no_compilation_after_the_warm_up():
+    out = subprocess.run([sys.executable, "-c", AFTER_FREEZE], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
+
+
+def test_a_frozen_function_called_with_new_types_raises_at_once():
+    code = (
+        "import numpy as np\n"
+        "from conn_maint.core import jit, law\n"
+        "cand = np.zeros((1, 1), np.int64)\n"
+        "law.sense_obstacles(0.0, 0.0, np.ones((1, 2)), 1.0, cand, 0)\n"
+        "jit.freeze()\n"
+        "try:\n"
+        "    law.sense_obstacles(0.0, 0.0, np.ones((1, 2), np.float32), 1.0, cand, 0)\n"
+        "except TypeError as exc:\n"
+        "    print('refused:', exc)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "refused: No matching definition" in out.stdout and "float32" in out.stdout
+
+
+def _cache_files(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*") if p.suffix in (".nbi", ".nbc")}
+
+
+def test_a_first_mission_on_a_fresh_cache_compiles_nothing(tmp_path):
+    """An empty numba cache, the set-up's warm-up, then a mission whose robots sense no, one and
+    several obstacles: it completes and the cache holds exactly what the warm-up put there."""
+    cache = tmp_path / "numba_cache"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    warm = subprocess.run(
+        [sys.executable, "-m", "conn_maint.warmup"], env=env, capture_output=True, text=True
+    )
+    assert warm.returncode == 0, warm.stderr[-2000:]
+    before = _cache_files(cache)
+    assert len(before) > 20
+    out = tmp_path / "run.mcap"
+    # the obstacle field starts at the team: obstacles come in and out of range from the start
+    sets = ["obstacles.x_min=-6", "obstacles.x_max=6", "obstacles.count=60"]
+    run = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "run", "--duration", "0.3", "--json"]
+        + [arg for s in sets for arg in ("--set", s)]
+        + ["--out", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert json.loads(run.stdout)["complete"] is True
+    assert _cache_files(cache) == before
+    sensed = _obstacle_counts(out)
+    assert {0, 1} <= sensed and max(sensed) >= 2, sensed
+
+
+def _obstacle_counts(path) -> set[int]:
+    from conn_maint.recording import bag
+
+    return {
+        len(msg.poses)
+        for topic, _, msg in bag.read_messages(path)
+        if topic.endswith("/obstacles")
+    }
