@@ -107,7 +107,5 @@ def _obstacle_counts(path) -> set[int]:
     from conn_maint.recording import bag
 
     return {
-        len(msg.poses)
-        for topic, _, msg in bag.read_messages(path)
-        if topic.endswith("/obstacles")
+        len(msg.poses) for topic, _, msg in bag.read_messages(path) if topic.endswith("/obstacles")
     }
