@@ -67,8 +67,7 @@ init:
   max_tries: 1000
 
 ros:                   # the distributed system only
-  step_timeout: 10.0   # [s] wall clock: a step no robot answers (or the recorder blocks) this long aborts the run
-  robot_timeout: 3.0   # [s] wall clock: a robot this late while others answered is declared failed
+  step_timeout: 30.0   # [s] hang guard: a step no robot answers (or the recorder blocks) this long aborts the run
+  robot_timeout: 20.0  # [s] hang guard: a live robot this late while others answered is declared failed
   startup_timeout: 60.0
   viz_every: 50        # /viz/markers every 50 steps (20 Hz of sim time at dt = 1e-3)
-  radio_timeout: 1.0   # [s] wall clock: a radio message missing this long counts as lost by DDS

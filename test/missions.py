@@ -82,3 +82,24 @@ def start_rogue(lines, *args):
         stderr=subprocess.STDOUT,
         text=True,
     )
+
+
+def assert_equals_batch(out, sets: dict):
+    """The recording ``out`` equals the batch simulator's run of the scenario ``sets`` (dotted keys
+    over the built-in defaults) to 1e-9: positions and the true lambda2 at every step, the robots'
+    telemetry at every radio tick."""
+    import numpy as np
+
+    from conn_maint.core import config
+    from conn_maint.recording import summary
+    from conn_maint.sim import batch
+
+    cfg = config.load(None, sets)
+    ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
+    ros = summary.series(out, cfg.robots)
+    assert len(ros["lambda2"]) == cfg.steps + 1
+    for key in ("positions", "lambda2"):
+        np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
+    ticks = slice(None, None, cfg.radio_steps)
+    for key in ("estimates", "u_c", "u_c_filtered"):
+        np.testing.assert_allclose(ros[key], ref[key][ticks, 0], rtol=0, atol=1e-9, err_msg=key)

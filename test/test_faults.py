@@ -99,22 +99,26 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(
     tmp_path, allow, reliability
 ):
     flags = ["--allow-robot-failures"] if allow else []
-    proc, out = start_mission(
-        tmp_path, "--json", "--set", "ros.robot_timeout=2.0", *flags, robots="4", duration="2"
-    )
+    proc, out = start_mission(tmp_path, "--json", *flags, robots="4", duration="2")
     lines, pids = read_until(proc, "starting")
     time.sleep(2.0)
+    killed = time.monotonic()
     os.kill(pids["robot_2"], signal.SIGKILL)
+    seen, _ = read_until(proc, "robot_2 declared failed by the world", timeout=120)
+    latency = time.monotonic() - killed
     stdout, rest = proc.communicate(timeout=240)
-    err = "".join(lines) + rest
+    err = "".join(lines + seen) + rest
     assert proc.returncode == (0 if allow else 4), err[-3000:]
     assert not any(alive(p) for p in pids.values())
-    assert (
-        f"robot_2 (pid {pids['robot_2']}) exit -9 mid-mission" in err
-        and "robot_2 declared failed" in err
-    )
+    assert f"robot_2 (pid {pids['robot_2']}) exit -9 mid-mission" in err
+    # process supervision, not the hang guard (ros.robot_timeout = 20 s)
+    assert latency < 10.0, latency
     s = json.loads(stdout)
-    assert [f["robot"] for f in s["robot_failures"]] == [2] and s["complete"]
+    assert [f["robot"] for f in s["robot_failures"]] == [2]
+    assert "killed by SIGKILL" in s["robot_failures"][0]["reason"]
+    # the record holds the whole mission, but it is not the batch simulator's run
+    assert s["record_complete"] and not s["complete"] and s["equal_to_batch"] is False
+    assert s["deviations"] == {"robots_declared_failed": 1}
     assert (
         s["steps_recorded"] == s["steps_expected"] == 2001
     )  # the others ran the mission to its end
@@ -137,20 +141,19 @@ def test_robot_killed_mid_mission_leaves_the_graph_and_the_others_go_on(
         assert ser["lambda2"][step] == pytest.approx(want, abs=1e-12)
     events = [m for topic, _, m in bag.read_messages(out, topics=["/world/robot_status"])]
     assert (
-        events[-1].status[2].level == 2 and "no path" in events[-1].status[2].message
+        events[-1].status[2].level == 2 and "SIGKILL" in events[-1].status[2].message
     )  # ERROR, recorded
     t = s["robot_failures"][0]["t"]
     reliability(
         f"robot process SIGKILLed mid-mission ({'with' if allow else 'without'} "
         "--allow-robot-failures)",
-        "within ros.robot_timeout the world declares it failed: it stops, leaves the graph, the "
-        "others "
-        "go on; event in the MCAP and summary; exit non-zero unless --allow-robot-failures",
-        f"exit {proc.returncode}; robot_2 out of the graph from t = {t:.3f} s "
-        "(/world/robot_status, "
-        "summary `robot_failures`), frozen after; the 3 others ran all 2000 steps; recorded "
-        "lambda2 = "
-        "the live robots' (1e-12); no process left",
+        "its supervisor reports the death at once (process supervision) and the world declares "
+        "it failed with the cause: it stops, leaves the graph, the others go on; event in the "
+        "MCAP and summary (equal_to_batch false); exit non-zero unless --allow-robot-failures",
+        f"exit {proc.returncode}; declared failed {latency:.2f} s after the kill; robot_2 out of "
+        f"the graph from t = {t:.3f} s (/world/robot_status, summary `robot_failures`), frozen "
+        "after; the 3 others ran all 2000 steps; recorded lambda2 = the live robots' (1e-12); no "
+        "process left",
     )
 
 
@@ -310,7 +313,7 @@ BAD = [
     ("--set", "receiver.policy=retry"),
     ("--set", "obstacles.x_max=-100"),
     ("--set", "radio.delta=-0.5"),
-    ("--set", "ros.robot_timeout=20"),
+    ("--set", "ros.robot_timeout=40"),
 ]
 
 

@@ -112,7 +112,9 @@ def test_sweep_killed_takes_its_workers_with_it(tmp_path, reliability):
 
 @pytest.mark.parametrize("topic", ["/clock", "/robot_0/path"])
 def test_a_flood_of_stale_messages_never_hangs_a_mission(tmp_path, topic, reliability):
-    proc, out = start_mission(tmp_path, "--json", robots="3", duration="4")
+    # the hang guards shorter than their defaults, so a mission the flood stalls ends sooner
+    guards = ["--set", "ros.step_timeout=10", "--set", "ros.robot_timeout=5"]
+    proc, out = start_mission(tmp_path, "--json", *guards, robots="3", duration="4")
     lines, pids = read_until(proc, "nodes ready")
     rogue = start_rogue(lines, "3", "0.001", "--flood", topic, "8")
     t0 = time.monotonic()
@@ -126,13 +128,14 @@ def test_a_flood_of_stale_messages_never_hangs_a_mission(tmp_path, topic, reliab
     sent = int(re.findall(r"rogue: sent (\d+)", rogue_out)[-1])
     if proc.returncode in (0, supervisor.EXIT_ROBOT_FAILED):
         s = json.loads(stdout)
-        assert s["complete"] and s["steps_recorded"] == s["steps_expected"]
+        assert s["record_complete"] and s["steps_recorded"] == s["steps_expected"]
         outcome = f"exit {proc.returncode}, record complete"
         if s["robot_failures"]:  # its messages displaced from a queue: declared, not hung
             outcome += f", robot(s) {[f['robot'] for f in s['robot_failures']]} declared failed"
     else:
         # ended by a deadline, saying what was missing
-        assert "supervisor: error:" in err and ("missing" in err or "no " in err), err[-3000:]
+        said = ("missing", "no ", "not caught up")
+        assert "supervisor: error:" in err and any(w in err for w in said), err[-3000:]
         outcome = f"exit {proc.returncode}: " + err.split("supervisor: error:")[-1].strip()[:120]
     reliability(
         f"a flood of stale messages on {topic} ({sent} sent in 8 s) during a mission",

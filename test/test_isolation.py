@@ -8,25 +8,18 @@ import json
 import re
 import signal
 
-import numpy as np
 import pytest
-from missions import alive, child_pids, read_until, start_mission, start_rogue
-
-from conn_maint.core import config
-from conn_maint.recording import summary
-from conn_maint.sim import batch
+from missions import (
+    alive,
+    assert_equals_batch,
+    child_pids,
+    read_until,
+    start_mission,
+    start_rogue,
+)
 
 pytestmark = pytest.mark.timeout(600)
 ALL_NODES = {"world", "relay", "monitor", "robot_0", "robot_1", "robot_2"}
-
-
-def assert_equals_batch(out, robots, duration, seed=0):
-    cfg = config.load(None, {"robots": robots, "duration": duration, "seed": seed})
-    ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
-    ros = summary.series(out, robots)
-    assert len(ros["lambda2"]) == cfg.steps + 1
-    for key in ("positions", "estimates", "u_c", "u_c_filtered", "lambda2"):
-        np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliability):
@@ -58,12 +51,9 @@ def test_rogue_publisher_is_dropped_counted_and_changes_nothing(tmp_path, reliab
         "stale",
         "future",
     } <= reasons, reasons
-    if s["radio"]["dds_lost"] == 0 and "inboxes lost in transport" not in err.replace(
-        " 0 inboxes lost", ""
-    ):
-        assert_equals_batch(
-            out, 3, 3.0
-        )  # nothing the rogue sent reached a computation or the record
+    # nothing the rogue sent reached a computation or the record
+    assert s["equal_to_batch"] is True
+    assert_equals_batch(out, {"robots": 3, "duration": 3.0})
     total = sum(v for per_node in rejected.values() for v in per_node.values())
     reliability(
         "a rogue node in the mission's domain publishes NaN/inf, wrong lengths, unknown robot "
@@ -90,7 +80,8 @@ def test_two_missions_at_once_never_see_each_other(tmp_path, reliability):
         domains.append(re.search(r"ROS_DOMAIN_ID=(\d+)", err).group(1))
         s = json.loads(stdout)
         assert s["rejected"] == {}, s["rejected"]  # not even a foreign message to drop
-        assert_equals_batch(out, 3, 1.0, seed)  # each file holds its own run, step by step
+        # each file holds its own run, step by step
+        assert_equals_batch(out, {"robots": 3, "duration": 1.0, "seed": seed})
     assert domains[0] != domains[1]
     reliability(
         "two missions started at once (automatic domain selection)",

@@ -10,13 +10,11 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
-from missions import alive, child_pids, read_until, start_mission
+from missions import alive, assert_equals_batch, child_pids, read_until, start_mission
 
 from conn_maint.core import config, graph
 from conn_maint.recording import summary
-from conn_maint.sim import batch
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -36,17 +34,6 @@ def run(tmp_path, sets: dict, *flags):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert not any(alive(p) for p in child_pids(proc.stderr))
     return json.loads(proc.stdout), out, proc.stderr
-
-
-def assert_equals_batch(out, sets):
-    cfg = config.load(None, sets)
-    ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
-    ros = summary.series(out, cfg.robots)
-    for key in ("positions", "lambda2"):
-        np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
-    ticks = slice(None, None, cfg.radio_steps)
-    for key in ("estimates", "u_c", "u_c_filtered"):
-        np.testing.assert_allclose(ros[key], ref[key][ticks, 0], rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_realtime_releases_ticks_on_the_wall_clock_and_still_equals_sim(tmp_path):
@@ -98,8 +85,6 @@ def test_a_killed_process_of_several_robots_fails_them_all_and_the_others_go_on(
         "--json",
         "--set",
         "radio.period=0.01",
-        "--set",
-        "ros.robot_timeout=2.0",
         robots="5",
         duration="4",
     )
@@ -113,4 +98,6 @@ def test_a_killed_process_of_several_robots_fails_them_all_and_the_others_go_on(
     assert not any(alive(p) for p in pids.values())
     s = json.loads(stdout)
     assert sorted(f["robot"] for f in s["robot_failures"]) == [2, 3]
-    assert s["complete"] and s["steps_recorded"] == s["steps_expected"]
+    assert all("SIGKILL" in f["reason"] for f in s["robot_failures"])
+    assert s["record_complete"] and s["steps_recorded"] == s["steps_expected"]
+    assert s["equal_to_batch"] is False and not s["complete"]

@@ -147,9 +147,8 @@ def test_distributed_run_equals_batch_simulator(tmp_path, case):
     args = [x for k, v in sets.items() for x in ("--set", f"{k}={v}")]
     proc, out = run_mission(tmp_path, *args)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "dds_lost': 0" in proc.stderr, (
-        "a radio message was lost in transport: the run cannot equal the batch"
-    )
+    s = json.loads(proc.stdout)
+    assert s["mode"] == "lockstep" and s["equal_to_batch"] is True and s["complete"]
     cfg = config.load(None, sets)
     ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
     ros = summary.series(out, 5)

@@ -174,6 +174,9 @@ def _print_summary(summary: dict, out, summary_out) -> None:
         f"{r['lambda2_final']:.4f}  final estimate: {r['estimate_final']:.4f}  "
         f"({summary['steps_recorded']}/{summary['steps_expected']} steps recorded)"
     )
+    if summary["equal_to_batch"] is not None:
+        kept = "kept" if summary["equal_to_batch"] else f"NOT kept ({summary['deviations']})"
+        print(f"{summary['mode']}: result equal to conn-maint sim: {kept}")
     rt = summary.get("realtime")
     if rt:
         print(

@@ -302,18 +302,18 @@ class InitConfig:
 @dataclass(frozen=True)
 class RosConfig:
     step_timeout: float = _f(
-        10.0,
-        "lockstep watchdog: abort when a step waits longer than this "
-        "(wall clock) with no robot answering, or the recorder not catching up",
+        30.0,
+        "hang guard: abort when a step waits longer than this (wall clock) with no robot "
+        "answering, or the recorder not catching up; a slow node is waited for up to here",
         lo=0.0,
         lo_open=True,
         unit="s",
     )
     robot_timeout: float = _f(
-        3.0,
-        "a robot whose path is this late (wall clock) while the others "
-        "answered is declared failed: it stops where it is and leaves the "
-        "radio graph",
+        20.0,
+        "hang guard: a robot whose path is this late (wall clock) while the others answered is "
+        "declared failed, though its process lives (one that ended is declared at once: the "
+        "supervisor reports it); it stops where it is and leaves the radio graph",
         lo=0.0,
         lo_open=True,
         unit="s",
@@ -326,15 +326,6 @@ class RosConfig:
         unit="s",
     )
     viz_every: int = _f(50, "publish /viz/markers every this many steps", lo=1)
-    radio_timeout: float = _f(
-        1.0,
-        "a radio message missing this long (wall clock) is taken as lost "
-        "by DDS: the relay delivers without it, a robot steps with an empty "
-        "inbox (both counted)",
-        lo=0.0,
-        lo_open=True,
-        unit="s",
-    )
     mode: str = _f(
         "lockstep",
         "what releases a radio tick: lockstep (as fast as the slowest node, equal to the batch "
@@ -500,12 +491,11 @@ def _rates(cfg: Config) -> tuple[float, float]:
 
 def _validate_cross(cfg: Config) -> None:
     ros = cfg.ros
-    # A robot that lost one inbox in transport waits radio_timeout before stepping: it must not be
-    # declared failed for that, and failures must be found before the whole step is abandoned.
-    if not ros.radio_timeout < ros.robot_timeout < ros.step_timeout:
+    # A hung robot must be found before the whole step is abandoned.
+    if not ros.robot_timeout < ros.step_timeout:
         raise ConfigError(
-            f"ros.robot_timeout = {ros.robot_timeout}: must lie between ros.radio_timeout = "
-            f"{ros.radio_timeout} and ros.step_timeout = {ros.step_timeout} (exclusive)"
+            f"ros.robot_timeout = {ros.robot_timeout}: must be below ros.step_timeout = "
+            f"{ros.step_timeout}"
         )
     # Forward Euler is stable below dt*rate = 2; we ask for < 1 so the slower modes stay accurate.
     # Unstable with no neighbour at all is meaningless arithmetic: an error. On a dense graph: a

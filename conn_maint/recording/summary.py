@@ -227,12 +227,42 @@ def _realtime(world: dict[str, int], cfg) -> dict | None:
     )
 
 
+# What each ros.mode promises about the result (README, "What lockstep guarantees").
+PROMISES = {
+    "lockstep": "equal to conn-maint sim of the same scenario (1e-9): every node waits for the "
+    "data the batch uses, however slow the others are",
+    "realtime": "equal to conn-maint sim (1e-9), as lockstep; ticks are released on the wall "
+    "clock, and late ones are counted under realtime",
+    "async": "not equal to conn-maint sim by nature: every node uses the latest values it has "
+    "on its own wall clock; compare statistically (conn-maint bench async)",
+}
+
+
+def exactness(cfg, out: dict, record_complete: bool) -> dict:
+    """``mode``, its ``promise``, ``equal_to_batch`` (lockstep and realtime: true only when the
+    record is complete and every step used the data the batch simulator uses, i.e. no robot was
+    declared failed; async: None, no such promise) and ``deviations`` (what made it false)."""
+    mode = cfg.ros.mode
+    deviations = {}
+    if out["robot_failures"]:
+        deviations["robots_declared_failed"] = len(out["robot_failures"])
+    if not record_complete:
+        deviations["record_incomplete"] = 1
+    equal = None if mode == "async" else not deviations
+    return dict(mode=mode, promise=PROMISES[mode], equal_to_batch=equal, deviations=deviations)
+
+
 def from_bag(path) -> dict:
+    """The summary of a recording. ``record_complete``: the record holds every message the
+    mission's live nodes sent; ``complete``: that, and (lockstep, realtime) a result equal to the
+    batch simulator's, so no summary calls complete a run that differs from the batch."""
     info = bag.read_run_info(path)
     cfg = config.from_dict(info["config"]).validate()
     status = bag.BagStatus()
     out = from_series(cfg, series(path, cfg.robots, status, linear=cfg.ros.mode == "async"))
-    out["complete"] = bool(status["complete"])
+    out["record_complete"] = bool(status["complete"])
+    out.update(exactness(cfg, out, out["record_complete"]))
+    out["complete"] = out["record_complete"] and out["equal_to_batch"] is not False
     return out
 
 

@@ -23,6 +23,7 @@ CLOCK, POSES, LAMBDA2 = topics.CLOCK, topics.POSES, topics.LAMBDA2
 READY = "/conn_maint/ready"
 START = "/conn_maint/start"
 END = "/conn_maint/end"
+GONE = "/conn_maint/gone"
 PROGRESS = "/monitor/progress"
 MARKERS = "/viz/markers"
 
@@ -61,6 +62,23 @@ def parse_end(data: str, run_id: str) -> int | None:
     """The exit code an END announcement of this run carries, or None."""
     m = re.fullmatch(r"end run=(\S*) code=(-?\d+)", data)
     return int(m.group(2)) if m and m.group(1) == run_id else None
+
+
+# Process supervision: a supervisor whose robot process ended mid-mission announces on GONE
+# (latched) "gone run=<run id> robots=<i,j,...> why=<text>"; the world declares those robots failed
+# at once (a process that is merely slow or stopped is waited for).
+
+
+def gone_data(run_id: str, robots: list[int], why: str) -> str:
+    return f"gone run={run_id} robots={','.join(map(str, robots))} why={why}"
+
+
+def parse_gone(data: str, run_id: str) -> tuple[list[int], str] | None:
+    """(robots, why) of a GONE announcement of this run, or None."""
+    m = re.fullmatch(r"gone run=(\S*) robots=(\d+(?:,\d+)*) why=(.*)", data)
+    if not m or m.group(1) != run_id:
+        return None
+    return [int(x) for x in m.group(2).split(",")], m.group(3)
 
 
 # The monitor's progress (PROGRESS, sensor_msgs/JointState): frame_id = monitor/<run id>, name =
@@ -128,7 +146,8 @@ def run_topics(n: int) -> list[Topic]:
         out += [
             Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
             Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),
-            # as offered (reliable): the monitor reads them reliably, relay and robots best effort
+            # as offered (reliable): the monitor, relay and robots read them reliably, but for
+            # relay and robots in ros.mode = async (qos.radio_in)
             Topic(robot(i, "packet"), JointState, qos.RADIO_OUT, f"robot_{i}", True),
             Topic(robot(i, "inbox"), JointState, qos.RADIO_OUT, "relay", True),
             Topic(robot(i, "path"), PoseArray, qos.CONTROL, f"robot_{i}", True),
@@ -145,4 +164,5 @@ HANDSHAKE = [
     Topic(READY, String, qos.LATCHED, "every node", False),
     Topic(START, String, qos.LATCHED, "supervisor", False),
     Topic(END, String, qos.LATCHED, "supervisor", False),
+    Topic(GONE, String, qos.LATCHED, "supervisor", False),
 ]

@@ -19,8 +19,11 @@ CONTROL = QoSProfile(
     depth=DEPTH,
     durability=DurabilityPolicy.VOLATILE,
 )
-# Radio packets and inboxes are read best effort by the relay and the robots, since the relay is
-# the loss model and DDS retries would hide it (a best-effort reader is never resent a sample).
+# Radio packets and inboxes as the relay and the robots read them (``radio_in``). In async, best
+# effort: the relay is the loss model, and a deployed radio is not resent what it missed. In
+# lockstep and realtime, reliable: the relay is still the only loss model (its flags say what was
+# lost), and a sample DDS dropped would be a difference from the batch simulator; a reliable reader
+# is resent what it missed, so no wall-clock deadline has to stand in for a missing message.
 RADIO = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     history=HistoryPolicy.KEEP_LAST,
@@ -36,6 +39,13 @@ RADIO_OUT = QoSProfile(
     depth=DEPTH,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+
+def radio_in(mode: str) -> QoSProfile:
+    """The QoS the relay and the robots read radio topics with in ``ros.mode`` ``mode``."""
+    return RADIO if mode == "async" else RADIO_OUT
+
+
 # Handshake (ready/start): late joiners still see it.
 LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,

@@ -41,7 +41,8 @@ class RelayNode(LockstepNode):
         self.n = n
         self.radio = Radio(cfg)
         self.left_graph_at = np.full(n, NEVER)
-        self.counts = dict(delivered=0, lost=0, dds_lost=0)
+        self.counts = dict(delivered=0, lost=0)
+        self.declared_failed: set[int] = set()  # robots the world declared failed, whenever
         self.inbox_pubs = [
             self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO_OUT), 2)
             for i in range(n)
@@ -53,7 +54,10 @@ class RelayNode(LockstepNode):
         )
         for i in range(n):
             self.create_subscription(
-                JointState, gt.robot(i, "packet"), self._packet_callback(i), qos.RADIO
+                JointState,
+                gt.robot(i, "packet"),
+                self._packet_callback(i),
+                qos.radio_in(cfg.ros.mode),
             )
 
     def on_start(self) -> None:
@@ -67,6 +71,7 @@ class RelayNode(LockstepNode):
             return
         for i, f in failed.items():
             self.left_graph_at[i] = min(self.left_graph_at[i], f.left_graph_at_step)
+            self.declared_failed.add(i)
         self.trigger.on_status()
 
     def _on_poses(self, data: bytes) -> None:
@@ -114,8 +119,9 @@ class RelayNode(LockstepNode):
 
 class LockstepDelivery:
     """Tick k is delivered once /world/poses(k) and the packet(k) of every robot in the graph are
-    in; a packet DDS lost (best effort) must not stall the lockstep, so after ros.radio_timeout
-    the tick goes out without it (counted as dds_lost).
+    in, however long that takes: packets are read reliably (``qos.radio_in``), so one is late,
+    never lost, while its robot lives. A robot the world declared failed is not waited for (its
+    process is gone: the packet it had still to send never comes).
 
     /world/poses carries no run id. The poses used are those every packet (which does) agrees
     with: a robot sends where it is, so poses of another run (a recording played into the domain)
@@ -128,8 +134,6 @@ class LockstepDelivery:
         self.next = 0  # the tick being gathered: lockstep never has two in flight at the relay
         self.poses: list[np.ndarray] = []  # candidates for tick `next`
         self.packets: dict[int, np.ndarray] = {}
-        self.waiting_since = None
-        relay.create_timer(0.1, self._radio_deadline, clock=relay.steady)
 
     def on_start(self) -> None:
         pass
@@ -142,7 +146,6 @@ class LockstepDelivery:
         if len(self.poses) >= self.MAX_CANDIDATES:
             raise messages.BadMessage("duplicate", f"poses of step {self.next}")
         self.poses.append(p)
-        self.waiting_since = self.waiting_since or self.relay.steady.now()
         self._try_deliver()
 
     def on_packet(self, i: int, k: int, vals: np.ndarray) -> None:
@@ -152,32 +155,20 @@ class LockstepDelivery:
         self.packets[i] = vals
         self._try_deliver()
 
-    def _radio_deadline(self) -> None:
-        if self.waiting_since is None:
-            return
-        waited = (self.relay.steady.now() - self.waiting_since).nanoseconds * 1e-9
-        if waited > self.relay.cfg.ros.radio_timeout:
-            missing = [j for j in self.relay.in_graph(self.next) if j not in self.packets]
-            self.relay.counts["dds_lost"] += len(missing)
-            self.relay.get_logger().warn(
-                f"step {self.next}: packet(s) of robot(s) {missing} not received; "
-                "delivering without them"
-            )
-            self._try_deliver(force=True)
-
-    def _try_deliver(self, force: bool = False) -> None:
-        k, got = self.next, self.packets
-        if not self.poses or (not force and any(j not in got for j in self.relay.in_graph(k))):
+    def _try_deliver(self) -> None:
+        relay, k, got = self.relay, self.next, self.packets
+        awaited = [j for j in relay.in_graph(k) if j not in relay.declared_failed]
+        if not self.poses or any(j not in got for j in awaited):
             return
         agree = [p for p in self.poses if self._agrees(p, got)]
         for _ in range(len(self.poses) - len(agree)):
-            self.relay.reject(messages.BadMessage("foreign_run", f"poses of step {k}"))
+            relay.reject(messages.BadMessage("foreign_run", f"poses of step {k}"))
         if not agree:
             self.poses = []
             return  # the real ones are still to come
-        self.poses, self.packets, self.waiting_since = [], {}, None
-        self.next = k + self.relay.ticks.period
-        self.relay.deliver(k, agree[0], got)
+        self.poses, self.packets = [], {}
+        self.next = k + relay.ticks.period
+        relay.deliver(k, agree[0], got)
 
     @staticmethod
     def _agrees(p: np.ndarray, got: dict[int, np.ndarray]) -> bool:

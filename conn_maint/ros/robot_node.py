@@ -55,7 +55,7 @@ class RobotNode(LockstepNode):
         self.trigger = (TimerTicks if cfg.ros.mode == "async" else LockstepTicks)(self)
         self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
         self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
-        self.create_subscription(JointState, "inbox", self._on_inbox, qos.RADIO)
+        self.create_subscription(JointState, "inbox", self._on_inbox, qos.radio_in(cfg.ros.mode))
         if self.get_namespace() != f"/robot_{self.i}":
             raise params.ParameterError(
                 f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
@@ -123,33 +123,31 @@ class RobotNode(LockstepNode):
             if exceeded
             else ""
         )
-        extra = ", ".join(f"{k} {v}" for k, v in self.trigger.counters().items())
+        extra = "".join(f"; {k} {v}" for k, v in self.trigger.counters().items())
         print(
             f"robot_{self.i}: stopped at step {min(self.k, self.cfg.steps)}; rejected "
-            f"{self.rejected_so_far()}; {extra}{note}",
+            f"{self.rejected_so_far()}{extra}{note}",
             flush=True,
         )
 
 
 class LockstepTicks:
     """Tick k runs once pose(k), obstacles(k) and inbox(k) are all in (lockstep and realtime: the
-    world paces the ticks). An inbox DDS lost (best effort) is replaced after ros.radio_timeout by
-    an empty one: the robot steps as one that heard nobody."""
+    world paces the ticks). Nothing stands in for a missing message, however long it takes: the
+    radio is read reliably here (``qos.radio_in``), so a message is late, never lost, while its
+    sender lives; a dead sender is the supervisor's to report and the world's to declare."""
 
     def __init__(self, robot: RobotNode):
         self.robot = robot
         self.pose: dict[int, np.ndarray] = {}
         self.sensed: dict[int, np.ndarray] = {}
         self.inbox: dict[int, tuple] = {}
-        self.lost_inboxes = 0
-        self.pose_since = None
-        robot.create_timer(0.1, self._radio_deadline, clock=robot.steady)
 
     def on_start(self) -> None:
         pass
 
     def counters(self) -> dict[str, int]:
-        return dict(lost_inboxes=self.lost_inboxes)
+        return {}
 
     def _keep(self, k: int, store: dict, value) -> None:
         """A (well-formed) message must be of the tick the robot is on, and not yet seen."""
@@ -164,7 +162,6 @@ class LockstepTicks:
         # knows it is: a pose of another run (no run id on geometry messages) is told apart.
         if not np.array_equal(xy, self.robot.brain.row.p[0]):
             raise messages.BadMessage("foreign_run", f"pose {xy} is not where this robot is")
-        self.pose_since = self.robot.steady.now()
         self._keep(k, self.pose, xy)
 
     def on_obstacles(self, k: int, pts) -> None:
@@ -177,19 +174,6 @@ class LockstepTicks:
     def on_inbox(self, k: int, senders, rows) -> None:
         self._keep(k, self.inbox, (senders, rows))
 
-    def _radio_deadline(self) -> None:
-        k = self.robot.k
-        if self.pose_since is None or k not in self.pose or k not in self.sensed:
-            return
-        waited = (self.robot.steady.now() - self.pose_since).nanoseconds * 1e-9
-        if k not in self.inbox and waited > self.robot.cfg.ros.radio_timeout:
-            self.lost_inboxes += 1
-            self.robot.get_logger().warn(
-                f"step {k}: inbox lost in transport; stepping without neighbours"
-            )
-            self.inbox[k] = EMPTY_INBOX
-            self._try_tick()
-
     def _try_tick(self) -> None:
         robot, k = self.robot, self.robot.k
         if (
@@ -199,7 +183,6 @@ class LockstepTicks:
             or k not in self.inbox
         ):
             return
-        self.pose_since = None
         inbox = robot.brain.receive(*self.inbox.pop(k))
         robot.run_tick(self.pose.pop(k), self.sensed.pop(k), inbox)
 

@@ -188,6 +188,28 @@ def is_robot_process(name: str) -> bool:
     return name.startswith("robot")
 
 
+def robots_of_process(name: str) -> list[int]:
+    """The robot ids a robot process runs, from its name (``node_commands``): robot_<i>, or
+    robots_<first>-<last>."""
+    m = re.fullmatch(r"robot_(\d+)|robots_(\d+)-(\d+)", name)
+    if not m:
+        raise ValueError(f"{name!r} is not a robot process")
+    if m.group(1) is not None:
+        return [int(m.group(1))]
+    return list(range(int(m.group(2)), int(m.group(3)) + 1))
+
+
+def exit_reason(returncode: int) -> str:
+    """How a process ended, in words: its exit code, or the signal that killed it."""
+    if returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        return f"its process was killed by {name}"
+    return f"its process exited with code {returncode}"
+
+
 @dataclass
 class MissionResult:
     code: int
@@ -221,12 +243,12 @@ def supervise(
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
     code.
 
-    A robot process that dies mid-mission does not stop it: the world declares its robots failed
-    after ``ros.robot_timeout`` and the others go on. The code is then EXIT_ROBOT_FAILED unless
-    ``allow_robot_failures``; world, relay or monitor dying stops the mission. ``watch(children,
-    step)``, if given, is called between spins during the mission (benchmarks sample the children's
-    memory with it). ``part`` and ``run_id``: this machine's share of a mission over several
-    (see Part)."""
+    A robot process that dies mid-mission does not stop it: this supervisor announces it on
+    /conn_maint/gone, the world declares its robots failed at once and the others go on. The code
+    is then EXIT_ROBOT_FAILED unless ``allow_robot_failures``; world, relay or monitor dying stops
+    the mission. ``watch(children, step)``, if given, is called between spins during the mission
+    (benchmarks sample the children's memory with it). ``part`` and ``run_id``: this machine's
+    share of a mission over several machines (see Part)."""
     options = Options(
         log or (lambda s: print(s, file=sys.stderr, flush=True)),
         show_progress,
@@ -272,7 +294,7 @@ class Mission:
         self.progress = gt.Progress(0, cfg.steps, float("nan"), 0)
         self.progress_seen = time.monotonic()
         self.node = None
-        self.start_pub = self.end_pub = None
+        self.start_pub = self.end_pub = self.gone_pub = None
 
     def run(self, lease: DomainLease, localhost: bool) -> MissionResult:
         import rclpy
@@ -356,6 +378,7 @@ class Mission:
         node.create_subscription(
             DiagnosticArray, health.DIAGNOSTICS, self._on_diagnostics, qos.CONTROL
         )
+        self.gone_pub = node.create_publisher(String, gt.GONE, qos.LATCHED)
         if self.part.core:
             self.start_pub = node.create_publisher(String, gt.START, qos.LATCHED)
             self.end_pub = node.create_publisher(String, gt.END, qos.LATCHED)
@@ -536,13 +559,19 @@ class Mission:
         self.show_progress(p.step, self.cfg.steps, self.cfg.dt, rate, p.lambda2, final=final)
 
     def _note_robot_exits(self) -> None:
+        """Process supervision: a robot process that ended mid-mission is announced on GONE at
+        once, and the world declares its robots failed (a slow or stopped one is waited for)."""
+        from std_msgs.msg import String
+
         for c in self.group.exited():
             if is_robot_process(c.name) and c.name not in self.robots_gone:
                 self.robots_gone.add(c.name)
+                why = exit_reason(c.returncode)
+                robots = robots_of_process(c.name)
+                self.gone_pub.publish(String(data=gt.gone_data(self.result.run_id, robots, why)))
                 self.log(
-                    f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission; the "
-                    "others go on (the world declares its robots failed after "
-                    f"ros.robot_timeout = {self.cfg.ros.robot_timeout} s)"
+                    f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission ({why}); "
+                    f"announced gone: robot(s) {robots} fail now, the others go on"
                 )
 
     def _verdict(self) -> int:

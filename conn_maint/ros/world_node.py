@@ -15,12 +15,15 @@ each step; a robot that moves farther than the margin within a tick counts it).
 start on the wall clock (sim time = wall time). A tick released more than ``ros.late_tolerance``
 after that deadline is late; late ticks and the worst lateness are counted (``/diagnostics``).
 
-Robot failure: a robot whose path(k) is ``ros.robot_timeout`` late while others answered is
-declared failed. It stands still from step k on, gets no more pose or obstacles, and leaves the
-radio graph from the next tick, k+M (``/world/robot_status``, latched). Tick k+M is published only
-once the monitor has acknowledged the failure, so the relay and the monitor apply it from the same
-step. A tick that no robot answers, or that waits on a recorder that stopped catching up, for
-``ros.step_timeout`` aborts the run.
+Robot failure: a robot whose process ended (a supervisor reports it on ``/conn_maint/gone`` as
+soon as it sees the process gone) is declared failed at the tick the world is on, k. It stands
+still from step k on (a path it sent for k is not applied), gets no more pose or obstacles, and
+leaves the radio graph from the next tick, k+M (``/world/robot_status``, latched). Tick k+M is
+published only once the monitor has acknowledged the failure, so the relay and the monitor apply
+it from the same step. A live process is waited for, however slow: only as the last resort
+against a hang is a robot whose path(k) is ``ros.robot_timeout`` late while others answered
+declared failed too. A tick that no robot answers, or that waits on a recorder that stopped
+catching up, for ``ros.step_timeout`` aborts the run.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from .. import warmup
 from ..core import law, scenario
@@ -113,6 +117,7 @@ class WorldNode(LockstepNode):
                 PoseArray, gt.robot(i, "path"), self._path_callback(i), qos.CONTROL, raw=True
             )
         self.create_subscription(JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL)
+        self.create_subscription(String, gt.GONE, self._on_gone, qos.LATCHED)
         self.pacer: Pacer | None = None
         self.trigger = (TimerRelease if cfg.ros.mode == "async" else LockstepRelease)(self)
         self._t_first = None
@@ -181,6 +186,21 @@ class WorldNode(LockstepNode):
             self.reject(messages.BadMessage("future", "monitor progress"))
             return
         self.trigger.on_progress(progress)
+
+    def _on_gone(self, msg: String) -> None:
+        """A supervisor saw robot processes end: their robots fail now, not after a timeout."""
+        gone = gt.parse_gone(msg.data, self.run_id)
+        if gone is None:
+            self.reject(messages.BadMessage("foreign_run", "gone announcement"))
+            return
+        robots, why = gone
+        if any(i >= self.n for i in robots):
+            self.reject(messages.BadMessage("unknown_robot", "gone announcement"))
+            return
+        fresh = [i for i in robots if self.alive[i]]
+        if fresh and self.k < self.cfg.steps:
+            self.declare_failed(fresh, why)
+            self.trigger.on_failure()
 
     def _watchdog(self) -> None:
         if self._last_progress is None or self.k >= self.cfg.steps:
@@ -279,8 +299,9 @@ class LockstepRelease:
         if any(world.alive[i] and i not in got for i in range(world.n)):
             return
         self.paths.pop(world.k, None)
-        for i, path in got.items():  # a failed robot stands still
-            world.p[i] = path[-1]
+        for i, path in got.items():  # a robot declared failed at this tick stands still
+            if world.alive[i]:
+                world.p[i] = path[-1]
         world.k += world.ticks.period
         self._publish_or_hold()
 
@@ -292,6 +313,9 @@ class LockstepRelease:
         )
         if not self.held_back:
             self._release()
+
+    def on_failure(self) -> None:
+        self._maybe_advance()
 
     def on_progress(self, progress: gt.Progress) -> None:
         self.monitor_k = max(self.monitor_k, progress.step)
@@ -315,7 +339,8 @@ class LockstepRelease:
         elif got and missing and waited > ros.robot_timeout:
             world.declare_failed(
                 missing,
-                f"no path for step {world.k} within ros.robot_timeout = {ros.robot_timeout} s",
+                f"no path for step {world.k} within ros.robot_timeout = {ros.robot_timeout} s "
+                "(hang guard: its process lives)",
             )
             self._maybe_advance()
         elif waited > ros.step_timeout:
@@ -362,6 +387,9 @@ class TimerRelease:
             world.p = world.p + world.cfg.dt * v
         world.k += world.ticks.period
         world.publish_tick()
+
+    def on_failure(self) -> None:
+        pass  # nobody is waited for
 
     def on_progress(self, progress: gt.Progress) -> None:
         pass  # nobody is waited for

@@ -55,7 +55,7 @@ def build(path: str | Path, out_dir: str | Path, instants=None) -> dict:
 
 def _lambda2(plt, s, cfg, dest):
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(s["t"], s["estimates"], lw=0.8, alpha=0.8)
+    ax.plot(s["t_tick"], s["estimates"], lw=0.8, alpha=0.8)  # telemetry: once per radio tick
     ax.plot(s["t"], s["lambda2"], "k", lw=2, label="true lambda2")
     ax.axhline(
         cfg.control.epsilon, color="r", ls="--", lw=1, label=f"epsilon = {cfg.control.epsilon:g}"
@@ -77,7 +77,7 @@ def _u_c(plt, s, dest):
         (axes[0], "u_c", "raw u^c"),
         (axes[1], "u_c_filtered", "applied (filtered) u^c"),
     ):
-        ax.plot(s["t"], np.linalg.norm(s[key], axis=-1), lw=0.8)
+        ax.plot(s["t_tick"], np.linalg.norm(s[key], axis=-1), lw=0.8)
         ax.set(ylabel="|u^c| [m/s]", title=title)
         ax.grid(alpha=0.3)
     axes[1].set_xlabel("t [s]")
@@ -115,7 +115,8 @@ def _trajectories(plt, s, cfg, sc, dest, instants=None):
 
 
 def _spectrum(plt, s, dest):
-    f, power = metrics.power_spectrum(s["u_c"][:-1], float(np.median(np.diff(s["t"]))))
+    tick = float(np.median(np.diff(s["t_tick"])))
+    f, power = metrics.power_spectrum(s["u_c"][:-1], tick)
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.loglog(f[1:], power[1:] + 1e-300, lw=0.8)
     ax.axvline(10.0, color="r", ls="--", lw=1, label="10 Hz")

@@ -1,0 +1,78 @@
+"""Lockstep is exact whatever the machine does: a node stopped for seconds (SIGSTOP, then SIGCONT)
+is waited for and the result still equals the batch simulator; a robot process that dies is
+declared failed at once, by process supervision, not after a timeout (test_faults); a mission
+starved of CPU by competing processes declares no live robot failed."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from missions import alive, assert_equals_batch, read_until, start_mission
+
+pytestmark = pytest.mark.timeout(600)
+
+SETS = {"robots": 4, "duration": 1.5}
+
+
+@pytest.mark.parametrize("victim", ["robot_1", "relay", "world"])
+def test_a_node_stopped_for_two_seconds_is_waited_for_and_changes_nothing(
+    tmp_path, victim, reliability
+):
+    proc, out = start_mission(tmp_path, "--json", robots="4", duration="1.5")
+    lines, pids = read_until(proc, "starting")
+    time.sleep(1.0)
+    os.kill(pids[victim], signal.SIGSTOP)
+    time.sleep(2.0)
+    os.kill(pids[victim], signal.SIGCONT)
+    stdout, rest = proc.communicate(timeout=300)
+    err = "".join(lines) + rest
+    assert proc.returncode == 0, err[-3000:]
+    assert not any(alive(p) for p in pids.values())
+    s = json.loads(stdout)
+    assert s["robot_failures"] == [] and s["equal_to_batch"] is True and s["complete"], s
+    assert_equals_batch(out, SETS)
+    wall = float(re.search(r"complete: \d+ steps in ([\d.]+) s", err).group(1))
+    reliability(
+        f"{victim} stopped (SIGSTOP) for 2 s mid-mission, then continued",
+        "the lockstep waits for it; nothing stands in for its data; the result equals sim",
+        "exit 0, equal_to_batch true, no robot declared failed, record = batch (1e-9); "
+        f"the mission took {wall:.1f} s",
+    )
+
+
+def test_a_mission_starved_of_cpu_declares_no_live_robot_failed(tmp_path, reliability):
+    """Two busy loops at normal priority and the mission at nice 10 on a two-core machine: every
+    node runs a fraction of the time it wants, for the whole mission."""
+    hogs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(os.cpu_count())
+    ]
+    try:
+        out = tmp_path / "run.mcap"
+        t0 = time.monotonic()
+        proc = subprocess.run(
+            ["nice", "-n", "10", sys.executable, "-m", "conn_maint.cli.main", "run"]
+            + ["--robots", "4", "--duration", "0.5", "--json", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=580,
+            cwd=tmp_path,
+        )
+        took = time.monotonic() - t0
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    s = json.loads(proc.stdout)
+    assert s["robot_failures"] == [] and s["equal_to_batch"] is True
+    assert_equals_batch(out, {"robots": 4, "duration": 0.5})
+    reliability(
+        f"the mission at nice 10 beside {len(hogs)} busy loops (all cores taken)",
+        "no live robot is declared failed; the result equals sim",
+        f"exit 0 after {took:.0f} s; no failure; record = batch (1e-9)",
+    )
