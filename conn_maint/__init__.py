@@ -6,7 +6,8 @@ Layout (the folder tree is the architecture; README.md describes each module):
   recording/  ROS 2 MCAP bags written and read without ROS
   studies/    sweeps, the trusted results file, presets, the reproduction and the calibration
   ros/        the distributed system (the only package that imports rclpy)
-  launch/     child processes: process groups, graded shutdown, parent-death signals
+  processes/  child processes: process groups, graded shutdown, parent-death signals,
+              domain leases
   cli/        the ``conn-maint`` command line (one module per verb)
 """
 

@@ -1,10 +1,18 @@
-"""Files a reader can trust: every output is written under a temporary name and renamed into place,
-and inputs are checked to be regular files before they are read.
+"""Files a reader can trust, and outputs that never destroy anything.
 
-A full disk, a kill or an interrupt therefore leaves either the previous file intact or a clearly
-partial one (``PARTIAL_SUFFIX``, or a hidden temporary that is removed on error), never a truncated
-file under the final name. Recordings are written to ``<name>.partial`` while they grow (so a
-monitor killed mid-run leaves a readable, clearly partial record) and renamed when finished.
+Every output that is a file is written under a temporary name beside it and renamed into place: a
+full disk, a kill or an interrupt leaves either the previous file intact or a clearly partial one
+(``PARTIAL_SUFFIX``, or a hidden temporary that is removed on error), never a truncated file under
+the final name. Recordings are written to ``<name>.partial`` while they grow (so a monitor killed
+mid-run leaves a readable, clearly partial record) and renamed when finished.
+
+An output path that exists and is not a regular file is never renamed over (as root, a rename
+onto /dev/null replaces the device): a character device or a FIFO (/dev/null, /dev/stdout, a pipe)
+is written in place where a stream can be (``atomic_open``), and refused where the output must be
+a file (``require_file``: a recording, a results table); a directory, a block device or a socket
+is refused. A symbolic link is followed: the file it points to is replaced, the link stays.
+Inputs are checked to be regular files before they are read. Lock and state files live in a
+private directory of the user's (``state_dir``) and are opened without following links.
 """
 
 from __future__ import annotations
@@ -24,6 +32,83 @@ PARTIAL_SUFFIX = ".partial"
 
 class InputFileError(ConnMaintError):
     """An input path cannot be read as the regular file it must be."""
+
+
+class OutputFileError(ConnMaintError):
+    """An output path that cannot be written without destroying what is there, or two outputs of
+    one command that are the same file."""
+
+
+FILE, STREAM = "file", "stream"
+
+
+def _quote(path) -> str:
+    from .core.config import quote
+
+    return quote(str(path))
+
+
+def output_kind(path: str | Path) -> str:
+    """How an output at ``path`` is written: FILE (a regular file, or nothing there yet: temporary
+    and rename) or STREAM (a character device or FIFO: in place). OutputFileError for anything
+    that must not be written to (a directory, a block device, a socket)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return FILE
+    if stat.S_ISREG(st.st_mode):
+        return FILE
+    if stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode):
+        return STREAM
+    if stat.S_ISDIR(st.st_mode):
+        what = "is a directory"
+    elif stat.S_ISBLK(st.st_mode):
+        what = "is a block device (writing it would overwrite the device)"
+    else:
+        what = "is a socket or another special file"
+    raise OutputFileError(f"output {_quote(path)}: {what}; give a file name")
+
+
+def require_file(path: str | Path, what: str) -> Path:
+    """``path`` for an output that must be a regular file (``what``: why, e.g. a recording that
+    is renamed into place when complete); OutputFileError for a device, FIFO or other special
+    file, which would otherwise be renamed over or could not hold it."""
+    if output_kind(path) != FILE:
+        raise OutputFileError(
+            f"output {_quote(path)}: not a regular file (a device or FIFO); {what} must be a file"
+        )
+    return Path(path)
+
+
+def final_path(path: str | Path) -> Path:
+    """Where an output at ``path`` lands: a symbolic link's target (renaming onto the link would
+    replace the link with a file and leave its target as it was)."""
+    return Path(os.path.realpath(path))
+
+
+def _identity(path: str | Path):
+    """What makes two paths one file: (device, inode) of an existing file, else its real path."""
+    try:
+        st = os.stat(path)
+        return (st.st_dev, st.st_ino)
+    except OSError:
+        return os.path.realpath(path)
+
+
+def check_distinct(outputs: dict[str, str | Path]) -> None:
+    """OutputFileError when two of a command's outputs (label -> path) are one file: the second
+    would overwrite the first."""
+    seen: dict = {}
+    for label, path in outputs.items():
+        if path is None:
+            continue
+        key = _identity(path)
+        if key in seen:
+            raise OutputFileError(
+                f"{label} {_quote(path)} and {seen[key]} are the same file: one would overwrite "
+                "the other; give each its own name"
+            )
+        seen[key] = f"{label} {_quote(path)}"
 
 
 def partial_path(path: str | Path) -> Path:
@@ -65,9 +150,16 @@ def commit(tmp: str | Path, final: str | Path) -> None:
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path``; on success it is synced and renamed to ``path``, on
-    any error it is removed and ``path`` keeps its previous content."""
-    final = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent or ".")
+    any error it is removed and ``path`` keeps its previous content. A character device or FIFO
+    at ``path`` is written in place instead (``output_kind``); anything else that is not a
+    regular file is refused (OutputFileError)."""
+    if output_kind(path) == STREAM:
+        with open(path, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()  # /dev/full says ENOSPC here, as a shell redirection would
+        return
+    final = final_path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
     try:
         # mkstemp makes the file private (0600); a result file gets the mode open() would give it
         os.fchmod(fd, _CREATE_MODE & ~_umask())
@@ -120,3 +212,42 @@ def check_regular(path: str | Path, what: str = "input") -> Path:
     if not os.access(p, os.R_OK):
         raise InputFileError(f"{what} {quote(str(p))}: not readable")
     return p
+
+
+STATE_DIR_ENV = "CONN_MAINT_STATE_DIR"
+
+
+def state_dir() -> Path:
+    """A private directory of this user's for lock and state files: ``$CONN_MAINT_STATE_DIR``,
+    else ``$XDG_RUNTIME_DIR/conn_maint``, else ``<tmp>/conn_maint-<uid>``; created 0700 and
+    refused unless it is a real directory (not a link), owned by this user, closed to others."""
+    given = os.environ.get(STATE_DIR_ENV)
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    if given:
+        d = Path(given)
+    elif runtime and os.path.isdir(runtime):
+        d = Path(runtime) / "conn_maint"
+    else:
+        d = Path(tempfile.gettempdir()) / f"conn_maint-{os.getuid()}"
+    return private_dir(d)
+
+
+def private_dir(d: str | Path) -> Path:
+    """``d``, created 0700 if missing (its parents too); OutputFileError unless it is a real
+    directory (not a link), owned by this user and closed to others."""
+    d = Path(d)
+    with contextlib.suppress(FileExistsError):
+        os.makedirs(d, mode=0o700)
+    st = os.lstat(d)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        raise OutputFileError(
+            f"state directory {_quote(d)}: not a private directory of this user's (a link, "
+            f"another owner, or open to others); remove it or set {STATE_DIR_ENV} to one"
+        )
+    return d
+
+
+def open_private(path: str | Path, flags: int = os.O_RDWR) -> int:
+    """A descriptor of the file at ``path``, created 0600 if missing, never through a symbolic
+    link (a link planted there cannot make us open, let alone truncate, another file)."""
+    return os.open(path, flags | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)

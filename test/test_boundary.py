@@ -34,6 +34,6 @@ print("ok")
 
 def test_no_rclpy_outside_ros():
     modules = non_ros_modules()
-    assert "conn_maint.studies.sweep" in modules and "conn_maint.launch.children" in modules
+    assert "conn_maint.studies.sweep" in modules and "conn_maint.processes.children" in modules
     out = subprocess.run([sys.executable, "-c", BLOCKER, *modules], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr

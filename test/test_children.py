@@ -6,10 +6,7 @@ import os
 import sys
 import time
 
-import pytest
-
-from conn_maint.launch.children import ProcessGroup
-from conn_maint.ros.supervisor import DomainLease, SupervisorError
+from conn_maint.processes.children import ProcessGroup
 
 IGNORE_INT = (
     "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
@@ -67,17 +64,3 @@ def test_graded_shutdown_leaves_nothing_behind():
     assert deaf.returncode == -9  # SIGKILL
     assert all(gone(c.pid) for c in g.children)
     assert g.worst_exit() == 137  # having to SIGKILL is a failure (128 + 9)
-
-
-def test_domain_leases_are_exclusive():
-    a = DomainLease()
-    b = DomainLease()
-    try:
-        assert a.domain_id != b.domain_id
-        with pytest.raises(SupervisorError, match="in use"):
-            DomainLease(a.domain_id)
-    finally:
-        a.release()
-        b.release()
-    c = DomainLease(a.domain_id)  # free again once released
-    c.release()

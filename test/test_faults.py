@@ -319,7 +319,7 @@ BAD = [
 
 @pytest.mark.parametrize("verb", ["sim", "run", "sweep"])
 def test_bad_configurations_exit_2_before_any_process_starts(verb, reliability):
-    extra = ["--grid", "seed=0"] if verb == "sweep" else []
+    extra = ["--grid", "channel.p_fail=0"] if verb == "sweep" else []
     for args in BAD:
         r = subprocess.run(
             [sys.executable, "-m", "conn_maint.cli.main", verb, *extra, *args],
@@ -346,7 +346,7 @@ def test_bad_configurations_exit_2_before_any_process_starts(verb, reliability):
 def run_node_alone(module: str, *ros_args: str):
     """``python -m conn_maint.ros.<module> --ros-args ...`` on a domain of its own (localhost), as
     every test that starts a node."""
-    from conn_maint.ros.supervisor import DomainLease
+    from conn_maint.processes.domains import DomainLease
 
     lease = DomainLease()
     try:

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from conn_maint.ros.supervisor import DomainLease
+from conn_maint.processes.domains import DomainLease
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -1,7 +1,8 @@
-"""Lockstep is exact whatever the machine does: a node stopped for seconds (SIGSTOP, then SIGCONT)
-is waited for and the result still equals the batch simulator; a robot process that dies is
-declared failed at once, by process supervision, not after a timeout (test_faults); a mission
-starved of CPU by competing processes declares no live robot failed."""
+"""Lockstep is exact whatever the machine does: a node stopped for seconds (SIGSTOP, then SIGCONT;
+the monitor for 5 s, after which it has a backlog to catch up) is waited for and the result still
+equals the batch simulator; a robot process that dies is declared failed at once, by process
+supervision, not after a timeout (test_faults); a mission starved of CPU by competing processes
+declares no live robot failed."""
 
 import json
 import os
@@ -19,15 +20,17 @@ pytestmark = pytest.mark.timeout(600)
 SETS = {"robots": 4, "duration": 1.5}
 
 
-@pytest.mark.parametrize("victim", ["robot_1", "relay", "world"])
-def test_a_node_stopped_for_two_seconds_is_waited_for_and_changes_nothing(
-    tmp_path, victim, reliability
+@pytest.mark.parametrize(
+    "victim, seconds", [("robot_1", 2.0), ("relay", 2.0), ("world", 2.0), ("monitor", 5.0)]
+)
+def test_a_node_stopped_for_seconds_is_waited_for_and_changes_nothing(
+    tmp_path, victim, seconds, reliability
 ):
     proc, out = start_mission(tmp_path, "--json", robots="4", duration="1.5")
     lines, pids = read_until(proc, "starting")
     time.sleep(1.0)
     os.kill(pids[victim], signal.SIGSTOP)
-    time.sleep(2.0)
+    time.sleep(seconds)
     os.kill(pids[victim], signal.SIGCONT)
     stdout, rest = proc.communicate(timeout=300)
     err = "".join(lines) + rest
@@ -38,7 +41,7 @@ def test_a_node_stopped_for_two_seconds_is_waited_for_and_changes_nothing(
     assert_equals_batch(out, SETS)
     wall = float(re.search(r"complete: \d+ steps in ([\d.]+) s", err).group(1))
     reliability(
-        f"{victim} stopped (SIGSTOP) for 2 s mid-mission, then continued",
+        f"{victim} stopped (SIGSTOP) for {seconds:g} s mid-mission, then continued",
         "the lockstep waits for it; nothing stands in for its data; the result equals sim",
         "exit 0, equal_to_batch true, no robot declared failed, record = batch (1e-9); "
         f"the mission took {wall:.1f} s",

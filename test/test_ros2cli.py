@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from missions import alive, read_until, start_mission
 
-from conn_maint.ros import supervisor
+from conn_maint.processes.domains import DomainLease
 
 pytestmark = pytest.mark.timeout(900)
 
@@ -155,7 +155,7 @@ def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
         timeout=300,
     )
     assert made.returncode == 0, made.stderr[-2000:]
-    lease = supervisor.DomainLease()
+    lease = DomainLease()
     topics = ["/world/robot_status", "/robot_1/telemetry", "/robot_0/inbox", "/diagnostics"]
     replay = subprocess.Popen(
         [sys.executable, "-m", "conn_maint.cli.main", "replay", str(rec), "--loop"]

@@ -74,6 +74,15 @@ def test_several_robots_per_process_equal_sim(tmp_path):
     assert "started robots_0-1" in err and "started robots_2-3" in err and "started robot_4" in err
     assert len(child_pids(err)) == 3 + 3
     assert_equals_batch(out, sets)
+    # a record with telemetry once per tick of 5 steps: the report plots it on its own times
+    rep = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "report", str(out)]
+        + ["--out", str(tmp_path / "rep")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert rep.returncode == 0, rep.stderr
 
 
 def test_a_killed_process_of_several_robots_fails_them_all_and_the_others_go_on(tmp_path):

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from conn_maint.core import config
+from conn_maint.processes.domains import DomainLease
 from conn_maint.recording import summary
 from conn_maint.sim import batch
 
@@ -62,9 +63,7 @@ def hosts():
 
 
 def test_a_mission_over_three_hosts_equals_the_batch_simulator(tmp_path, hosts):
-    from conn_maint.ros import supervisor
-
-    lease = supervisor.DomainLease()  # a domain no other test on this machine uses now
+    lease = DomainLease()  # a domain no other test on this machine uses now
     sets = [x for k, v in SETS.items() for x in ("--set", f"{k}={v}")]
     common = ["--domain-id", str(lease.domain_id), "--run-id", f"hosts-{os.getpid()}"]
     procs = []

@@ -250,7 +250,10 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(tmp_path):
     )
     try:
         deadline = __import__("time").monotonic() + 60
-        while not (tmp_path / "s.csv.lock").exists() and __import__("time").monotonic() < deadline:
+        # the header is written once the first holds the lock
+        while __import__("time").monotonic() < deadline and not (
+            out.exists() and out.stat().st_size
+        ):
             __import__("time").sleep(0.05)
         r = sweep_cli(out)
         assert r.returncode == 2 and "another sweep is writing it" in r.stderr, r.stderr
@@ -300,3 +303,77 @@ def test_diverged_runs_keep_their_rows_and_are_counted_apart(tmp_path):
     assert table[1e6]["diverged"] == "2" and table[1e6]["p_disconnect"] == ""
     assert table[0.0]["diverged"] == "0" and float(table[0.0]["p_disconnect"]) == 0.0
     assert [x["connected"] for x in rows(out) if x["diverged"] == "True"] == ["", ""]
+
+
+def test_a_binary_file_as_results_is_refused_and_nothing_is_left_beside_it(tmp_path, reliability):
+    out = tmp_path / "s.csv"
+    out.write_bytes(bytes(range(256)) * 8)
+    r = sweep_cli(out)
+    assert r.returncode == 2 and "not a results table" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv"]
+    assert out.read_bytes() == bytes(range(256)) * 8
+    reliability(
+        "sweep --out a binary file",
+        "refused with the cause, the file untouched, nothing left beside it",
+        "exit 2, 'not a results table (not CSV text ...)'; no .lock beside it (locks live in "
+        "the user's state directory)",
+    )
+
+
+@pytest.mark.parametrize("damage", ["nan", "duplicate"])
+def test_a_finished_row_with_a_non_finite_metric_or_a_repeated_run_is_refused(
+    tmp_path, damage, reliability
+):
+    out = tmp_path / "s.csv"
+    assert sweep_cli(out).returncode == 0
+    lines = out.read_text().splitlines(keepends=True)
+    if damage == "nan":
+        fields = lines[2].split(",")
+        fields[-3] = "nan"  # a metric of a finished run
+        lines[2] = ",".join(fields)
+    else:
+        lines.append(lines[2])
+    out.write_text("".join(lines))
+    for args in ((), ("--summary",)):
+        r = sweep_cli(out, *args)
+        want = "is not a finite number" if damage == "nan" else "repeats the run of seed"
+        assert r.returncode == 2 and want in r.stderr, r.stderr
+    from conn_maint.studies import results
+
+    with pytest.raises(results.ResultsError, match=want):
+        results.summarize(out, ["channel.p_fail"])
+    reliability(
+        f"a results file with a finished row {'holding nan' if damage == 'nan' else 'twice'}",
+        "refused on resume and by the summary, naming the line",
+        f"exit 2, '{want} ...'",
+    )
+
+
+def test_line_endings_converted_twice_read_the_same(tmp_path):
+    out = tmp_path / "s.csv"
+    assert sweep_cli(out).returncode == 0
+    want = sweep.summarize(out, ["channel.p_fail"])
+    out.write_bytes(out.read_bytes().replace(b"\r\n", b"\r\r\n"))
+    assert sweep.summarize(out, ["channel.p_fail"]) == want
+    r = sweep_cli(out)
+    assert r.returncode == 0 and "2 already in" in r.stderr, r.stderr
+
+
+def test_grids_beyond_the_bound_and_a_seed_grid_are_refused(tmp_path):
+    big = ["--grid", "channel.p_fail=0:0.99:0.01", "--grid", "channel.noise_var=0:1:0.001"]
+    r = cli("sweep", *big, "--out", str(tmp_path / "s.csv"))
+    assert r.returncode == 2 and "--allow-large" in r.stderr and "100100 cells" in r.stderr
+    r = cli("sweep", "--grid", "seed=0,1", "--out", str(tmp_path / "s.csv"))
+    assert r.returncode == 2 and "not a grid key" in r.stderr
+    assert not (tmp_path / "s.csv").exists()
+
+
+def test_a_batch_past_the_memory_bound_is_refused_with_the_override(tmp_path, reliability):
+    r = cli("sim", "--dt", "1e-9", "--duration", "1")
+    assert r.returncode == 2 and "GiB" in r.stderr and "--allow-large" in r.stderr, r.stderr
+    reliability(
+        "sim --dt 1e-9 --duration 1 (10^9 steps)",
+        "refused up front with the memory it needs and how to override",
+        f"exit 2: `{r.stderr.strip()}`",
+    )

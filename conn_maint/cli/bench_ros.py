@@ -140,8 +140,8 @@ def hop_latency_ms(hops: int = 3, rounds: int = 1000) -> float:
     import re
     import sys
 
-    from ..launch.children import ProcessGroup
-    from ..ros.supervisor import DomainLease
+    from ..processes.children import ProcessGroup
+    from ..processes.domains import DomainLease
 
     lease = DomainLease()
     env = dict(

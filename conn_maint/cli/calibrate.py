@@ -43,8 +43,18 @@ def add_arguments(parser) -> None:
         metavar="FILE",
         help="the preset whose unknown values are fitted",
     )
-    parser.add_argument("--out-config", default="config/paper_calibrated.yaml", metavar="FILE")
-    parser.add_argument("--out-doc", default="docs/CALIBRATION.md", metavar="FILE")
+    parser.add_argument(
+        "--out-config",
+        default="config/paper_calibrated.yaml",
+        metavar="FILE",
+        help="where the fitted preset is written (the preset's YAML with the fitted values)",
+    )
+    parser.add_argument(
+        "--out-doc",
+        default="docs/CALIBRATION.md",
+        metavar="FILE",
+        help="where the fit's report is written (command, budget, objective terms, residuals)",
+    )
     parser.add_argument(
         "--quick", action="store_true", help=f"a tiny budget ({QUICK}) to check that it runs"
     )
@@ -109,8 +119,16 @@ def _check(args):
         base = config.load(args.preset)
     except (config.ConfigError, files.InputFileError) as exc:
         raise common.UsageError(str(exc)) from None
-    for out in (args.out_config, args.out_doc, args.study):
-        common.check_writable(out)
+    common.check_writable(args.out_config)
+    common.check_writable(args.out_doc)
+    common.check_writable(args.study, "the optuna study (a journal it appends to)")
+    common.check_distinct(
+        {
+            "--out-config": args.out_config,
+            "--out-doc": args.out_doc,
+            "--study": args.study,
+        }
+    )
     return preset_text, base
 
 

@@ -6,8 +6,10 @@ import argparse
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
+from .. import files
 from ..core import config, scenario
 from ..errors import ConnMaintError
 from ..studies import presets
@@ -95,17 +97,35 @@ def resolve_config(args) -> tuple[config.Config, str | None]:
     return cfg, text
 
 
-def check_writable(path: str) -> Path:
-    """Fail before the work starts if an output cannot be written."""
+def check_writable(path: str, file_needed: str | None = None) -> Path:
+    """Fail before the work starts if an output cannot be written, or could only be written by
+    destroying what is there (``files.output_kind``). ``file_needed``: the output must be a
+    regular file, and why (e.g. "a recording"); else a device or FIFO is written in place."""
+    try:
+        kind = files.output_kind(path)
+        if file_needed:
+            files.require_file(path, file_needed)
+    except files.OutputFileError as exc:
+        raise UsageError(str(exc)) from None
     p = Path(path)
-    parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
-        raise UsageError(f"output {path!r}: is a directory")
+    if kind == files.STREAM:
+        if not os.access(p, os.W_OK):
+            raise UsageError(f"output {path!r}: not writable")
+        return p
+    parent = files.final_path(p).parent
     if not parent.is_dir():
         raise UsageError(f"output {path!r}: directory {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise UsageError(f"output {path!r}: not writable")
     return p
+
+
+def check_distinct(outputs: dict[str, str | Path | None]) -> None:
+    """Fail before the work starts if two outputs of the command (flag -> path) are one file."""
+    try:
+        files.check_distinct(outputs)
+    except files.OutputFileError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_space(path: Path, needed: int) -> None:
@@ -122,17 +142,63 @@ def check_space(path: Path, needed: int) -> None:
         )
 
 
-def check_memory(cfg, runs: int, recorded: int = 0, samples: int = 0) -> None:
-    """Fail before the work starts if a batch of ``runs`` would not fit in the memory available."""
+LARGE_BYTES = 4 << 30  # more memory than this for one batch is asked for with --allow-large
+LONG_S = 600.0  # work estimated longer than this is announced up front
+# [robot-steps/s] a conservative rate of the compiled kernel on this kind of machine (2 cores),
+# for up-front estimates only (docs/BENCHMARKS.md has the measured figures)
+ESTIMATE_RATE = 2e6
+
+
+def add_allow_large(parser) -> None:
+    parser.add_argument(
+        "--allow-large",
+        action="store_true",
+        help=f"run work past the up-front bounds (a batch needing over {LARGE_BYTES >> 30} GiB, "
+        "a grid of more cells than sweep allows)",
+    )
+
+
+def check_memory(
+    cfg, runs: int, recorded: int = 0, samples: int = 0, allow_large: bool = False
+) -> None:
+    """Fail before the work starts if a batch of ``runs`` would not fit in the memory available,
+    or needs more than LARGE_BYTES without ``allow_large``."""
     from ..sim import batch
 
     needed = batch.memory_bytes(cfg, runs, recorded, samples)
     available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    what = (
+        f"{runs} run(s) of {cfg.robots} robots x {cfg.steps} steps need about "
+        f"{needed / 2**30:.1f} GiB"
+    )
     if needed > 0.8 * available:
         raise UsageError(
-            f"{runs} runs of {cfg.robots} robots need about {needed / 2**30:.1f} GiB and "
-            f"{available / 2**30:.1f} GiB are available: give fewer --seeds (a sweep batches them)"
+            f"{what} and {available / 2**30:.1f} GiB are available: give fewer --seeds (a sweep "
+            "batches them), a larger --dt or a shorter --duration"
         )
+    if needed > LARGE_BYTES and not allow_large:
+        raise UsageError(
+            f"{what} (more than {LARGE_BYTES >> 30} GiB): pass --allow-large to run it anyway, or "
+            "give fewer --seeds, a larger --dt or a shorter --duration"
+        )
+
+
+def announce_work(verb: str, robot_steps: float) -> None:
+    """One stderr line up front when the work is estimated to take long (ESTIMATE_RATE)."""
+    seconds = robot_steps / ESTIMATE_RATE
+    if seconds > LONG_S:
+        print(
+            f"{verb}: {robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~"
+            f"{ESTIMATE_RATE / 1e6:g} M robot-steps/s; progress follows on stderr",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 3600:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def non_negative_int(text: str) -> int:
@@ -176,15 +242,24 @@ def positive_int(text: str) -> int:
     return v
 
 
+PROGRESS_EVERY_S = 10.0  # a line this often where stderr is not a terminal
+
+
 def progress_printer(label: str):
-    """A progress callback writing one updating line to a terminal's stderr; silent otherwise."""
-    if not sys.stderr.isatty():
-        return None
+    """A progress callback ``show(done, total)``: one updating line on a terminal's stderr;
+    elsewhere (a log, CI) a line every PROGRESS_EVERY_S, so long work is never silent."""
+    tty = sys.stderr.isatty()
+    last = [time.monotonic()]
 
     def show(done, total):
-        sys.stderr.write(f"\r{label}: step {done}/{total} ({100 * done / total:.0f} %)")
-        if done == total:
-            sys.stderr.write("\n")
+        now = time.monotonic()
+        if tty:
+            sys.stderr.write(f"\r{label}: step {done}/{total} ({100 * done / total:.0f} %)")
+            if done == total:
+                sys.stderr.write("\n")
+        elif now - last[0] >= PROGRESS_EVERY_S and done < total:
+            last[0] = now
+            sys.stderr.write(f"{label}: step {done}/{total} ({100 * done / total:.0f} %)\n")
         sys.stderr.flush()
 
     return show

@@ -30,16 +30,8 @@ def main(args) -> int:
         raise common.UsageError(str(exc)) from None
     print(text)
     verdict = status.verdict()
-    if verdict in ("corrupt", "truncated"):
-        print(
-            f"conn-maint echo: {args.bag} is {verdict} ({status['error']}): shown as far as it "
-            "reads",
-            file=sys.stderr,
-        )
-        return EXIT_DAMAGED
-    if verdict == "incomplete":
-        print(
-            f"conn-maint echo: {args.bag} is incomplete (its recorder said topics are short)",
-            file=sys.stderr,
-        )
-    return 0
+    if verdict == "complete":
+        return 0
+    shown = ": shown as far as it reads" if verdict in ("corrupt", "truncated") else ""
+    print(f"conn-maint echo: {args.bag} is {status.describe()}{shown}", file=sys.stderr)
+    return EXIT_DAMAGED if shown else 0

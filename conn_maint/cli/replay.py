@@ -41,32 +41,30 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--damaged-ok",
         action="store_true",
-        help="replay a corrupt or cut recording as far as it reads (default: refuse)",
+        help="replay a corrupt recording as far as it reads (default: refuse; a recording cut "
+        "short is replayed up to the cut, as report reads it)",
     )
 
 
-EXIT_DAMAGED = 1  # the recording is corrupt or cut and --damaged-ok was not given
+EXIT_DAMAGED = 1  # the recording is corrupt and --damaged-ok was not given
 
 
 def _check_recording(args) -> int:
-    """0 to go on; EXIT_DAMAGED (with one line) for a damaged file without --damaged-ok."""
+    """0 to go on (a cut file is replayed up to the cut, with one line saying so); EXIT_DAMAGED
+    for a corrupt file without --damaged-ok."""
     from ..recording import bag
 
     status = bag.check(args.bag)
     verdict = status.verdict()
-    if verdict in ("corrupt", "truncated"):
-        action = "replaying what reads (--damaged-ok)" if args.damaged_ok else "not replayed"
-        print(
-            f"conn-maint replay: {args.bag} is {verdict} ({status['error']}): {action}",
-            file=sys.stderr,
-        )
-        return 0 if args.damaged_ok else EXIT_DAMAGED
-    if verdict == "incomplete":
-        print(
-            f"conn-maint replay: {args.bag} is incomplete (its recorder said topics are short)",
-            file=sys.stderr,
-        )
-    return 0
+    if verdict == "complete":
+        return 0
+    refuse = verdict == "corrupt" and not args.damaged_ok
+    action = {
+        "truncated": ": replaying it up to the cut",
+        "corrupt": ": not replayed (--damaged-ok replays what reads)" if refuse else "",
+    }.get(verdict, "")
+    print(f"conn-maint replay: {args.bag} is {status.describe()}{action}", file=sys.stderr)
+    return EXIT_DAMAGED if refuse else 0
 
 
 def main(args) -> int:
@@ -104,6 +102,7 @@ def main(args) -> int:
             wait_for_subscribers=args.wait_for_subscribers,
             delay=args.delay,
             spin=lambda: rclpy.spin_once(node, timeout_sec=0),
+            log=lambda line: print(line, file=sys.stderr),
         )
         print(f"replay: published {n} messages from {args.bag}", file=sys.stderr)
         return 0

@@ -160,11 +160,22 @@ def _check_outputs(cfg, args):
 
     if args.out == "":
         raise common.UsageError("--out '': give the recording a file name")
-    out = common.check_writable(args.out)
+    out = common.check_writable(args.out, RECORDING)
     common.check_space(out, topics.run_bytes(cfg.robots, cfg.steps))
     if args.summary_out:
         common.check_writable(args.summary_out)
+    common.check_distinct(
+        {
+            "--out": out,
+            "--out while it grows": files.partial_path(out),
+            "--summary-out": args.summary_out,
+        }
+    )
     return out
+
+
+# why a recording must be a regular file
+RECORDING = "a recording (it grows under <name>.partial and is renamed into place when complete)"
 
 
 def _print_summary(summary: dict, out, summary_out) -> None:

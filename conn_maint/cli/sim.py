@@ -38,6 +38,10 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the JSON summary to a file"
     )
+    common.add_allow_large(parser)
+
+
+RECORDING = "a recording (it is written under <name>.partial and renamed into place)"
 
 
 def _out_paths(out: str, seeds) -> list[Path]:
@@ -62,11 +66,19 @@ def main(args) -> int:
     samples = len(batch.record_steps(cfg.steps, every))
     for p in outs:
         common.check_space(
-            common.check_writable(str(p)), topics.sim_record_bytes(cfg.robots, samples)
+            common.check_writable(str(p), RECORDING), topics.sim_record_bytes(cfg.robots, samples)
         )
     if args.summary_out:
         common.check_writable(args.summary_out)
-    common.check_memory(cfg, len(seeds), recorded=len(outs), samples=samples)
+    named = {}
+    for seed, p in zip(seeds, outs, strict=False):  # no --out: no recordings
+        named[f"--out (seed {seed})"] = p
+        named[f"--out (seed {seed}) while it grows"] = files.partial_path(p)
+    common.check_distinct({**named, "--summary-out": args.summary_out})
+    common.check_memory(
+        cfg, len(seeds), recorded=len(outs), samples=samples, allow_large=args.allow_large
+    )
+    common.announce_work("sim", float(len(seeds)) * cfg.robots * cfg.steps)
     result = batch.simulate(
         cfg,
         seeds,

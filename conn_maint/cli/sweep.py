@@ -3,6 +3,7 @@ run."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -47,19 +48,35 @@ def add_arguments(parser) -> None:
         action="store_true",
         help="afterwards print the per-cell summary (and write FILE_summary.csv)",
     )
+    common.add_allow_large(parser)
 
 
-def _progress(done_cells, total_cells, runs, t0):
-    if not sys.stderr.isatty():
-        return
-    el = time.monotonic() - t0
-    rate = runs / el if el > 0 else 0.0
-    left = (el / done_cells * (total_cells - done_cells)) if done_cells else float("nan")
-    sys.stderr.write(
-        f"\rcells {done_cells}/{total_cells} (this run)  {rate:7.1f} runs/s  time left "
-        f"{left:6.0f} s   "
-    )
-    sys.stderr.flush()
+class _Progress:
+    """Cells done, runs/s and time left: one updating line on a terminal, else a line every
+    common.PROGRESS_EVERY_S (a sweep in a log is never silent for long)."""
+
+    def __init__(self):
+        self.t0 = self.last = time.monotonic()
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, done_cells, total_cells, runs):
+        now = time.monotonic()
+        el = now - self.t0
+        rate = runs / el if el > 0 else 0.0
+        left = (el / done_cells * (total_cells - done_cells)) if done_cells else float("nan")
+        text = (
+            f"cells {done_cells}/{total_cells} (this run)  {rate:7.1f} runs/s  time left "
+            f"{left:6.0f} s"
+        )
+        if self.tty:
+            sys.stderr.write(f"\r{text}   ")
+        elif now - self.last >= common.PROGRESS_EVERY_S and done_cells < total_cells:
+            self.last = now
+            sys.stderr.write(f"sweep: {text}\n")
+        sys.stderr.flush()
+
+
+MAX_CELLS = 100_000  # a larger grid is asked for with --allow-large
 
 
 def _grid(args, cfg):
@@ -74,11 +91,24 @@ def _grid(args, cfg):
     except (sweep.GridError, ValueError) as exc:
         raise common.UsageError(str(exc)) from None
     keys = [k for k, _ in grid]
+    if "seed" in keys:
+        raise common.UsageError(
+            "--grid seed=...: the seeds are not a grid key (each cell runs --seeds K seeds from "
+            "--seed S); give --seed and --seeds"
+        )
     twice = sorted({k for k in keys if keys.count(k) > 1})
     if twice:
         raise common.UsageError(
             f"--grid {twice[0]}: given more than once (give one list of values)"
         )
+    size = math.prod(len(v) for _, v in grid)
+    if size > MAX_CELLS and not args.allow_large:
+        raise common.UsageError(
+            f"--grid: {size} cells x {args.seeds} seeds ({size * args.seeds:.3g} runs), more "
+            f"than the {MAX_CELLS} cells a sweep runs unasked: pass --allow-large to run it"
+        )
+    if size > 10_000:  # building them takes a while: say so first
+        print(f"sweep: building {size} cells x {args.seeds} seeds", file=sys.stderr, flush=True)
     try:
         return grid, sweep.cells(cfg, grid, args.seeds)
     except (sweep.GridError, ValueError) as exc:
@@ -92,7 +122,16 @@ def main(args) -> int:
     if args.executor == "dask" and not args.scheduler:
         raise common.UsageError("--executor dask needs --scheduler ADDRESS")
     grid, allcells = _grid(args, cfg)
-    common.check_writable(args.out)
+    common.check_writable(args.out, "a results table (appended, and repaired by a rename)")
+    # a batch holds up to sweep.TASK_RUNS runs (at least one cell): the costliest cell's batch
+    from ..sim import batch
+
+    costliest = max(allcells, key=lambda c: batch.memory_bytes(c.cfg, 1)).cfg
+    runs = max(args.seeds, sweep.TASK_RUNS // args.seeds * args.seeds)
+    common.check_memory(costliest, runs, allow_large=args.allow_large)
+    common.announce_work(
+        "sweep", float(sum(c.seeds * c.cfg.robots * c.cfg.steps for c in allcells))
+    )
     keys = [k for k, _ in grid]
     t0 = time.monotonic()
     try:
@@ -103,7 +142,7 @@ def main(args) -> int:
             args.workers,
             args.executor,
             args.scheduler,
-            on_progress=lambda done, total, runs: _progress(done, total, runs, t0),
+            on_progress=_Progress(),
         )
     except (sweep.GridError, results.ResultsError) as exc:
         raise common.UsageError(str(exc)) from None

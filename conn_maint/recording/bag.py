@@ -15,7 +15,7 @@ import struct
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import zstandard
 from mcap.exceptions import EndOfFile, McapError
@@ -45,6 +45,12 @@ def qos_yaml(reliable: bool, depth: int = 10, transient_local: bool = False) -> 
     )
 
 
+def full_typename(name: str) -> str:
+    """``pkg/msg/Name`` for ``pkg/Name`` (as some tools name a schema), else ``name``."""
+    parts = name.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else name
+
+
 def msg(typename: str, **fields: Any):
     """A rosbags message object of ``typename`` (e.g. ``std_msgs/msg/Float64``)."""
     return TYPESTORE.types[typename](**fields)
@@ -71,8 +77,10 @@ class BagWriter:
     without the rename."""
 
     def __init__(self, path: str | Path, chunk_size: int = 1 << 20):
-        self.path = Path(path)
+        # a link's target is what is replaced; a device or FIFO is never renamed over
+        self.path = files.final_path(files.require_file(path, "a recording"))
         self.partial = files.partial_path(self.path)
+        files.require_file(self.partial, "a recording while it grows")
         self._fh = open(self.partial, "wb")  # noqa: SIM115 - owned by the writer, closed in close()
         self._closed = False
         self._committed = False
@@ -196,6 +204,18 @@ class BagStatus(dict):
     (the writer recorded that topics are short), with ``error``, ``messages`` read and
     ``last_log_time`` (ns) recovered."""
 
+    def describe(self) -> str:
+        """The verdict with its cause, for a user: why a file is truncated or corrupt."""
+        verdict = self.verdict()
+        if verdict == "truncated":
+            cause = self.get("error") or "no footer"
+            return f"truncated (cut while being written: {cause})"
+        if verdict == "corrupt":
+            return f"corrupt ({self.get('error')})"
+        if verdict == "incomplete":
+            return "incomplete (its recorder said topics are short)"
+        return verdict
+
     def verdict(self) -> str:
         """One word for a user: complete, incomplete, truncated or corrupt."""
         if self.get("corrupt"):
@@ -305,9 +325,15 @@ def _note_completeness(rec: Metadata, status: BagStatus) -> None:
         status["incomplete"] = True
 
 
-def channel_info(path: str | Path) -> dict[str, tuple[str, dict]]:
-    """topic -> (schema name, channel metadata) of every channel defined in the file, read by
-    streaming (so a cut file's channels are found too)."""
+class ChannelInfo(NamedTuple):
+    schema: str  # the type's name, e.g. geometry_msgs/msg/PoseArray
+    metadata: dict  # offered_qos_profiles among others
+    encoding: str  # cdr for ROS 2 messages
+
+
+def channel_info(path: str | Path) -> dict[str, ChannelInfo]:
+    """topic -> ChannelInfo of every channel defined in the file, read by streaming (so a cut
+    file's channels are found too)."""
     schemas, out = {}, {}
     with open(files.check_regular(path, "recording"), "rb") as fh:
         try:
@@ -317,7 +343,8 @@ def channel_info(path: str | Path) -> dict[str, tuple[str, dict]]:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec.name
                 elif isinstance(rec, Channel):
-                    out[rec.topic] = (schemas.get(rec.schema_id, ""), dict(rec.metadata))
+                    schema = schemas.get(rec.schema_id, "")
+                    out[rec.topic] = ChannelInfo(schema, dict(rec.metadata), rec.message_encoding)
         except READ_ERRORS:
             pass  # the damage is reported by check(); what was defined before it is usable
     return out

@@ -81,6 +81,7 @@ def echo(path, topic: str, first: int = 0, count: int = 1) -> tuple[str, bag.Bag
     damaged or cut file is read as far as it is sound, and its status says so)."""
     out = []
     status = bag.BagStatus()
+    schema = ""
     try:
         for i, (schema, _topic, _t, data) in enumerate(
             bag.scan_messages(path, topics=[topic], status=status)
@@ -89,11 +90,18 @@ def echo(path, topic: str, first: int = 0, count: int = 1) -> tuple[str, bag.Bag
                 continue
             if len(out) >= count:
                 break
+            schema = bag.full_typename(schema)
             out.append(to_yaml(bag.TYPESTORE.deserialize_cdr(data, schema)) + "\n---")
     except (SerdeError, KeyError, ValueError) as exc:  # bytes that are not the schema's message
+        known = schema in bag.TYPESTORE.types
+        why = (
+            "its bytes are not that type's: the message is damaged"
+            if known
+            else "not a ROS 2 Jazzy message type this tool knows"
+        )
         raise EchoError(
-            f"{path}: message {len(out) + first} on {topic} cannot be decoded "
-            f"({type(exc).__name__}): the file is corrupt"
+            f"{path}: message {len(out) + first} on {topic} cannot be decoded as {schema!r} "
+            f"({type(exc).__name__}): {why}"
         ) from None
     except files.InputFileError as exc:
         raise EchoError(str(exc)) from None

@@ -16,12 +16,27 @@ messages, ``realtime`` the world's late ticks in ``ros.mode = realtime``.
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
+from rosbags.serde import SerdeError
 
 from ..core import config, metrics, scenario
 from . import bag, cdr, health, topics
 
 REJECTED = "rejected_"  # the prefix of a node's rejection counters in /diagnostics
+# what decoding a message that is not laid out as ours raises (its bytes, or its type, differ)
+DECODE_ERRORS = (
+    SerdeError,
+    KeyError,
+    ValueError,
+    IndexError,
+    AttributeError,
+    TypeError,
+    struct.error,
+    cdr.BadLayout,
+    health.BadHealth,
+)
 
 
 def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: bool = False) -> dict:
@@ -80,10 +95,17 @@ class _Scan:
         for schema, topic, t_ns, raw in bag.scan_messages(
             path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
         ):
-            if topic in self.path_topics:  # the bulk: read straight from CDR
-                self.paths[(t_ns, self.path_topics[topic])] = cdr.pose_array(raw)[:, :2]
-            else:
-                self._take(topic, t_ns, bag.TYPESTORE.deserialize_cdr(raw, schema))
+            try:
+                if topic in self.path_topics:  # the bulk: read straight from CDR
+                    self.paths[(t_ns, self.path_topics[topic])] = cdr.pose_array(raw)[:, :2]
+                else:
+                    self._take(topic, t_ns, bag.TYPESTORE.deserialize_cdr(raw, schema))
+            except DECODE_ERRORS as exc:
+                raise ValueError(
+                    f"{path}: a message on {topic} (t = {t_ns * 1e-9:.4f} s, type {schema!r}) "
+                    f"is not laid out as conn_maint records it ({type(exc).__name__}); a "
+                    "recording made by another tool, or damaged"
+                ) from None
 
     def _take(self, topic: str, t_ns: int, msg) -> None:
         if topic == health.ROBOT_STATUS:

@@ -28,10 +28,11 @@ PROGRESS = "/monitor/progress"
 MARKERS = "/viz/markers"
 
 
-# The handshake: each node announces "<fully qualified name> run=<run id> config=<digest>" on
-# READY (latched) once its publishers have matched; the supervisor that owns the core of the
-# mission then sends "start run=<run id>" on START, and "end run=<run id> code=<exit>" on END
-# (latched) when the monitor has finished, so the supervisors of other parts stop their nodes.
+# The handshake: each node announces "<fully qualified name> run=<run id> config=<digest>
+# at=<host>:<pid>" on READY (latched) once its publishers have matched; the supervisor that owns
+# the core of the mission then sends "start run=<run id>" on START, and "end run=<run id>
+# code=<exit>" on END (latched) when the monitor has finished, so the supervisors of other parts
+# stop their nodes. ``at`` tells apart two processes that claim one node (two core parts of a run).
 
 
 def config_digest(cfg) -> str:
@@ -39,15 +40,20 @@ def config_digest(cfg) -> str:
     return hashlib.sha256(cfg.to_json().encode()).hexdigest()[:12]
 
 
-def ready_data(node: str, run_id: str, digest: str) -> str:
-    return f"{node} run={run_id} config={digest}"
+def ready_data(node: str, run_id: str, digest: str, at: str) -> str:
+    return f"{node} run={run_id} config={digest} at={at}"
 
 
-def parse_ready(data: str, run_id: str) -> tuple[str, str] | None:
-    """(node, configuration digest) of a READY announcement of this run, or None (another
-    run's, or a stray)."""
-    m = re.fullmatch(r"(\S+) run=(\S*) config=(\w+)", data)
-    return (m.group(1), m.group(3)) if m and m.group(2) == run_id else None
+class Ready(NamedTuple):
+    node: str
+    digest: str
+    at: str  # host:pid of the process that announced it
+
+
+def parse_ready(data: str, run_id: str) -> Ready | None:
+    """A READY announcement of this run, or None (another run's, or a stray)."""
+    m = re.fullmatch(r"(\S+) run=(\S*) config=(\w+) at=(\S+)", data)
+    return Ready(m.group(1), m.group(3), m.group(4)) if m and m.group(2) == run_id else None
 
 
 def start_data(run_id: str) -> str:

@@ -5,6 +5,7 @@ shutdown as a clean exit."""
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import threading
 import time
@@ -19,7 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from ..core import jit
-from ..launch import orphans
+from ..processes import orphans
 from ..recording import health
 from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 
@@ -85,8 +86,9 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         if all(p.get_subscription_count() >= n for p, n in self._expect):
             self._ready_timer.cancel()
             name, digest = self.get_fully_qualified_name(), graph_topics.config_digest(self.cfg)
+            at = f"{socket.gethostname()}:{os.getpid()}"
             self._ready_pub.publish(
-                String(data=graph_topics.ready_data(name, self.run_id, digest))
+                String(data=graph_topics.ready_data(name, self.run_id, digest, at))
             )
 
     def _on_start(self, msg) -> None:

@@ -18,9 +18,16 @@ from ..recording import bag
 
 
 def message_class(typename: str):
-    """``geometry_msgs/msg/PoseArray`` -> the rclpy message class."""
-    pkg, _, name = typename.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    """``geometry_msgs/msg/PoseArray`` (or ``geometry_msgs/PoseArray``, as other tools write it)
+    -> the rclpy message class; ValueError when this environment has no such message type."""
+    parts = typename.split("/")
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[1] != "msg"):
+        raise ValueError(f"{typename!r} is not a ROS 2 message type name")
+    pkg, name = parts[0], parts[-1]
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise ValueError(f"message type {typename!r} is not installed here") from None
 
 
 def qos_from_yaml(text: str) -> QoSProfile:
@@ -52,12 +59,21 @@ def qos_from_yaml(text: str) -> QoSProfile:
     )
 
 
-def channels(path) -> dict[str, tuple[str, QoSProfile]]:
-    """topic -> (type name, QoS) of every channel the bag defines."""
-    return {
-        topic: (schema, qos_from_yaml(meta.get("offered_qos_profiles", "")))
-        for topic, (schema, meta) in bag.channel_info(path).items()
-    }
+def channels(path) -> tuple[dict[str, tuple[type, QoSProfile]], dict[str, str]]:
+    """(topic -> (message class, QoS) of every channel the bag defines that can be published here,
+    topic -> why not of the others: not CDR, or a type this environment does not have)."""
+    out, skipped = {}, {}
+    for topic, info in bag.channel_info(path).items():
+        if info.encoding != "cdr":
+            skipped[topic] = f"{info.encoding} messages, not ROS 2 CDR"
+            continue
+        try:
+            cls = message_class(info.schema)
+        except ValueError as exc:
+            skipped[topic] = str(exc)
+            continue
+        out[topic] = (cls, qos_from_yaml(info.metadata.get("offered_qos_profiles", "")))
+    return out, skipped
 
 
 def replay(
@@ -71,17 +87,24 @@ def replay(
     wait_for_subscribers: float = 0.0,
     delay: float = 0.5,
     spin=None,
+    log=print,
 ) -> int:
     """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no
-    pacing."""
-    chans = channels(path)
+    pacing. Topics that cannot be published here (``channels``) are left out, each named once by
+    ``log``; a recording with none that can is a ValueError."""
+    chans, skipped = channels(path)
+    for topic, why in sorted(skipped.items()):
+        if topics is None or topic in topics:
+            log(f"replay: {topic} left out: {why}")
     wanted = [t for t in chans if topics is None or t in topics]
-    missing = sorted(set(topics or ()) - set(chans))
+    missing = sorted(set(topics or ()) - set(chans) - set(skipped))
     if missing:
         raise ValueError(
             f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})"
         )
-    pubs = {t: node.create_publisher(message_class(chans[t][0]), t, chans[t][1]) for t in wanted}
+    if not wanted:
+        raise ValueError(f"{path}: no topic of it can be published here")
+    pubs = {t: node.create_publisher(chans[t][0], t, chans[t][1]) for t in wanted}
     deadline = time.monotonic() + wait_for_subscribers
     while (
         wait_for_subscribers

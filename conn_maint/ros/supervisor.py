@@ -1,17 +1,15 @@
 """The supervisor: starts world, relay, monitor and N robots as separate processes, waits until
 every node is discovered and ready, starts the lockstep, shows progress, and shuts everything down.
 
-Isolation: each run gets its own ROS_DOMAIN_ID (a free one, held by a lock file for the run's
-duration, unless ``--domain-id`` is given) and localhost-only discovery
+Isolation: each run gets its own ROS_DOMAIN_ID (a free one, leased for the run's duration by
+``processes.domains``, unless ``--domain-id`` is given) and localhost-only discovery
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless ``--network`` is given. One DDS participant per
 process: the supervisor's own node only listens for ready/progress and sends start.
 """
 
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import re
 import secrets
 import shutil
@@ -24,68 +22,34 @@ from pathlib import Path
 
 import yaml
 
+from .. import files
 from ..errors import ConnMaintError
-from ..launch.children import ProcessGroup
+from ..processes.children import ProcessGroup
+from ..processes.domains import DomainLease
 from . import graph_topics as gt
 
 NODES = ("world", "relay", "monitor")
 EXIT_ROBOT_FAILED = (
     4  # the mission ran to its end, but robots failed (and --allow-robot-failures was not given)
 )
-# One lock file per domain id and machine; CONN_MAINT_DOMAIN_LOCK_DIR gives emulated hosts on one
-# machine (network namespaces sharing /tmp) a folder each.
-DOMAIN_LOCK_DIR = Path(
-    os.environ.get(
-        "CONN_MAINT_DOMAIN_LOCK_DIR", Path(tempfile.gettempdir()) / "conn_maint_domains"
-    )
-)
 END_GRACE_S = 10.0  # how long the core waits for the other parts to take the end
-DOMAIN_RANGE = range(1, 101)  # 0 is everybody's default; Fast DDS ports stay valid up to 232
 
 
 class SupervisorError(ConnMaintError, RuntimeError):
     pass
 
 
-class DomainLease:
-    """Hold a ROS_DOMAIN_ID for this process: an exclusive lock on a file per id."""
-
-    def __init__(self, domain_id: int | None = None):
-        DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-        ids = (
-            [domain_id]
-            if domain_id is not None
-            else random.sample(list(DOMAIN_RANGE), len(DOMAIN_RANGE))
-        )
-        self.fh = None
-        for d in ids:
-            fh = open(DOMAIN_LOCK_DIR / f"{d}.lock", "w")  # noqa: SIM115 - held for the run
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                fh.close()
-                continue
-            self.fh, self.domain_id = fh, d
-            return
-        raise SupervisorError(
-            f"no free ROS_DOMAIN_ID in {ids[0]}..{ids[-1]} (all held by other runs)"
-            if domain_id is None
-            else f"ROS_DOMAIN_ID {domain_id} is in use by another run"
-        )
-
-    def release(self) -> None:
-        if self.fh is not None:
-            fcntl.flock(self.fh, fcntl.LOCK_UN)
-            self.fh.close()
-            self.fh = None
-
-
 RUNDIR_PREFIX = "conn_maint_run_"  # + the supervisor's pid: a folder whose owner is gone is stale
+
+
+def rundir_root() -> Path:
+    """Where supervisors keep their run's files (the resolved scenario): a private directory."""
+    return files.private_dir(files.state_dir() / "runs")
 
 
 def remove_stale_rundirs() -> None:
     """Remove the temporary folders of supervisors that died without cleaning up (SIGKILL)."""
-    for d in Path(tempfile.gettempdir()).glob(RUNDIR_PREFIX + "*"):
+    for d in rundir_root().glob(RUNDIR_PREFIX + "*"):
         pid = d.name[len(RUNDIR_PREFIX) :].split("_", 1)[0]
         if pid.isdigit() and not _alive(int(pid)):
             shutil.rmtree(d, ignore_errors=True)
@@ -258,7 +222,8 @@ def supervise(
         part,
         run_id or new_run_id(),
     )
-    return Mission(cfg, out, options).run(DomainLease(domain_id), localhost)
+    lease = DomainLease(domain_id, options.run_id, core=part.core)
+    return Mission(cfg, out, options).run(lease, localhost)
 
 
 @dataclass(frozen=True)
@@ -289,6 +254,8 @@ class Mission:
         self.ready: set[str] = set()
         self.digest = gt.config_digest(cfg)
         self.foreign: dict[str, str] = {}  # nodes of this run with another configuration
+        self.claims: dict[str, str] = {}  # node -> host:pid of the first process announcing it
+        self.twice: dict[str, set[str]] = {}  # nodes announced by two processes
         self.started = False
         self.ended: int | None = None  # the core's exit code, once it announced the end
         self.progress = gt.Progress(0, cfg.steps, float("nan"), 0)
@@ -300,7 +267,13 @@ class Mission:
         import rclpy
 
         env = _MissionEnvironment(lease.domain_id, localhost)
-        rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_")
+        if env.removed:
+            self.log(
+                "supervisor: discovery localhost only: not passing "
+                + ", ".join(env.removed)
+                + " to the nodes (--network keeps them)"
+            )
+        rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root())
         old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
         code = 1
         try:
@@ -390,11 +363,26 @@ class Mission:
         got = gt.parse_ready(msg.data, self.result.run_id)
         if got is None:  # another run's (or a stray) announcement does not count
             return
-        name, digest = got
-        if digest == self.digest:
-            self.ready.add(name)
+        first = self.claims.setdefault(got.node, got.at)
+        if first != got.at:
+            self.twice.setdefault(got.node, {first, got.at}).add(got.at)
+        if got.digest == self.digest:
+            self.ready.add(got.node)
         else:
-            self.foreign[name] = digest
+            self.foreign[got.node] = got.digest
+
+    def _check_claims(self) -> None:
+        """Two processes announcing one node of this run: two core parts, or robots started
+        twice; the run cannot be one mission."""
+        if self.twice:
+            node, where = next(iter(sorted(self.twice.items())))
+            core = node in ("/world", "/relay", "/monitor")
+            what = "two core parts of run" if core else "robots started twice in run"
+            raise SupervisorError(
+                f"{what} {self.result.run_id}: {node} is announced by "
+                + " and ".join(sorted(where))
+                + "; give each part its own robots and only one --part core (or all)"
+            )
 
     def _on_start(self, msg) -> None:
         self.started = self.started or msg.data == gt.start_data(self.result.run_id)
@@ -446,6 +434,7 @@ class Mission:
         t0 = time.monotonic()
         while self.ready < want:
             self._spin()
+            self._check_claims()
             if self.foreign:
                 raise SupervisorError(
                     f"node(s) of run {self.result.run_id} with another configuration: "
@@ -476,6 +465,7 @@ class Mission:
         silence = 3 * self.cfg.ros.step_timeout + self.cfg.radio_tick
         while monitor.alive():
             self._spin()
+            self._check_claims()
             self._note_robot_exits()
             if time.monotonic() - self.progress_seen > silence:
                 raise SupervisorError(
@@ -522,6 +512,7 @@ class Mission:
         silent_for = 3 * self.cfg.ros.step_timeout
         while self.ended is None:
             self._spin()
+            self._check_claims()
             self._note_robot_exits()
             if time.monotonic() - self.progress_seen > silent_for:
                 raise SupervisorError(
@@ -608,17 +599,38 @@ def _raise_interrupted(signum, _frame):
     raise _Interrupted(signum)
 
 
+# Variables through which DDS discovers, or is told of, participants beyond this host: peer lists,
+# discovery servers, and the vendor profiles that can hold either. "Localhost only" removes them.
+BEYOND_HOST = (
+    "ROS_STATIC_PEERS",
+    "ROS_DISCOVERY_SERVER",
+    "ROS_SUPER_CLIENT",
+    "ROS_LOCALHOST_ONLY",
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_ENVIRONMENT_FILE",
+    "RMW_FASTRTPS_USE_QOS_FROM_XML",
+    "CYCLONEDDS_URI",
+    "ZENOH_SESSION_CONFIG_URI",
+    "ZENOH_CONFIG_OVERRIDE",
+)
+
+
 class _MissionEnvironment:
     """The variables the children inherit (and the supervisor's own participant reads at
-    rclpy.init): the run's domain and discovery range, restored afterwards."""
+    rclpy.init): the run's domain and discovery range, restored afterwards. Localhost only means
+    it: the variables that reach beyond the host (BEYOND_HOST) are removed, and ``removed`` names
+    them; with ``--network`` they stay (README, "Several machines")."""
 
-    KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+    KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", *BEYOND_HOST)
 
     def __init__(self, domain_id: int, localhost: bool):
         self.saved = {k: os.environ.get(k) for k in self.KEYS}
         os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+        self.removed = []
         if localhost:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            self.removed = [k for k in BEYOND_HOST if os.environ.pop(k, None) is not None]
 
     def restore(self) -> None:
         for k, v in self.saved.items():

@@ -1,13 +1,16 @@
 """The results file of a sweep: one CSV row per run, appended a whole cell at a time, resumable.
 
 A reader can trust it:
-- one writer at a time: an exclusive lock on ``<file>.lock`` for the whole sweep;
+- one writer at a time: an exclusive lock for the whole sweep, held on a file of the user's private
+  state directory named after the results file's real path (nothing is left beside the results);
 - on resume every row is parsed (streaming, never the whole file at once); a torn last line (a kill
   in the middle of a write) and the rows of cells left short by an interrupted run are removed by
   rewriting the file under a temporary name and renaming it, and those cells run again; a malformed
   row anywhere else is refused with its line number;
 - a cell of this sweep's grid values written with other fixed settings (another ``--duration``,
-  say: a different configuration hash) is refused, so two cells never pass as one;
+  say: a different configuration hash) is refused, so two cells never pass as one; so is a run
+  written twice (one seed of one cell on two rows) and a metric that is not a finite number (the
+  writer leaves a missing value empty); blank lines (line endings converted twice) are skipped;
 - a run whose state went non-finite has ``diverged = True`` and no metrics; summaries count it
   apart and leave it out of P(disconnect).
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import hashlib
 import io
 import math
 import os
@@ -42,18 +46,24 @@ def header(grid_keys: list[str]) -> list[str]:
     return ["config_hash", *grid_keys, "seed", *METRICS]
 
 
-def _lock(path: Path):
-    lock_path = path.with_name(path.name + ".lock")
-    fh = open(lock_path, "a+")  # noqa: SIM115 - held for the life of the ResultsFile
+def lock_path(path: Path) -> Path:
+    """The lock of a results file: in the user's private state directory, one per real path."""
+    real = os.path.realpath(path)
+    name = hashlib.sha1(real.encode()).hexdigest()[:16]
+    return files.private_dir(files.state_dir() / "results_locks") / f"{name}.lock"
+
+
+def _lock(path: Path) -> int:
+    fd = files.open_private(lock_path(path))
     try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
-        fh.close()
+        os.close(fd)
         raise ResultsError(
-            f"{path}: another sweep is writing it (lock {lock_path.name} is held); wait for it or "
-            "use another --out"
+            f"{path}: another sweep is writing it (its lock is held); wait for it or use another "
+            "--out"
         ) from None
-    return fh
+    return fd
 
 
 def torn_tail(path: str | Path) -> bool:
@@ -68,9 +78,19 @@ def torn_tail(path: str | Path) -> bool:
 
 def rows(path: str | Path, fields: list[str] | None = None) -> Iterator[tuple[int, dict]]:
     """(line number, row) of every complete row of a results file, streamed. A torn last line is
-    not yielded; a row with the wrong number of fields is a ResultsError."""
+    not yielded, blank lines are skipped; a row with the wrong number of fields, or a file that is
+    not CSV text, is a ResultsError."""
     torn = torn_tail(files.check_regular(path, "results file"))
-    with open(path, newline="") as fh:
+    try:
+        yield from _rows(path, fields, torn)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ResultsError(
+            f"{path}: not a results table (not CSV text: {exc}); use another --out"
+        ) from None
+
+
+def _rows(path, fields, torn: bool) -> Iterator[tuple[int, dict]]:
+    with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.reader(fh)
         head = next(reader, None)
         if head is None:
@@ -82,6 +102,8 @@ def rows(path: str | Path, fields: list[str] | None = None) -> Iterator[tuple[in
             )
         pending = None
         for values in reader:
+            if not values:
+                continue  # a blank line: "\r\r\n" endings read as a row and an empty one
             if pending is not None:
                 yield _row(path, head, *pending)
             pending = (reader.line_num, values)
@@ -102,7 +124,7 @@ class ResultsFile:
         self.path = Path(path)
         self.fields = header(grid_keys)
         self.log = log or (lambda s: print(s, file=sys.stderr))
-        self._lock = _lock(self.path)
+        self._lock = _lock(self.path)  # before the file is read: the lock guards the resume too
         try:
             self.finished = self._resume({c.hash: c for c in cells}, grid_keys)
             new = not self.path.exists() or self.path.stat().st_size == 0
@@ -111,7 +133,7 @@ class ResultsFile:
                 self.fh.write(_csv_line(self.fields))
                 self._sync()
         except BaseException:
-            self._lock.close()
+            os.close(self._lock)
             raise
 
     def _resume(self, cells: dict, grid_keys: list[str]) -> set[str]:
@@ -120,9 +142,11 @@ class ResultsFile:
             return set()
         seeds: dict[str, set[int]] = {}
         by_values = {tuple(str(v) for _, v in c.values): h for h, c in cells.items()}
+        once = _Once(self.path)
         for line, row in rows(self.path, self.fields):
             h = row["config_hash"]
             _check_row(self.path, line, row)
+            once.check(line, row)
             values = tuple(row[k] for k in grid_keys)
             if h not in cells and values in by_values:
                 shown = dict(zip(grid_keys, values, strict=True))
@@ -169,7 +193,9 @@ class ResultsFile:
     def close(self) -> None:
         with contextlib.suppress(AttributeError):
             self.fh.close()
-        self._lock.close()
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
 
 
 def _csv_line(values) -> str:
@@ -178,8 +204,24 @@ def _csv_line(values) -> str:
     return buf.getvalue()
 
 
+class _Once:
+    """Each run (a seed of a cell) is on one row: a second one would be counted twice."""
+
+    def __init__(self, path):
+        self.path, self.seen = path, {}
+
+    def check(self, line: int, row: dict) -> None:
+        key = (row["config_hash"], row["seed"])
+        first = self.seen.setdefault(key, line)
+        if first != line:
+            raise ResultsError(
+                f"{self.path}: line {line} repeats the run of seed {row['seed']} of cell "
+                f"{row['config_hash']} (line {first}); a run must be on one row: remove one"
+            )
+
+
 def _check_row(path, line: int, row: dict) -> None:
-    """Every field of a row parses as what it is."""
+    """Every field of a row parses as what it is; metrics are finite numbers or empty."""
     try:
         int(row["seed"])
         if len(row["config_hash"]) != 12 or not all(
@@ -191,9 +233,10 @@ def _check_row(path, line: int, row: dict) -> None:
         for m in BOOLEAN:
             if row[m] not in ("True", "False", ""):
                 raise ValueError(m)
-        for m in METRICS:
-            if m not in BOOLEAN and m != "diverged" and row[m] != "":
-                float(row[m])
+        numeric = [m for m in METRICS if m not in BOOLEAN and m != "diverged" and row[m] != ""]
+        for m in numeric:
+            if not math.isfinite(float(row[m])):
+                raise ValueError(f"{m} = {row[m]} is not a finite number")
     except ValueError as exc:
         raise ResultsError(f"{path}: line {line} does not parse ({exc})") from None
 
@@ -206,7 +249,10 @@ def summarize(path: str | Path, grid_keys: list[str]) -> list[dict]:
     """Per cell: runs, diverged, P(disconnect) over the runs that did not diverge with its 95 %
     Wilson interval, min lambda2 and estimation error statistics (None where no run is left)."""
     cells: dict[str, dict] = {}
-    for _, row in rows(path):
+    once = _Once(path)
+    for line, row in rows(path):
+        _check_row(path, line, row)
+        once.check(line, row)
         c = cells.setdefault(
             row["config_hash"],
             dict(

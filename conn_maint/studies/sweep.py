@@ -123,7 +123,7 @@ def run_task(cfgs: list[config.Config], seeds: list[int]) -> list[list[dict]]:
 def _worker_setup(parent: int, threads: int) -> None:
     """A sweep worker ends with the sweep, even after kill -9 of it, and uses its share of
     cores."""
-    from ..launch import orphans
+    from ..processes import orphans
 
     orphans.die_with_parent(parent)
     import numba
