@@ -17,7 +17,6 @@ import re
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -71,7 +70,7 @@ def test_supervisor_killed_takes_every_child_with_it(tmp_path, when, reliability
     lines, pids = read_until(proc, when)
     if when == "nodes ready":
         time.sleep(2.0)  # mid-mission
-    rundirs = list(Path(tempfile.gettempdir()).glob(f"{supervisor.RUNDIR_PREFIX}{proc.pid}_*"))
+    rundirs = list(supervisor.rundir_root().glob(f"{supervisor.RUNDIR_PREFIX}{proc.pid}_*"))
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)
     took = gone_within(list(pids.values()), 10.0)
