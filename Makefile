@@ -38,7 +38,8 @@ test: $(STAMP)
 # docs/RELIABILITY.md: the fault and bad-input tests, with what each observed.
 reliability: $(STAMP)
 	CONN_MAINT_RELIABILITY_OUT=$(CURDIR)/docs/RELIABILITY.md $(VENV)/bin/python -m pytest -q test/test_faults.py \
-	    test/test_faults_hangs.py test/test_isolation.py test/test_sweep.py \
+	    test/test_faults_hangs.py test/test_isolation.py test/test_sweep.py test/test_lockstep_stalls.py \
+	    test/test_outputs.py test/test_domains.py test/test_replay.py \
 	    test/test_ros_system.py::test_monitor_killed_leaves_a_readable_record
 
 # Build the package with colcon in a throw-away workspace, as on a Jazzy machine, and check that the

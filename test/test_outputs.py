@@ -156,8 +156,27 @@ def test_localhost_only_keeps_discovery_beyond_the_host_from_the_nodes(tmp_path,
     for name, env in envs.items():
         assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"LOCALHOST", name
         assert not {k.encode() for k in beyond} & set(env), name
+        # the mission's own Fast DDS profile instead (ros/dds.py), loopback only
+        assert env[b"FASTRTPS_DEFAULT_PROFILES_FILE"].endswith(b"/fastdds.xml"), name
     reliability(
         "ROS_STATIC_PEERS and a Fast DDS profile set when a mission starts (localhost only)",
         "the nodes never get them; the supervisor says so",
         f"none of {len(envs)} nodes' environments holds them; 'not passing ...' logged",
     )
+
+
+def test_the_mission_profile_holds_the_recorders_backlog():
+    import xml.etree.ElementTree as ET
+
+    from conn_maint.ros import dds, qos
+
+    for robots, period, localhost in ((5, 1, True), (50, 10, False)):
+        root = ET.fromstring(dds.profile_xml(robots, period, localhost))
+        ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+        shm = root.find(".//f:transport_descriptor[f:type='SHM']", ns)
+        capacity = int(shm.find("f:port_queue_capacity", ns).text)
+        # every per-tick topic of the team, as far ahead as the world may run, fits twice
+        ticks = (qos.BACKLOG + qos.PROGRESS_EVERY) // period
+        assert capacity >= 2 * (6 * robots + 3) * ticks
+        white = root.findall(".//f:interfaceWhiteList/f:address", ns)
+        assert [a.text for a in white] == (["127.0.0.1"] if localhost else [])

@@ -484,7 +484,17 @@ class MonitorNode(LockstepNode):
             self._publish_progress(k)
 
     def _publish_progress(self, k: int) -> None:
-        progress = gt.Progress(k, self.steps, self.last_lambda2, len(self.failures))
+        """Progress as the world's backpressure: tick k judged, and no further than the oldest
+        tick some per-tick topic has yet to record. Judging needs only poses and paths; were the
+        world held by judging alone, a sample of another topic that DDS has to resend (after this
+        node was stopped, say) could fall out of its writer's history (qos.DEPTH) before it
+        came, and the record would never be complete."""
+        period = self.ticks.period
+        per_tick = [t for t in self.expected if t != gt.LAMBDA2]
+        oldest = min((self.writer.counts[t] * period for t in per_tick), default=k + period)
+        progress = gt.Progress(
+            min(k, oldest - period), self.steps, self.last_lambda2, len(self.failures)
+        )
         self.progress_pub.publish(gt.progress_msg(progress, self.dt_ns, self.run_id))
 
     def _maybe_finish(self) -> None:

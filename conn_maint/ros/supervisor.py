@@ -26,6 +26,7 @@ from .. import files
 from ..errors import ConnMaintError
 from ..processes.children import ProcessGroup
 from ..processes.domains import DomainLease
+from . import dds
 from . import graph_topics as gt
 
 NODES = ("world", "relay", "monitor")
@@ -266,6 +267,7 @@ class Mission:
     def run(self, lease: DomainLease, localhost: bool) -> MissionResult:
         import rclpy
 
+        rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root())
         env = _MissionEnvironment(lease.domain_id, localhost)
         if env.removed:
             self.log(
@@ -273,7 +275,7 @@ class Mission:
                 + ", ".join(env.removed)
                 + " to the nodes (--network keeps them)"
             )
-        rundir = tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root())
+        env.use_profile(rundir, self.cfg, localhost, self.log)
         old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
         code = 1
         try:
@@ -622,7 +624,7 @@ class _MissionEnvironment:
     it: the variables that reach beyond the host (BEYOND_HOST) are removed, and ``removed`` names
     them; with ``--network`` they stay (README, "Several machines")."""
 
-    KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", *BEYOND_HOST)
+    KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", dds.PROFILE_ENV, *BEYOND_HOST)
 
     def __init__(self, domain_id: int, localhost: bool):
         self.saved = {k: os.environ.get(k) for k in self.KEYS}
@@ -631,6 +633,16 @@ class _MissionEnvironment:
         if localhost:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
             self.removed = [k for k in BEYOND_HOST if os.environ.pop(k, None) is not None]
+
+    def use_profile(self, rundir: str, cfg, localhost: bool, log) -> None:
+        """The mission's Fast DDS profile (``dds``) for the nodes and this process, unless the
+        user gave one of their own (kept with --network)."""
+        if os.environ.get(dds.PROFILE_ENV):
+            log(f"supervisor: using {dds.PROFILE_ENV}={os.environ[dds.PROFILE_ENV]} as given")
+            return
+        path = Path(rundir) / "fastdds.xml"
+        path.write_text(dds.profile_xml(cfg.robots, cfg.radio_steps, localhost))
+        os.environ[dds.PROFILE_ENV] = str(path)
 
     def restore(self) -> None:
         for k, v in self.saved.items():
