@@ -154,9 +154,9 @@ def test_localhost_only_keeps_discovery_beyond_the_host_from_the_nodes(tmp_path,
     said = next(line for line in lines if "not passing" in line)
     assert all(k in said for k in beyond), said
     for name, env in envs.items():
-        assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"LOCALHOST", name
+        # the mission's own Fast DDS profile instead (ros/dds.py), which is loopback only
+        assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"SYSTEM_DEFAULT", name
         assert not {k.encode() for k in beyond} & set(env), name
-        # the mission's own Fast DDS profile instead (ros/dds.py), loopback only
         assert env[b"FASTRTPS_DEFAULT_PROFILES_FILE"].endswith(b"/fastdds.xml"), name
     reliability(
         "ROS_STATIC_PEERS and a Fast DDS profile set when a mission starts (localhost only)",
@@ -165,18 +165,22 @@ def test_localhost_only_keeps_discovery_beyond_the_host_from_the_nodes(tmp_path,
     )
 
 
-def test_the_mission_profile_holds_the_recorders_backlog():
+def test_the_mission_profile_is_udp_only_and_loopback_only_on_localhost():
     import xml.etree.ElementTree as ET
 
-    from conn_maint.ros import dds, qos
+    from conn_maint.ros import dds
 
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
     for robots, period, localhost in ((5, 1, True), (50, 10, False)):
         root = ET.fromstring(dds.profile_xml(robots, period, localhost))
-        ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-        shm = root.find(".//f:transport_descriptor[f:type='SHM']", ns)
-        capacity = int(shm.find("f:port_queue_capacity", ns).text)
-        # every per-tick topic of the team, as far ahead as the world may run, fits twice
-        ticks = (qos.BACKLOG + qos.PROGRESS_EVERY) // period
-        assert capacity >= 2 * (6 * robots + 3) * ticks
+        types = [t.text for t in root.findall(".//f:transport_descriptor/f:type", ns)]
+        assert types == ["UDPv4"]  # no shared memory: see ros/dds.py
+        assert root.find(".//f:useBuiltinTransports", ns).text == "false"
+        peers = int(root.find(".//f:maxInitialPeersRange", ns).text)
+        assert peers >= robots + 4  # every participant of the mission is announced to
         white = root.findall(".//f:interfaceWhiteList/f:address", ns)
         assert [a.text for a in white] == (["127.0.0.1"] if localhost else [])
+        where = [a.text for a in root.findall(".//f:rtps//f:udpv4/f:address", ns)]
+        assert where == (["127.0.0.1"] * 3 if localhost else [])
+    assert dds.profile_env("p.xml", True)["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in dds.profile_env("p.xml", False)

@@ -135,27 +135,33 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
 
 
 def hop_latency_ms(hops: int = 3, rounds: int = 1000) -> float:
-    """Mean time of one message hop, from ``conn_maint.ros.pingpong`` round trips."""
+    """Mean time of one message hop, from ``conn_maint.ros.pingpong`` round trips, over the
+    transport a mission uses (ros/dds.py)."""
     import io
     import re
     import sys
 
     from ..processes.children import ProcessGroup
     from ..processes.domains import DomainLease
+    from ..ros import dds
 
     lease = DomainLease()
-    env = dict(
-        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
-    )
     group = ProcessGroup(out=io.StringIO())
-    try:
-        for i in range(hops):
-            argv = [sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i)]
-            group.start(f"pp{i}", argv + ["--hops", str(hops), "--rounds", str(rounds)], env=env)
-        group.children[0].proc.wait(timeout=300)
-    finally:
-        group.shutdown()
-        lease.release()
+    with tempfile.TemporaryDirectory() as tmp:
+        profile = os.path.join(tmp, "fastdds.xml")
+        with open(profile, "w") as fh:
+            fh.write(dds.profile_xml(hops, 1, localhost=True))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
+        env.update(dds.profile_env(profile, localhost=True))
+        try:
+            for i in range(hops):
+                argv = [sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i)]
+                argv += ["--hops", str(hops), "--rounds", str(rounds)]
+                group.start(f"pp{i}", argv, env=env)
+            group.children[0].proc.wait(timeout=300)
+        finally:
+            group.shutdown()
+            lease.release()
     for line in group.children[0].lines:
         m = re.search(r"pingpong: ([\d.]+) round trips/s", line)
         if m:

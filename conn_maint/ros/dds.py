@@ -1,15 +1,18 @@
 """The Fast DDS transport profile of a mission's processes (written by the supervisor, read by
 rmw_fastrtps through FASTRTPS_DEFAULT_PROFILES_FILE).
 
-The recorder is the one reader allowed to lag: the world runs up to qos.BACKLOG +
-qos.PROGRESS_EVERY steps ahead of it. Fast DDS's shared-memory transport queues what a reader has
-not taken in a port of 512 descriptors by default; a monitor stopped for a second or two let
-hundreds of samples per topic pile up, the port overflowed, and the samples dropped there were not
-always resent (seen about one run in three with the monitor stopped for 2-5 s: the record waited
-forever for one telemetry or pose message). The profile sizes the port and the writers' segments
-for that backlog, so nothing is dropped in the first place, and keeps the port of a stopped
-process healthy (a listener silent for a second was otherwise declared dead). Localhost only adds
-an interface whitelist of the loopback to the UDP transport.
+UDPv4 only, no shared memory. With rmw_fastrtps's own localhost transports (shared memory, then
+UDP) about one mission in two that started right after numba's cache was built failed discovery
+for the whole minute of start-up: a participant matched a peer's readers while the peer never
+matched its writers (the world saw the relay, the relay never saw the world). The same loop (an
+empty cache, the warm-up, a mission with obstacles in range; test_compiled_once runs it once)
+started 6 missions of 6 over UDP on the loopback, against 1 of 3 the same hour with shared memory.
+A message costs rclpy 60-170 us either way; the transport adds a few.
+
+Localhost only is the profile's: the loopback as the only interface, discovery locator and initial
+peer (announced to ``peers_range`` participant ids), no multicast. The socket buffers hold the
+backlog the recorder may have (the world runs up to qos.BACKLOG + qos.PROGRESS_EVERY steps ahead
+of it); what overflows them is resent by the reliable protocol.
 """
 
 from __future__ import annotations
@@ -29,33 +32,45 @@ def in_flight(n_robots: int, radio_steps: int) -> int:
     return topics * ticks
 
 
+PEERS_SPARE = 16  # participant ids beyond the mission's own: ros2 tools, Foxglove, a bridge
+
+
+def peers_range(n_robots: int) -> int:
+    """How many participant ids a localhost participant announces itself to: the mission's (one per
+    robot, world, relay, monitor, supervisor) and PEERS_SPARE more for the tools that inspect
+    it."""
+    return n_robots + 4 + PEERS_SPARE
+
+
 def profile_xml(n_robots: int, radio_steps: int, localhost: bool) -> str:
-    """The XML profile: shared memory sized for ``in_flight`` twice over, then UDPv4."""
-    samples = 2 * in_flight(n_robots, radio_steps)
-    segment = min(max(16 * MIB, samples * SAMPLE_BYTES), 512 * MIB)
-    loopback = "<interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>"
-    whitelist = loopback if localhost else ""
+    """The XML profile: UDPv4 only (see the module's docstring), with socket buffers for the
+    recorder's backlog; localhost only adds the loopback whitelist, the loopback as the only
+    discovery locator and initial peer, and no multicast."""
+    buffer = min(max(4 * MIB, in_flight(n_robots, radio_steps) * SAMPLE_BYTES), 64 * MIB)
+    loopback = "<udpv4><address>127.0.0.1</address></udpv4>"
+    whitelist = "<interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>"
+    builtin = f"""
+      <builtin>
+        <metatrafficUnicastLocatorList><locator>{loopback}</locator></metatrafficUnicastLocatorList>
+        <initialPeersList><locator>{loopback}</locator></initialPeersList>
+      </builtin>
+      <defaultUnicastLocatorList><locator>{loopback}</locator></defaultUnicastLocatorList>"""
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!-- conn_maint: the mission's transports (conn_maint/ros/dds.py) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
-      <transport_id>conn_maint_shm</transport_id>
-      <type>SHM</type>
-      <segment_size>{segment}</segment_size>
-      <port_queue_capacity>{samples}</port_queue_capacity>
-      <healthy_check_timeout_ms>60000</healthy_check_timeout_ms>
-    </transport_descriptor>
-    <transport_descriptor>
       <transport_id>conn_maint_udp</transport_id>
       <type>UDPv4</type>
-      {whitelist}
+      <sendBufferSize>{buffer}</sendBufferSize>
+      <receiveBufferSize>{buffer}</receiveBufferSize>
+      <maxInitialPeersRange>{peers_range(n_robots)}</maxInitialPeersRange>
+      {whitelist if localhost else ""}
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="conn_maint_mission" is_default_profile="true">
-    <rtps>
+    <rtps>{builtin if localhost else ""}
       <userTransports>
-        <transport_id>conn_maint_shm</transport_id>
         <transport_id>conn_maint_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
@@ -66,3 +81,13 @@ def profile_xml(n_robots: int, radio_steps: int, localhost: bool) -> str:
 
 
 PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # the variable Fast DDS 2.x reads it from
+
+
+def profile_env(path, localhost: bool) -> dict[str, str]:
+    """The variables that make a process use the profile at ``path``. Localhost only is then the
+    profile's (SYSTEM_DEFAULT): rmw_fastrtps's own LOCALHOST range would add its shared-memory
+    transport back."""
+    env = {PROFILE_ENV: str(path)}
+    if localhost:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+    return env

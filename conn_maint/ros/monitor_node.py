@@ -116,7 +116,8 @@ class MonitorNode(LockstepNode):
         )
         for t in gt.run_topics(cfg.robots):
             if t.name != gt.CLOCK:  # written here, at each recorded tick (see _accept_next_poses)
-                self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
+                sub = self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
+                self.expect(sub, 1)  # its publisher (/diagnostics: every node) has matched
         self.last_lambda2 = float("nan")
         self.closed = False
         self.mission_complete = False  # every per-step topic and final diagnostics recorded

@@ -17,6 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from ..core import jit
@@ -25,6 +26,7 @@ from ..recording import health
 from . import diagnostics, graph_topics, lean_spin, messages, params, qos
 
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
+UNMATCHED_SAY_S = 10.0
 
 
 class Ticks:
@@ -76,20 +78,36 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=self.steady)
 
-    def expect(self, publisher, subscribers: int):
-        """Declare that ``publisher`` must reach ``subscribers`` matches before the run may
-        start."""
-        self._expect.append((publisher, subscribers))
-        return publisher
+    def expect(self, endpoint, matches: int):
+        """Declare that ``endpoint`` must have ``matches`` matched peers before the run may start:
+        subscribers of a publisher, publishers of a subscription. Discovery is not symmetric (a
+        writer can see its reader before the reader has matched the writer, and a sample sent
+        in between never reaches it), so both sides are waited for."""
+        self._expect.append((endpoint, matches))
+        return endpoint
 
     def _check_ready(self) -> None:
-        if all(p.get_subscription_count() >= n for p, n in self._expect):
-            self._ready_timer.cancel()
-            name, digest = self.get_fully_qualified_name(), graph_topics.config_digest(self.cfg)
-            at = f"{socket.gethostname()}:{os.getpid()}"
-            self._ready_pub.publish(
-                String(data=graph_topics.ready_data(name, self.run_id, digest, at))
-            )
+        waiting = [(e, n) for e, n in self._expect if _matched(e) < n]
+        if waiting:
+            self._say_what_is_unmatched(waiting)
+            return
+        self._ready_timer.cancel()
+        name, digest = self.get_fully_qualified_name(), graph_topics.config_digest(self.cfg)
+        at = f"{socket.gethostname()}:{os.getpid()}"
+        ready = graph_topics.ready_data(name, self.run_id, digest, at)
+        self._ready_pub.publish(String(data=ready))
+
+    def _say_what_is_unmatched(self, waiting) -> None:
+        """Every UNMATCHED_SAY_S while not ready: which endpoints still wait for peers (a start-up
+        that times out then says where discovery is stuck)."""
+        now = time.monotonic()
+        self._since_ready_check = getattr(self, "_since_ready_check", now)
+        if now - self._since_ready_check < UNMATCHED_SAY_S:
+            return
+        self._since_ready_check = now
+        shown = ", ".join(f"{e.topic_name} {_matched(e)}/{n}" for e, n in waiting[:6])
+        more = f" and {len(waiting) - 6} more" if len(waiting) > 6 else ""
+        print(f"{self.get_name()}: not ready, matched/expected: {shown}{more}", flush=True)
 
     def _on_start(self, msg) -> None:
         if msg.data != graph_topics.start_data(self.run_id):
@@ -145,6 +163,13 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self.get_logger().error(why)
         self.exit_code = EXIT_FAILED
         raise SystemExit(EXIT_FAILED)
+
+
+def _matched(endpoint) -> int:
+    """Peers matched with a publisher (its subscribers) or a subscription (its publishers)."""
+    if isinstance(endpoint, Subscription):
+        return endpoint.get_publisher_count()
+    return endpoint.get_subscription_count()
 
 
 def run(node_class, args=None) -> int:

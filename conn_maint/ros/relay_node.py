@@ -48,17 +48,23 @@ class RelayNode(LockstepNode):
             for i in range(n)
         ]
         self.trigger = (TimerDelivery if cfg.ros.mode == "async" else LockstepDelivery)(self)
-        self.create_subscription(PoseArray, gt.POSES, self._on_poses, qos.CONTROL, raw=True)
-        self.create_subscription(
+        poses = self.create_subscription(
+            PoseArray, gt.POSES, self._on_poses, qos.CONTROL, raw=True
+        )
+        status = self.create_subscription(
             DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
         )
-        for i in range(n):
+        packets = [
             self.create_subscription(
                 JointState,
                 gt.robot(i, "packet"),
                 self._packet_callback(i),
                 qos.radio_in(cfg.ros.mode),
             )
+            for i in range(n)
+        ]
+        for sub in (poses, status, *packets):
+            self.expect(sub, 1)  # each from one publisher (the world, or robot i)
 
     def on_start(self) -> None:
         self.trigger.on_start()

@@ -53,9 +53,16 @@ class RobotNode(LockstepNode):
             self.create_publisher(JointState, "telemetry", qos.CONTROL), 1
         )
         self.trigger = (TimerTicks if cfg.ros.mode == "async" else LockstepTicks)(self)
-        self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True)
-        self.create_subscription(PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True)
-        self.create_subscription(JointState, "inbox", self._on_inbox, qos.radio_in(cfg.ros.mode))
+        for sub in (
+            self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True),
+            self.create_subscription(
+                PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True
+            ),
+            self.create_subscription(
+                JointState, "inbox", self._on_inbox, qos.radio_in(cfg.ros.mode)
+            ),
+        ):
+            self.expect(sub, 1)  # each from one publisher (world, world, relay)
         if self.get_namespace() != f"/robot_{self.i}":
             raise params.ParameterError(
                 f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "

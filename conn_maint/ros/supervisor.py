@@ -642,7 +642,7 @@ class _MissionEnvironment:
             return
         path = Path(rundir) / "fastdds.xml"
         path.write_text(dds.profile_xml(cfg.robots, cfg.radio_steps, localhost))
-        os.environ[dds.PROFILE_ENV] = str(path)
+        os.environ.update(dds.profile_env(path, localhost))
 
     def restore(self) -> None:
         for k, v in self.saved.items():

@@ -113,10 +113,14 @@ class WorldNode(LockstepNode):
                     self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2
                 )
             )
-            self.create_subscription(
+            path = self.create_subscription(
                 PoseArray, gt.robot(i, "path"), self._path_callback(i), qos.CONTROL, raw=True
             )
-        self.create_subscription(JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL)
+            self.expect(path, 1)
+        progress = self.create_subscription(
+            JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL
+        )
+        self.expect(progress, 1)
         self.create_subscription(String, gt.GONE, self._on_gone, qos.LATCHED)
         self.pacer: Pacer | None = None
         self.trigger = (TimerRelease if cfg.ros.mode == "async" else LockstepRelease)(self)
