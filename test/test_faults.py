@@ -4,6 +4,7 @@ Each test starts its own mission (own ROS_DOMAIN_ID, localhost discovery) and ch
 process it started is left.
 """
 
+import errno
 import json
 import os
 import shutil
@@ -193,6 +194,18 @@ def test_a_disk_too_small_is_refused_before_any_process_starts(tmp_path, reliabi
     )
 
 
+def _fill(path, leave: int) -> None:
+    """Fill the disk of ``path`` up to ``leave`` bytes; the mission writes meanwhile, so the disk
+    may be full before that (ENOSPC ends the filling, as intended)."""
+    free = shutil.disk_usage(path.parent).free
+    with open(path, "wb", buffering=0) as fh:
+        try:
+            fh.write(b"\0" * max(free - leave, 0))
+        except OSError as e:
+            if e.errno != errno.ENOSPC:
+                raise
+
+
 def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_path, reliability):
     mnt = _small_disk(tmp_path, 24)
     try:
@@ -224,9 +237,7 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
             time.sleep(
                 0.1
             )  # until more than a second of sim time is synced (about 350 kB a second)
-        free = shutil.disk_usage(mnt).free
-        with open(mnt / "filler", "wb") as fh:  # leave less than one chunk of room
-            fh.write(b"\0" * max(free - 64 * 1024, 0))
+        _fill(mnt / "filler", leave=64 * 1024)  # less than one chunk of room
         _, rest = proc.communicate(timeout=120)
         err = "".join(lines) + rest
         assert proc.returncode not in (0, None) and "No space left on device" in err, err[-3000:]

@@ -1,6 +1,7 @@
 """conn-maint replay: a recording republished and received back by an rclpy subscriber, same bytes,
 same order."""
 
+import os
 import subprocess
 import sys
 import time
@@ -18,7 +19,7 @@ def test_replay_round_trip(tmp_path):
     import rclpy
     from rclpy.node import Node
 
-    from conn_maint.ros import replay
+    from conn_maint.ros import dds, replay
 
     rec = tmp_path / "r.mcap"
     assert (
@@ -45,6 +46,12 @@ def test_replay_round_trip(tmp_path):
     chans, skipped = replay.channels(rec)
     assert skipped == {}
     lease = DomainLease()
+    # the missions' transport (ros/dds.py) on both sides: with Fast DDS's default shared memory the
+    # listener missed the player's writers for the whole run one time in a full suite
+    profile = tmp_path / "fastdds.xml"
+    profile.write_text(dds.profile_xml(2, 1, localhost=True))
+    saved = dict(os.environ)
+    os.environ.update(dds.profile_env(profile, localhost=True))
     try:
         rclpy.init(domain_id=lease.domain_id)
         node = Node("replay_listener")
@@ -86,6 +93,8 @@ def test_replay_round_trip(tmp_path):
     finally:
         rclpy.try_shutdown()
         lease.release()
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 def test_replay_refuses_unknown_topics(tmp_path):

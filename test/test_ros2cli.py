@@ -134,9 +134,14 @@ def test_ros2cli_inspects_a_live_mission(tmp_path, ros2):
         rates = [float(x) for x in re.findall(r"average rate: ([\d.]+)", hz.communicate(30)[0])]
         # a tick every 10 ms of sim time, the rate ros2 topic hz sees on /clock
         assert rates and rates[-1] == pytest.approx(100.0, rel=0.05), rates
-        described = ros2(["param", "describe", "/world", "channel.p_fail"], domain).stdout
-        assert "Read only: true" in described and "[0.0, 1.0]" in described, described
-        refused = ros2(["param", "set", "/world", "channel.p_fail", "0.5"], domain)
+        # --timeout: ros2 param waits 1 s for the node by default, less than a daemon that this
+        # call starts needs to discover it (seen failing 2 runs in 3 under a full suite)
+        d = ros2(["param", "describe", "/world", "channel.p_fail", "--timeout", "10"], domain)
+        described = d.stdout
+        assert "Read only: true" in described and "[0.0, 1.0]" in described, (d.stdout, d.stderr)
+        refused = ros2(
+            ["param", "set", "/world", "channel.p_fail", "0.5", "--timeout", "10"], domain
+        )
         assert "read-only" in refused.stdout + refused.stderr
     finally:
         proc.send_signal(signal.SIGINT)
