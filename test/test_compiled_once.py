@@ -109,3 +109,14 @@ def _obstacle_counts(path) -> set[int]:
     return {
         len(msg.poses) for topic, _, msg in bag.read_messages(path) if topic.endswith("/obstacles")
     }
+
+
+@pytest.mark.parametrize("given", [None, "3"])
+def test_blas_keeps_to_one_thread_unless_the_user_says_otherwise(given):
+    """The kernel's threads are the parallelism; a BLAS pool beside them only competes."""
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given:
+        env["OPENBLAS_NUM_THREADS"] = given
+    code = "import conn_maint, numpy, os; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == (given or "1"), out.stderr

@@ -370,10 +370,32 @@ def test_grids_beyond_the_bound_and_a_seed_grid_are_refused(tmp_path):
 
 
 def test_a_batch_past_the_memory_bound_is_refused_with_the_override(tmp_path, reliability):
-    r = cli("sim", "--dt", "1e-9", "--duration", "1")
+    r = cli("sim", "--seeds", "400000")  # about 6 GiB of per-run state
     assert r.returncode == 2 and "GiB" in r.stderr and "--allow-large" in r.stderr, r.stderr
     reliability(
-        "sim --dt 1e-9 --duration 1 (10^9 steps)",
+        "sim --seeds 400000 (a batch of about 6 GiB)",
         "refused up front with the memory it needs and how to override",
         f"exit 2: `{r.stderr.strip()}`",
+    )
+
+
+def test_a_billion_steps_are_announced_up_front_with_their_estimate(reliability):
+    # the batch's memory no longer grows with the steps (the DFT's twiddles are made per chunk),
+    # so 10^9 steps fit; what the user learns at once is how long they take
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "conn_maint.cli.main", "sim", "--dt", "1e-9", "--duration", "1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = proc.stderr.readline()
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+    assert "5e+09 robot-steps, about" in first and "progress follows" in first, first
+    reliability(
+        "sim --dt 1e-9 --duration 1 (10^9 steps)",
+        "announced up front with its estimate, then progress; memory stays bounded",
+        f"first line: `{first.strip()}`",
     )

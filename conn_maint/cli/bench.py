@@ -20,6 +20,7 @@ import numpy as np
 
 HELP = "benchmark the batch simulator (prints figures; asserts nothing)"
 
+DISTURBED = {"channel.p_fail": 0.3, "channel.noise_var": 0.5}  # every draw read
 GRID_P_FAIL = 15  # 0, 0.05, ..., 0.70
 GRID_NOISE = 6  # 0, 0.1, 0.3, 0.5, 1.0, 5.0
 GRID_ROBOTS = range(3, 11)
@@ -98,6 +99,13 @@ def _cfg(robots=5, steps=200, **sets):
 
 
 def _rate_batch(cfg, runs: int, threads: int | None = None) -> float:
+    """Robot-steps per second of wall time of ``runs`` runs of ``cfg`` on ``threads``."""
+    return _time_batch(cfg, runs, threads)[0]
+
+
+def _time_batch(cfg, runs: int, threads: int | None = None) -> tuple[float, float]:
+    """(robot-steps per wall second, CPU nanoseconds per robot-step) of ``runs`` runs of ``cfg``
+    on ``threads`` (the process's CPU time: every thread's)."""
     import numba
 
     from ..sim import batch
@@ -105,9 +113,11 @@ def _rate_batch(cfg, runs: int, threads: int | None = None) -> float:
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
         batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
-        t = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         batch.simulate(cfg, range(runs))
-        return runs * cfg.robots * cfg.steps / (time.perf_counter() - t)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        robot_steps = runs * cfg.robots * cfg.steps
+        return robot_steps / wall, 1e9 * cpu / robot_steps
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
@@ -150,15 +160,18 @@ def _startup() -> dict:
     return dict(robot_warm_up_cached_s=_robot_warm_up_seconds(None), robot_compile_s=cold)
 
 
-def _rate_reference(cfg) -> float:
+def _time_reference(cfg) -> tuple[float, float]:
+    """(robot-steps per wall second, CPU nanoseconds per robot-step) of the plain-Python
+    reference on one run of ``cfg``."""
     from ..sim import reference
 
     reference.simulate(
         cfg.replace(duration=10 * cfg.dt), 0
     )  # warm-up: a first short call ran up to 2x slow
-    t = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     reference.simulate(cfg, 0)
-    return cfg.robots * cfg.steps / (time.perf_counter() - t)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return cfg.robots * cfg.steps / wall, 1e9 * cpu / (cfg.robots * cfg.steps)
 
 
 GRID_ETA = (0.0, 0.1, 0.3, 0.5, 1.0, 5.0)
@@ -208,9 +221,12 @@ def main(args) -> int:
 def _sim_figures(args) -> dict:
     """Every figure of bench sim, measured in this one invocation."""
     cfg = _cfg(5, args.steps)
-    batch_rate = _rate_batch(cfg, args.runs)
-    one_thread = _rate_batch(cfg, args.runs, threads=1)
-    ref_rate = _rate_reference(_cfg(5, args.ref_steps))
+    batch_rate, _ = _time_batch(cfg, args.runs)
+    one_thread, cpu_ns = _time_batch(cfg, args.runs, threads=1)
+    disturbed = cfg.replace(**DISTURBED)
+    disturbed_rate, _ = _time_batch(disturbed, args.runs)
+    _, disturbed_cpu_ns = _time_batch(disturbed, args.runs, threads=1)
+    ref_rate, ref_cpu_ns = _time_reference(_cfg(5, args.ref_steps))
     projection = _grid_projection(args)
     ctx = mp.get_context("spawn")
     with ctx.Pool(1) as pool:
@@ -225,6 +241,15 @@ def _sim_figures(args) -> dict:
         threads=_threads(),
         reference_robot_steps_per_s=ref_rate,
         ratio=batch_rate / ref_rate,
+        # the same unit on both sides: CPU time per robot-step, the kernel on one thread
+        kernel_cpu_ns_per_robot_step=cpu_ns,
+        reference_cpu_ns_per_robot_step=ref_cpu_ns,
+        cpu_ratio=ref_cpu_ns / cpu_ns,
+        disturbed=dict(
+            sets=DISTURBED,
+            robot_steps_per_s=disturbed_rate,
+            cpu_ns_per_robot_step=disturbed_cpu_ns,
+        ),
         batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
         reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
         grid_projection=projection,
@@ -289,11 +314,16 @@ def _print_sim(out: dict) -> None:
     b, g = out["batch"], out["grid_projection"]
     print(
         f"batch:     {out['batch_robot_steps_per_s']:12.0f} robot-steps/s ({b['runs']} runs, N=5, "
-        f"{b['obstacles']} obstacles)"
+        f"{b['obstacles']} obstacles, {out['threads']} threads, wall time)"
     )
     print(
-        f"reference: {out['reference_robot_steps_per_s']:12.0f} robot-steps/s   ratio "
-        f"{out['ratio']:.0f}x"
+        f"CPU time per robot-step: kernel on 1 thread {out['kernel_cpu_ns_per_robot_step']:.0f} "
+        f"ns, reference {out['reference_cpu_ns_per_robot_step']:.0f} ns: {out['cpu_ratio']:.0f}x"
+    )
+    d = out["disturbed"]
+    print(
+        f"disturbed ({d['sets']}): {d['robot_steps_per_s']:.0f} robot-steps/s, "
+        f"{d['cpu_ns_per_robot_step']:.0f} ns of CPU per robot-step on 1 thread"
     )
     print(
         f"full grid (N=3..10 x {GRID_P_FAIL} p_fail x {GRID_NOISE} eta x {g['seeds_per_cell']} "

@@ -68,6 +68,47 @@ def link_draws(key0, key1, step, sender, receiver):
 
 
 @inline_jit
+def loss_uniform(key0, key1, step, sender, receiver):
+    """The loss uniform of ``link_draws`` alone (word 0 of the same block), without the normal."""
+    s = np.uint64(step)
+    w0, _, _, _ = philox4x32(s & _MASK, s >> _SHIFT, sender, receiver, key0, key1)
+    return np.float64(w0) * _TWO_M32
+
+
+@jit
+def draw_cache(n):
+    """Scratch of ``radio_tick`` for one team: per sender, the send step whose draws it holds
+    (-1: none), its loss uniform and its standard normal (``scope: sender``: one draw serves
+    every receiver). Draws are a pure function of (key, step, sender, receiver), so what it holds
+    stays valid for the run (its key)."""
+    return np.full(n, -1, np.int64), np.zeros(n), np.zeros(n)
+
+
+@inline_jit
+def _link_draws_read(chp, key0, key1, sent, j, rx, need_noise, cache):
+    """(loss uniform, normal) of the packet ``sent`` on link (rx, j), the normal only where noise
+    reads it (else 0.0), once per sender where one draw serves every receiver: the values
+    ``link_draws`` gives, so no result changes."""
+    held_sent, held_u, held_g = cache
+    if not chp.link_scope and held_sent[j] == sent:
+        return held_u[j], held_g[j]
+    if need_noise:
+        u, g, _ = link_draws(key0, key1, sent, j, rx)
+    else:
+        u, g = loss_uniform(key0, key1, sent, j, rx), 0.0
+    if not chp.link_scope:
+        held_sent[j], held_u[j], held_g[j] = sent, u, g
+    return u, g
+
+
+@inline_jit
+def clean(chp, p_fail, noise_sd):
+    """The radio loses and corrupts nothing: Bernoulli loss at p_fail 0, no noise, no delay (every
+    packet in range arrives as sent, the tick it is sent)."""
+    return chp.loss == BERNOULLI and p_fail == 0.0 and noise_sd == 0.0 and chp.delay_max == 0
+
+
+@inline_jit
 def receiver_word(link_scope, receiver):
     """The counter word of the receiver: its index (scope link) or SENDER_SCOPE (scope sender)."""
     return receiver if link_scope else SENDER_SCOPE
@@ -202,6 +243,7 @@ def radio_tick(
     keep_held,
     state,
     into,
+    cache,
 ):
     """The radio of one tick for a team. ``packets (N, PACKET)``: what each robot sends now;
     ``a (N, N)``: weights at the current positions (a link is in range where a > 0); ``state``
@@ -211,11 +253,15 @@ def radio_tick(
     was not lost), ``seq`` (the send tick of the packet held), ``value`` (its nu as received,
     noise included), ``noise`` (that packet's noise, which the paper's receiver adds to upsilon*),
     and, with ``keep_held`` or a delay, ``held[i, j]`` (the packet held). Without delay
-    (``chp.delay_max == 0``) the packet delivered is the one sent now."""
+    (``chp.delay_max == 0``) the packet delivered is the one sent now. ``cache``
+    (``draw_cache``) keeps a sender's draws where they serve every receiver; draws nothing reads
+    (no noise; Bernoulli loss at p_fail 0, or burst loss, whose chains draw apart) are not made."""
     ring, last, bad, held = state
     listed, arrived, seq, value, noise = into
     n = packets.shape[0]
     direct = chp.delay_max == 0
+    need_loss = chp.loss == DISTANCE or (chp.loss == BERNOULLI and p_fail > 0.0)
+    need_noise = noise_sd > 0.0
     tick = step // period
     if not direct:
         ring[tick % ring.shape[0]] = packets
@@ -239,8 +285,10 @@ def radio_tick(
             last[i, j] = max(last[i, j], sent)
             sent = last[i, j]
             nu_sent = packets[j, NU] if direct else held[i, j, NU]
-            u_loss, normal, _ = link_draws(key0, key1, sent, j, rx)
-            e = noise_sd * normal if noise_sd > 0.0 else 0.0
+            u_loss = e = 0.0
+            if need_loss or need_noise:  # tested here: the call alone cost ~12 ns a link
+                u_loss, normal = _link_draws_read(chp, key0, key1, sent, j, rx, need_noise, cache)
+                e = noise_sd * normal if need_noise else 0.0
             listed[i, j] = True
             seq[i, j] = sent
             value[i, j] = nu_sent + e
@@ -297,6 +345,7 @@ def deliver(
         True,
         tuple(state),
         (listed, arrived, seq, value, noise),
+        draw_cache(n),
     )
     return Delivery(listed, arrived, seq, value, noise, state[3])
 

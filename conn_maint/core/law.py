@@ -190,11 +190,16 @@ def obstacle_repulsion(prm, px, py, obst, cand, i, count):
     ux = 0.0
     uy = 0.0
     radius = prm.sensing_radius
+    # candidates clearly out of range skip the square root; the test on d itself decides
+    beyond = radius * radius * (1.0 + 1e-12)
     for q in range(count):
         o = cand[i, q]
         dx = px - obst[o, 0]
         dy = py - obst[o, 1]
-        d = math.sqrt(dx * dx + dy * dy)
+        d2 = dx * dx + dy * dy
+        if d2 >= beyond:
+            continue
+        d = math.sqrt(d2)
         if 0.0 < d < radius:
             m = prm.obstacle_gain * (1.0 - d / radius) ** 2 / d
             ux += m * dx

@@ -9,6 +9,7 @@ oracle the tests hold this to.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,9 +108,11 @@ def simulate(
     prm = law.LawParams.from_config(cfg)
     rp = receivers.ReceiverParams.from_config(cfg)
     chp = channel.ChannelParams.from_config(cfg)
+    bins = state[5].re.shape[-1]
     for k0 in range(0, steps + 1, CHUNK_STEPS):
         k1 = min(k0 + CHUNK_STEPS, steps + 1)
-        kernel.advance(k0, k1, steps, prm, rp, chp, *state)
+        tw = kernel.twiddles(k0, k1, steps, bins)
+        kernel.advance(k0, k1, steps, prm, rp, chp, *state, tw)
         if progress is not None:
             progress(min(k1, steps), steps)
     return _result(cfg, seeds, scen, state, list(record_runs), record_every)
@@ -200,14 +203,10 @@ def _monitor(n_runs, n):
 def _stats(cfg, n_runs):
     n, steps = cfg.robots, cfg.steps
     bins = metrics.low_bins(steps, cfg.dt) + 1
-    m = np.arange(steps)
     return kernel.Stats(
         np.zeros((n_runs, n, 2, bins)),
         np.zeros((n_runs, n, 2, bins)),
         np.zeros((n_runs, n, 2)),
-        np.zeros((n_runs, bins), np.int64),
-        np.cos(2.0 * np.pi * m / steps),
-        np.sin(2.0 * np.pi * m / steps),
         np.zeros(n_runs),
         np.full(n_runs, -np.inf),
         np.zeros(n_runs, np.bool_),
@@ -224,7 +223,9 @@ def memory_bytes(cfg, runs: int, recorded: int = 0, samples: int = 0) -> int:
     bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
     per_run = 8 * (n * n * (3 + receivers.STATE_WIDTH) + n * k + 4 * n * bins + 24 * n + 40)
     trace = 8 * recorded * samples * n * 7
-    return runs * per_run + trace + 16 * cfg.steps + (64 << 20)
+    # the twiddles of one chunk of steps, and the u^c over it of each run in progress
+    chunk = 16 * CHUNK_STEPS * (bins + n * (os.cpu_count() or 1))
+    return runs * per_run + trace + chunk + (64 << 20)
 
 
 def record_steps(steps: int, every: int) -> np.ndarray:

@@ -90,10 +90,6 @@ class Stats(NamedTuple):
     re: np.ndarray  # (R, N, 2, B) DFT bins 0..B-1 of the raw u^c
     im: np.ndarray
     energy: np.ndarray  # (R, N, 2) sum of u^c^2
-    # (R, B) int64: (b k) mod steps, the twiddle index of bin b at the current step
-    bins: np.ndarray
-    cos_tab: np.ndarray  # (steps,) cos(2 pi m / steps)
-    sin_tab: np.ndarray
     spread: np.ndarray  # (R,) sum over steps of the std over robots of the estimates
     last_negative: np.ndarray  # (R,) [s] last time an estimate was < 0
     negative_before_split: np.ndarray  # (R,) bool
@@ -112,19 +108,35 @@ class Trace(NamedTuple):
     u_c_filtered: np.ndarray  # (S, T, N, 2)
 
 
+class Twiddles(NamedTuple):
+    """The DFT's e^(-2 pi i b k / steps) of the steps k0 .. k1 - 1 of one ``advance`` call, bins
+    b < B: every run reads the same rows (``twiddles``)."""
+
+    cos: np.ndarray  # (k1 - k0, B)
+    sin: np.ndarray
+
+
+def twiddles(k0: int, k1: int, steps: int, bins: int) -> Twiddles:
+    """cos and sin of 2 pi ((b k) mod steps) / steps for k0 <= k < k1, b < bins (the index
+    reduced first, exact in integers)."""
+    m = (np.arange(k0, k1, dtype=np.int64)[:, None] * np.arange(bins, dtype=np.int64)) % steps
+    angle = 2.0 * np.pi * m / steps
+    return Twiddles(np.cos(angle), np.sin(angle))
+
+
 @parallel_jit
-def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace):
+def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw):
     """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final
-    state)."""
+    state); ``tw`` the ``twiddles`` of those steps."""
     for r in prange(team.nu.shape[0]):
         _advance_run(
-            r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace
+            r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw
         )
 
 
 @jit
 def _advance_run(
-    r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace
+    r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw
 ):
     """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
     per-step helpers get plain arrays."""
@@ -145,7 +157,8 @@ def _advance_run(
     mon = (x, run_min, t_split, solves, tracked, np.zeros((n - 1, n - 1)), np.zeros(n - 1))
     out = np.zeros((n, law.OUT_LEN))
     scratch = _radio_scratch(n)
-    twiddles = (np.zeros(stats.bins.shape[1]), np.zeros(stats.bins.shape[1]))
+    u_c = np.zeros((k1 - k0, n, 2))  # the raw u^c of these steps, for the DFT at the end
+    taken = 0
     for k in range(k0, k1):
         if not math.isnan(acc[3]):
             break
@@ -176,11 +189,15 @@ def _advance_run(
             stats.lambda2_final[r] = l2
             stats.estimate_final[r] = _mean_estimate(out)
             break
-        _spectrum_bins(out, stats, r, twiddles)
+        for i in range(n):
+            u_c[taken, i, 0] = out[i, law.UC_X]
+            u_c[taken, i, 1] = out[i, law.UC_Y]
+        taken += 1
         for i in range(n):
             law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
         if not _finite(p, nu, z, w, uf):
             acc[3] = (k + 1) * prm.dt
+    _spectrum_bins(u_c, taken, stats, r, tw)
     _store_acc(stats, r, acc)
 
 
@@ -248,6 +265,7 @@ def _law_views(r, direct, team, links, radio, sensing):
 
 @jit
 def _radio_scratch(n):
+    """(packets, listed, arrived, seq, value, noise, the sender draw cache) of one run."""
     return (
         np.zeros((n, channel.PACKET)),
         np.zeros((n, n), np.bool_),
@@ -255,6 +273,7 @@ def _radio_scratch(n):
         np.zeros((n, n), np.int64),
         np.zeros((n, n)),
         np.zeros((n, n)),
+        channel.draw_cache(n),
     )
 
 
@@ -265,7 +284,10 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
     policy (``core.receivers.receive``) the value it uses."""
     n = a.shape[0]
     key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
-    packets, listed, arrived, seq, value, noise = scratch
+    if direct and receivers.passes_clean(rp) and channel.clean(chp, p_fail, noise_sd):
+        _clean_inbox(a, own.nu, rp, nb, link_state)
+        return
+    packets, listed, arrived, seq, value, noise, cache = scratch
     channel.fill_packets(own.nu, own.z, own.w, own.p, packets)
     channel.radio_tick(
         chp,
@@ -280,6 +302,7 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
         not direct,
         (ring, last, bad, held),
         (listed, arrived, seq, value, noise),
+        cache,
     )
     for i in range(n):
         m = 0
@@ -291,6 +314,27 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
             )
             nb.sender[i, m] = j
             nb.src[i, m] = j if direct else i * n + j
+            m += 1
+        nb.count[i] = m
+
+
+@jit
+def _clean_inbox(a, nu, rp, nb, link_state):
+    """What ``_radio_tick`` gives on a radio that loses and corrupts nothing, each packet used the
+    step it is sent (``channel.clean``, ``direct``), for a policy that passes an arrived value on
+    as it came (``receivers.passes_clean``): every neighbour in range, its nu as sent, usable, the
+    policy's state as ``receive`` leaves it. The radio's own state (last packet per link) is not
+    kept: nothing reads it in such a run, whose radio stays clean for its whole length."""
+    n = a.shape[0]
+    for i in range(n):
+        m = 0
+        for j in range(n):
+            if a[i, j] == 0.0:
+                continue
+            nb.nu[i, m] = receivers.pass_clean(rp, link_state, i, j, nu[j])
+            nb.usable[i, m] = True
+            nb.sender[i, m] = j
+            nb.src[i, m] = j
             m += 1
         nb.count[i] = m
 
@@ -365,28 +409,24 @@ def _estimate_stats(k, steps, split_now, out, dt, acc):
 
 
 @jit
-def _spectrum_bins(out, stats, r, twiddles):
-    """Add u^c of this step to the low DFT bins (X_b = sum_t u_t e^(-2 pi i b t / steps)) and the
-    energy; ``bins[b]`` is (b t) mod steps, the twiddle index of bin b at this step t. Run r's
-    statistics; ``twiddles`` is scratch for this step's cos and sin per bin."""
-    re, im, energy, bins = stats.re[r], stats.im[r], stats.energy[r], stats.bins[r]
-    cos_tab, sin_tab = stats.cos_tab, stats.sin_tab
-    tw_c, tw_s = twiddles
-    steps = cos_tab.shape[0]
-    nb = tw_c.shape[0]
-    for q in range(nb):
-        idx = bins[q]
-        tw_c[q] = cos_tab[idx]
-        tw_s[q] = sin_tab[idx]
-        idx += q
-        bins[q] = idx - steps if idx >= steps else idx
-    for i in range(out.shape[0]):
-        for c in range(2):
-            u = out[i, law.UC_X + c]
-            energy[i, c] += u * u
-            for q in range(nb):
-                re[i, c, q] += u * tw_c[q]
-                im[i, c, q] -= u * tw_s[q]
+def _spectrum_bins(u_c, taken, stats, r, tw):
+    """Add the first ``taken`` rows of ``u_c`` (the raw u^c of this call's steps, from k0) to run
+    r's low DFT bins (X_b = sum_k u_k e^(-2 pi i b k / steps)) and energy, step after step as
+    they were taken, so each bin sums in the order of the steps; ``tw``: the call's
+    ``twiddles`` (a row per step, read in order rather than gathered from a table of all
+    steps)."""
+    re, im, energy = stats.re[r], stats.im[r], stats.energy[r]
+    nb = re.shape[2]
+    for t in range(taken):
+        tw_c, tw_s = tw.cos[t], tw.sin[t]
+        for i in range(u_c.shape[1]):
+            for c in range(2):
+                u = u_c[t, i, c]
+                energy[i, c] += u * u
+                re_ic, im_ic = re[i, c], im[i, c]
+                for q in range(nb):
+                    re_ic[q] += u * tw_c[q]
+                    im_ic[q] -= u * tw_s[q]
 
 
 @jit
