@@ -87,22 +87,30 @@ def ros2(tmp_path_factory):
 DISCOVER = ["--no-daemon", "--spin-time", "5"]
 
 
-def echo_once(ros2, topics, domain, parallel=6) -> dict[str, str]:
-    """``ros2 topic echo --once`` of each topic, a few at a time (each is a Python process)."""
+def echo_once(ros2, topics, domain, parallel=6, types=None) -> dict[str, str]:
+    """``ros2 topic echo --once`` of each topic, a few at a time (each is a Python process); with
+    ``types`` (topic -> type) each is given its type, as a user does when the publisher may not
+    be discovered within the spin time. Every process started is ended, also on a failure."""
     out = {}
     for at in range(0, len(topics), parallel):
-        procs = {
-            t: ros2.popen(["topic", "echo", "--once", *DISCOVER, t], domain)
-            for t in topics[at : at + parallel]
-        }
-        for t, p in procs.items():
-            try:
-                stdout, stderr = p.communicate(timeout=60)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                stdout, stderr = p.communicate()
-            out[t] = stdout
-            assert p.returncode == 0 and stdout.strip().endswith("---"), (t, stderr[-500:])
+        procs = {}
+        try:
+            for t in topics[at : at + parallel]:
+                typed = [types[t]] if types else []
+                procs[t] = ros2.popen(["topic", "echo", "--once", *DISCOVER, t, *typed], domain)
+            for t, p in procs.items():
+                try:
+                    stdout, stderr = p.communicate(timeout=60)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    stdout, stderr = p.communicate()
+                out[t] = stdout
+                assert p.returncode == 0 and stdout.strip().endswith("---"), (t, stderr[-500:])
+        finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.kill()
+                    p.communicate()
     return out
 
 
@@ -134,14 +142,13 @@ def test_ros2cli_inspects_a_live_mission(tmp_path, ros2):
         rates = [float(x) for x in re.findall(r"average rate: ([\d.]+)", hz.communicate(30)[0])]
         # a tick every 10 ms of sim time, the rate ros2 topic hz sees on /clock
         assert rates and rates[-1] == pytest.approx(100.0, rel=0.05), rates
-        # --timeout: ros2 param waits 1 s for the node by default, less than a daemon that this
-        # call starts needs to discover it (seen failing 2 runs in 3 under a full suite)
-        d = ros2(["param", "describe", "/world", "channel.p_fail", "--timeout", "10"], domain)
+        # --timeout: ros2 param waits 1 s for the node by default, too short to discover it here
+        # (failed 2 runs of 3); --no-daemon: a daemon would outlive the test
+        wait = ["--no-daemon", "--timeout", "10"]
+        d = ros2(["param", "describe", "/world", "channel.p_fail", *wait], domain)
         described = d.stdout
         assert "Read only: true" in described and "[0.0, 1.0]" in described, (d.stdout, d.stderr)
-        refused = ros2(
-            ["param", "set", "/world", "channel.p_fail", "0.5", "--timeout", "10"], domain
-        )
+        refused = ros2(["param", "set", "/world", "channel.p_fail", "0.5", *wait], domain)
         assert "read-only" in refused.stdout + refused.stderr
     finally:
         proc.send_signal(signal.SIGINT)
@@ -161,7 +168,13 @@ def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
     )
     assert made.returncode == 0, made.stderr[-2000:]
     lease = DomainLease()
-    topics = ["/world/robot_status", "/robot_1/telemetry", "/robot_0/inbox", "/diagnostics"]
+    types = {
+        "/world/robot_status": "diagnostic_msgs/msg/DiagnosticArray",
+        "/robot_1/telemetry": "sensor_msgs/msg/JointState",
+        "/robot_0/inbox": "sensor_msgs/msg/JointState",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+    topics = list(types)
     replay = subprocess.Popen(
         [sys.executable, "-m", "conn_maint.cli.main", "replay", str(rec), "--loop"]
         + ["--rate", "0.05", "--domain-id", str(lease.domain_id), "--topics", *topics],
@@ -170,7 +183,9 @@ def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
     )
     try:
         time.sleep(3.0)  # the replay is running before the late subscribers join
-        shown = echo_once(ros2, topics, lease.domain_id, parallel=4)
+        # typed: the type from discovery within the spin time failed once in CI ("could not
+        # determine the type"); the loop brings every message round again, latched or not
+        shown = echo_once(ros2, topics, lease.domain_id, parallel=4, types=types)
     finally:
         replay.send_signal(signal.SIGINT)
         replay.communicate(timeout=60)

@@ -394,8 +394,14 @@ def test_a_billion_steps_are_announced_up_front_with_their_estimate(reliability)
         proc.kill()
         proc.communicate(timeout=60)
     assert "5e+09 robot-steps, about" in first and "progress follows" in first, first
+    from conn_maint.core import config
+    from conn_maint.sim import batch
+
+    needed = batch.memory_bytes(config.load(None, {"dt": 1e-9, "duration": 1.0}), 1)
+    assert needed < 1 << 30
     reliability(
         "sim --dt 1e-9 --duration 1 (10^9 steps)",
-        "announced up front with its estimate, then progress; memory stays bounded",
-        f"first line: `{first.strip()}`",
+        "announced up front with its estimate, then progress; its memory does not grow with the "
+        "steps",
+        f"first line: `{first.strip()}`; memory estimate {needed / 2**20:.0f} MiB",
     )
