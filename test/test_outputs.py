@@ -7,6 +7,7 @@ import os
 import stat
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from missions import alive, read_until, start_mission
@@ -184,3 +185,23 @@ def test_the_mission_profile_is_udp_only_and_loopback_only_on_localhost():
         assert where == (["127.0.0.1"] * 3 if localhost else [])
     assert dds.profile_env("p.xml", True)["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in dds.profile_env("p.xml", False)
+
+
+def test_a_tool_gets_the_missions_transport_in_the_users_range(tmp_path, monkeypatch):
+    from conn_maint.ros import dds
+
+    monkeypatch.delenv(dds.PROFILE_ENV, raising=False)
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
+    env = dds.tool_profile_env(str(tmp_path))  # the default range, SUBNET: UDP, no whitelist
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env
+    assert "interfaceWhiteList" not in Path(env[dds.PROFILE_ENV]).read_text()
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = dds.tool_profile_env(str(tmp_path))
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    assert "127.0.0.1" in Path(env[dds.PROFILE_ENV]).read_text()
+    for range_ in ("OFF", "SYSTEM_DEFAULT"):  # the user's own choice of transport: left alone
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", range_)
+        assert dds.tool_profile_env(str(tmp_path)) == {}
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv(dds.PROFILE_ENV, "/somewhere/mine.xml")
+    assert dds.tool_profile_env(str(tmp_path)) == {}

@@ -3,7 +3,9 @@ Foxglove, RViz."""
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 
 from . import common
 
@@ -80,11 +82,17 @@ def main(args) -> int:
     refused = _check_recording(args)
     if refused:
         return refused
+    with tempfile.TemporaryDirectory(prefix="conn_maint_replay_") as tmp:
+        return _play(args, domain, tmp)
+
+
+def _play(args, domain, tmp: str) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from ..ros import replay
+    from ..ros import dds, replay
 
+    os.environ.update(dds.tool_profile_env(tmp))  # this process only; read by rclpy.init
     if domain is None:
         rclpy.init()
     else:

@@ -17,6 +17,8 @@ of it); what overflows them is resent by the reliable protocol.
 
 from __future__ import annotations
 
+import os
+
 from . import qos
 
 SAMPLE_BYTES = 1024  # a generous size for one of the run's messages in a writer's segment
@@ -91,3 +93,23 @@ def profile_env(path, localhost: bool) -> dict[str, str]:
     if localhost:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
     return env
+
+
+TOOL_PEERS = 12  # a tool's localhost participant announces itself to 32 ids, as rmw_fastrtps does
+
+
+def tool_profile_env(directory: str) -> dict[str, str]:
+    """For a process that is not a mission (``conn-maint replay``): the missions' transport, in
+    the discovery range the user set, written to ``directory``; nothing when the user gave a
+    profile or a range other than LOCALHOST or the default (SUBNET). A tool on UDP only is
+    reached by the user's ros2 tools over UDP, so the pair never depends on shared memory."""
+    if os.environ.get(PROFILE_ENV):
+        return {}
+    wanted = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "") or "SUBNET"
+    if wanted not in ("LOCALHOST", "SUBNET"):
+        return {}
+    localhost = wanted == "LOCALHOST"
+    path = os.path.join(directory, "fastdds.xml")
+    with open(path, "w") as fh:
+        fh.write(profile_xml(TOOL_PEERS, 1, localhost))
+    return profile_env(path, localhost)
