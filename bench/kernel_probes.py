@@ -8,31 +8,22 @@ Python of each checkout to compare, alternately, in one shell loop. Prints one J
 
 import argparse
 import json
-import time
 
 import numba
 
 from conn_maint.cli import bench
 from conn_maint.core import config
-from conn_maint.sim import batch
-
-DISTURBED = {"channel.p_fail": 0.3, "channel.noise_var": 0.5}
 
 
 def measure(cfg, runs: int, threads: int) -> dict:
-    """CPU nanoseconds per robot-step and robot-steps per wall second of ``runs`` runs."""
-    numba.set_num_threads(threads)
-    batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
-    wall, cpu = time.perf_counter(), time.process_time()
-    batch.simulate(cfg, range(runs))
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    robot_steps = runs * cfg.robots * cfg.steps
-    return dict(cpu_ns=round(1e9 * cpu / robot_steps, 1), wall_rate=round(robot_steps / wall))
+    """CPU nanoseconds per robot-step and robot-steps per wall second (``bench._time_batch``)."""
+    rate, cpu_ns = bench._time_batch(cfg, runs, threads)
+    return dict(cpu_ns=round(cpu_ns, 1), wall_rate=round(rate))
 
 
 def n5() -> dict:
     out = {}
-    for name, sets in (("clean", {}), ("disturbed", DISTURBED)):
+    for name, sets in (("clean", {}), ("disturbed", bench.DISTURBED)):
         cfg = config.load(None, {"robots": 5, "duration": 1.0, **sets})
         one, two = measure(cfg, 256, 1), measure(cfg, 256, 2)
         out[name] = dict(

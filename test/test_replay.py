@@ -48,10 +48,8 @@ def test_replay_round_trip(tmp_path):
     lease = DomainLease()
     # the missions' transport (ros/dds.py) on both sides: with Fast DDS's default shared memory the
     # listener missed the player's writers for the whole run one time in a full suite
-    profile = tmp_path / "fastdds.xml"
-    profile.write_text(dds.profile_xml(2, 1, localhost=True))
     saved = dict(os.environ)
-    os.environ.update(dds.profile_env(profile, localhost=True))
+    os.environ.update(dds.write_profile(tmp_path, 2, 1, localhost=True))
     try:
         rclpy.init(domain_id=lease.domain_id)
         node = Node("replay_listener")

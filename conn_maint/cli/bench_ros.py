@@ -148,11 +148,8 @@ def hop_latency_ms(hops: int = 3, rounds: int = 1000) -> float:
     lease = DomainLease()
     group = ProcessGroup(out=io.StringIO())
     with tempfile.TemporaryDirectory() as tmp:
-        profile = os.path.join(tmp, "fastdds.xml")
-        with open(profile, "w") as fh:
-            fh.write(dds.profile_xml(hops, 1, localhost=True))
         env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
-        env.update(dds.profile_env(profile, localhost=True))
+        env.update(dds.write_profile(tmp, hops, 1, localhost=True))
         try:
             for i in range(hops):
                 argv = [sys.executable, "-m", "conn_maint.ros.pingpong", "--index", str(i)]

@@ -85,6 +85,14 @@ def profile_xml(n_robots: int, radio_steps: int, localhost: bool) -> str:
 PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # the variable Fast DDS 2.x reads it from
 
 
+def write_profile(directory, n_robots: int, radio_steps: int, localhost: bool) -> dict[str, str]:
+    """Write the profile to ``directory``/fastdds.xml; returns ``profile_env`` of it."""
+    path = os.path.join(directory, "fastdds.xml")
+    with open(path, "w") as fh:
+        fh.write(profile_xml(n_robots, radio_steps, localhost))
+    return profile_env(path, localhost)
+
+
 def profile_env(path, localhost: bool) -> dict[str, str]:
     """The variables that make a process use the profile at ``path``. Localhost only is then the
     profile's (SYSTEM_DEFAULT): rmw_fastrtps's own LOCALHOST range would add its shared-memory
@@ -108,8 +116,4 @@ def tool_profile_env(directory: str) -> dict[str, str]:
     wanted = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "") or "SUBNET"
     if wanted not in ("LOCALHOST", "SUBNET"):
         return {}
-    localhost = wanted == "LOCALHOST"
-    path = os.path.join(directory, "fastdds.xml")
-    with open(path, "w") as fh:
-        fh.write(profile_xml(TOOL_PEERS, 1, localhost))
-    return profile_env(path, localhost)
+    return write_profile(directory, TOOL_PEERS, 1, localhost=wanted == "LOCALHOST")

@@ -77,6 +77,7 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         self.create_subscription(String, graph_topics.START, self._on_start, qos.LATCHED)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=self.steady)
+        self._unmatched_said = time.monotonic()  # _say_what_is_unmatched: when it last spoke
 
     def expect(self, endpoint, matches: int):
         """Declare that ``endpoint`` must have ``matches`` matched peers before the run may start:
@@ -101,10 +102,9 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         """Every UNMATCHED_SAY_S while not ready: which endpoints still wait for peers (a start-up
         that times out then says where discovery is stuck)."""
         now = time.monotonic()
-        self._since_ready_check = getattr(self, "_since_ready_check", now)
-        if now - self._since_ready_check < UNMATCHED_SAY_S:
+        if now - self._unmatched_said < UNMATCHED_SAY_S:
             return
-        self._since_ready_check = now
+        self._unmatched_said = now
         shown = ", ".join(f"{e.topic_name} {_matched(e)}/{n}" for e, n in waiting[:6])
         more = f" and {len(waiting) - 6} more" if len(waiting) > 6 else ""
         print(f"{self.get_name()}: not ready, matched/expected: {shown}{more}", flush=True)

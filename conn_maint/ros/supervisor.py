@@ -640,9 +640,7 @@ class _MissionEnvironment:
         if os.environ.get(dds.PROFILE_ENV):
             log(f"supervisor: using {dds.PROFILE_ENV}={os.environ[dds.PROFILE_ENV]} as given")
             return
-        path = Path(rundir) / "fastdds.xml"
-        path.write_text(dds.profile_xml(cfg.robots, cfg.radio_steps, localhost))
-        os.environ.update(dds.profile_env(path, localhost))
+        os.environ.update(dds.write_profile(rundir, cfg.robots, cfg.radio_steps, localhost))
 
     def restore(self) -> None:
         for k, v in self.saved.items():
