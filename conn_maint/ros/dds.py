@@ -4,9 +4,10 @@ rmw_fastrtps through FASTRTPS_DEFAULT_PROFILES_FILE).
 UDPv4 only, no shared memory. With rmw_fastrtps's own localhost transports (shared memory, then
 UDP) about one mission in two that started right after numba's cache was built failed discovery
 for the whole minute of start-up: a participant matched a peer's readers while the peer never
-matched its writers (the world saw the relay, the relay never saw the world). The same loop (an
-empty cache, the warm-up, a mission with obstacles in range; test_compiled_once runs it once)
-started 6 missions of 6 over UDP on the loopback, against 1 of 3 the same hour with shared memory.
+matched its writers (the world saw the relay, the relay never saw the world). The same loop
+(`bench/fresh_cache_starts.sh`: an empty cache, the warm-up, a mission with obstacles in range;
+test_compiled_once runs it once) started 6 missions of 6 over UDP on the loopback, against 1 of 3
+the same hour with shared memory.
 A message costs rclpy 60-170 us either way; the transport adds a few.
 
 Localhost only is the profile's: the loopback as the only interface, discovery locator and initial
