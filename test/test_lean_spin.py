@@ -19,10 +19,14 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
     from rcl_interfaces.srv import DescribeParameters, GetParameters
     from rclpy.node import Node
 
+    from conn_maint.ros import dds
+
     lease = DomainLease()
-    env = dict(
-        os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"
-    )
+    # the missions' transport (ros/dds.py) on both sides: with shared memory the client once saw
+    # the service but never got its answer (CI); rclpy.init below reads os.environ
+    saved = dict(os.environ)
+    os.environ.update(dds.write_profile(tmp_path, 1, 1, localhost=True))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -65,6 +69,8 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
         lease.release()
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=30)
+        os.environ.clear()
+        os.environ.update(saved)
     assert proc.returncode == 0, out  # Ctrl-C is a clean exit
 
 
