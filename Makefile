@@ -2,6 +2,9 @@
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 STAMP := $(VENV)/.installed
+PIP_STAMP := $(VENV)/.pip-installed
+IFACE_STAMP := $(VENV)/.interfaces-built
+IFACE_SOURCES := $(wildcard conn_maint_interfaces/msg/*.msg) conn_maint_interfaces/CMakeLists.txt conn_maint_interfaces/package.xml
 OUT ?= out
 
 .PHONY: setup run sim test lint reliability colcon-check bench bench-memory clean
@@ -9,11 +12,19 @@ OUT ?= out
 setup: $(STAMP)
 
 # Re-run pip only when the pins or the package metadata change (fast when nothing changed).
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+$(PIP_STAMP): requirements.txt requirements-build.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(VENV)/bin/python -m pip install --quiet -r requirements.txt
+	$(VENV)/bin/python -m pip install --quiet -r requirements.txt -r requirements-build.txt
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
+	touch $(PIP_STAMP)
+
+# The mission's messages (conn_maint_interfaces, rosidl), built into the venv's own prefix.
+$(IFACE_STAMP): $(PIP_STAMP) tools/build_interfaces.py $(IFACE_SOURCES)
+	$(VENV)/bin/python tools/build_interfaces.py --venv $(VENV)
+	touch $(IFACE_STAMP)
+
+$(STAMP): $(PIP_STAMP) $(IFACE_STAMP)
 	$(VENV)/bin/python -m conn_maint.warmup
 	touch $(STAMP)
 

@@ -8,6 +8,7 @@
   <maintainer email="conn-maint@example.org">conn_maint developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>conn_maint_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

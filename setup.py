@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "conn-maint = conn_maint.cli.main:main",
+            "core_node = conn_maint.ros.core_node:main",
             "world_node = conn_maint.ros.world_node:main",
             "relay_node = conn_maint.ros.relay_node:main",
             "robot_node = conn_maint.ros.robot_node:main",

@@ -21,8 +21,7 @@ import time
 import numpy as np
 
 from .core import config, law
-from .recording import cdr
-from .recording.topics import INBOX_FIELDS
+from .recording import cdr, wire
 from .roles.radio import Radio
 from .roles.robot import RobotController
 
@@ -32,12 +31,19 @@ def _points_as_received(points: np.ndarray) -> np.ndarray:
     return cdr.pose_array(cdr.encode_pose_array(0, "map", points))[:, :2]
 
 
-def _inbox_rows(senders: list[int], lost: set[int]) -> tuple[np.ndarray, np.ndarray]:
-    """An inbox as ``ros.messages.parse_inbox`` returns it: senders and their rows."""
-    rows = np.zeros((len(senders), len(INBOX_FIELDS)))
-    rows[:, INBOX_FIELDS.index("arrived")] = [0.0 if j in lost else 1.0 for j in senders]
-    rows[:, INBOX_FIELDS.index("x")] = np.arange(len(senders)) + 1.0
-    return np.asarray(senders, dtype=int), rows
+def _perceived(xy, obstacles: np.ndarray):
+    """(pose, obstacles) as a robot reads them from its Perception: views into the bytes."""
+    m = wire.decode_perception(wire.encode_perception(0, "", 0, xy, obstacles))
+    return m.pose[:2], m.obstacles[:, :2]
+
+
+def _inbox(senders: list[int], lost: set[int]) -> np.ndarray:
+    """An inbox's entries as a robot reads them from the relay's Inbox (a view into the bytes)."""
+    e = wire.inbox_entries(len(senders))
+    e["sender"] = senders
+    e["arrived"] = [j not in lost for j in senders]
+    e["position"][:, 0] = np.arange(len(senders)) + 1.0
+    return wire.decode_inbox(wire.encode_inbox(0, "", 0, e)).entries
 
 
 def warm_up_robot(cfg) -> None:
@@ -48,10 +54,12 @@ def warm_up_robot(cfg) -> None:
     inboxes = [([], set()), ([1 % n], set()), ([1 % n, (2 % n) or 1], {1 % n})]
     obstacles = [np.zeros((0, 2)), np.ones((1, 2)), np.ones((3, 2)) * [[1.0], [2.0], [3.0]]]
     for (senders, lost), sensed in zip(inboxes, obstacles, strict=True):
-        inbox = robot.receive(*_inbox_rows(senders, lost))
-        pose = _points_as_received(robot.row.p)[0]
+        entries = _inbox(senders, lost)
+        inbox = robot.receive(entries)
+        pose, seen = _perceived(robot.row.p[0], sensed)
         for substeps in (cfg.radio_steps, 0):
-            robot.tick(pose, _points_as_received(sensed), inbox, substeps)
+            robot.tick(pose, seen, inbox, substeps)  # async: the inbox received on arrival
+            robot.step(pose, seen, entries, substeps)  # lockstep: in one call at the tick
 
 
 def warm_up_relay(cfg) -> None:

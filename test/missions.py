@@ -66,9 +66,11 @@ def alive(pid):
         return False
 
 
-def start_rogue(lines, *args):
-    """test/rogue.py in the domain the supervisor printed in ``lines`` (localhost only)."""
+def start_rogue(lines, robots, dt, *args):
+    """test/rogue.py in the domain the supervisor printed in ``lines`` (localhost only), told the
+    run's id (it is not secret: the supervisor prints it)."""
     domain = re.search(r"ROS_DOMAIN_ID=(\d+)", "".join(lines)).group(1)
+    run_id = re.search(r"run id (\S+)", "".join(lines)).group(1)
     env = dict(
         os.environ,
         ROS_DOMAIN_ID=domain,
@@ -76,7 +78,7 @@ def start_rogue(lines, *args):
         PYTHONPATH=os.pathsep.join([str(ROGUE.parent.parent), os.environ.get("PYTHONPATH", "")]),
     )
     return subprocess.Popen(
-        [sys.executable, str(ROGUE), *args],
+        [sys.executable, str(ROGUE), robots, dt, run_id, *args],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -84,7 +86,7 @@ def start_rogue(lines, *args):
     )
 
 
-def assert_equals_batch(out, sets: dict):
+def assert_equals_batch(out, sets: dict, namespace: str = "/"):
     """The recording ``out`` equals the batch simulator's run of the scenario ``sets`` (dotted keys
     over the built-in defaults) to 1e-9: positions and the true lambda2 at every step, the robots'
     telemetry at every radio tick."""
@@ -96,7 +98,7 @@ def assert_equals_batch(out, sets: dict):
 
     cfg = config.load(None, sets)
     ref = batch.simulate(cfg, [cfg.seed], record_runs=[0], record_every=1).trace.arrays()
-    ros = summary.series(out, cfg.robots)
+    ros = summary.series(out, cfg.robots, namespace=namespace)
     assert len(ros["lambda2"]) == cfg.steps + 1
     for key in ("positions", "lambda2"):
         np.testing.assert_allclose(ros[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)

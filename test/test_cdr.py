@@ -1,12 +1,14 @@
-"""The recorder's direct reads of CDR bytes agree with rclpy's deserialisation, for any values."""
+"""The direct reads and writes of standard messages' CDR bytes (recording.cdr: PoseArray, Float64,
+stamps) agree with rclpy's serialisation, for any values."""
 
 import numpy as np
+from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Float64
 
 from conn_maint.recording import cdr
-from conn_maint.ros import messages
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 frames = st.text(
@@ -14,60 +16,39 @@ frames = st.text(
 )  # ROS strings: no NUL
 
 
+def pose_array(t_ns: int, frame: str, xy) -> PoseArray:
+    m = PoseArray()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.header.frame_id = frame
+    m.poses = [
+        Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=Quaternion(w=1.0))
+        for x, y in xy
+    ]
+    return m
+
+
 @settings(max_examples=60, deadline=None)
 @given(
-    k=st.integers(0, 10**9),
+    t_ns=st.integers(0, 2**40),
     frame=frames,
-    xy=st.lists(floats, min_size=2, max_size=2),
     pts=st.lists(st.lists(floats, min_size=2, max_size=2), max_size=7),
+    x=floats,
 )
-def test_direct_reads_equal_deserialisation(k, frame, xy, pts):
-    dt_ns = 1_000_000
-    for msg, count in [
-        (messages.vector(k, dt_ns, xy), 3),
-        (messages.pose_stamped(k, dt_ns, xy), 7),
-    ]:
-        msg.header.frame_id = frame
-        data = serialize_message(msg)
-        assert cdr.stamp_ns(data) == k * dt_ns and cdr.frame_id(data) == frame
-        back = deserialize_message(data, type(msg))
-        want = messages_numbers(back)
-        np.testing.assert_array_equal(cdr.stamped_doubles(data, count), want)
-    arr = messages.pose_array(k, dt_ns, np.array(pts).reshape(-1, 2))
-    arr.header.frame_id = frame
-    data = serialize_message(arr)
+def test_direct_reads_equal_deserialisation(t_ns, frame, pts, x):
+    data = serialize_message(pose_array(t_ns, frame, pts))
+    assert cdr.stamp_ns(data) == t_ns
     got = cdr.pose_array(data)
     assert got.shape == (len(pts), 7)
-    back = deserialize_message(data, type(arr))
-    np.testing.assert_array_equal(
-        got[:, :2], np.array([[q.position.x, q.position.y] for q in back.poses]).reshape(-1, 2)
-    )
-    x = xy[0]
-    np.testing.assert_array_equal(cdr.float64(serialize_message(messages.scalar(x))), x)
-
-
-def messages_numbers(m):
-    if hasattr(m, "vector"):
-        return [m.vector.x, m.vector.y, m.vector.z]
-    if hasattr(m, "twist"):
-        t = m.twist
-        return [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z]
-    p = m.pose
-    return [
-        p.position.x,
-        p.position.y,
-        p.position.z,
-        p.orientation.x,
-        p.orientation.y,
-        p.orientation.z,
-        p.orientation.w,
-    ]
+    back = deserialize_message(data, PoseArray)
+    want = np.array([[q.position.x, q.position.y] for q in back.poses]).reshape(-1, 2)
+    np.testing.assert_array_equal(got[:, :2], want)
+    np.testing.assert_array_equal(cdr.float64(serialize_message(Float64(data=x))), x)
 
 
 def test_short_bytes_are_a_bad_layout():
-    data = serialize_message(messages.vector(1, 1_000_000, [1.0, 2.0]))
+    data = serialize_message(pose_array(1, "map", [[1.0, 2.0]]))
     try:
-        cdr.stamped_doubles(data[:-8], 3)
+        cdr.pose_array(data[:-8])
     except cdr.BadLayout:
         return
     raise AssertionError("no BadLayout")
@@ -79,29 +60,16 @@ def test_short_bytes_are_a_bad_layout():
     frame=frames,
     t_ns=st.integers(0, 2**40),
     seed=st.integers(0, 2**32 - 1),
+    x=floats,
 )
-def test_the_nodes_hand_written_cdr_is_what_rclpy_reads(n, frame, t_ns, seed):
+def test_the_nodes_hand_written_cdr_is_what_rclpy_reads(n, frame, t_ns, seed, x):
     """The hot publishers write CDR bytes themselves (cdr.encode_*); rclpy must read back the
     message its own constructor would have built (padding bytes aside: rclpy leaves them
     unset)."""
-    from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped
-
     xy = np.random.default_rng(seed).normal(size=(n, 2)) * 1e3
-    k, dt_ns = t_ns, 1  # step k of a 1 ns grid: the stamp is t_ns
-    cases = [
-        (cdr.encode_pose_array(t_ns, frame, xy), messages.pose_array(k, dt_ns, xy), PoseArray),
-        (
-            cdr.encode_pose_stamped(t_ns, frame, [1.25, -3.5]),
-            messages.pose_stamped(k, dt_ns, [1.25, -3.5]),
-            PoseStamped,
-        ),
-        (
-            cdr.encode_vector3_stamped(t_ns, frame, [1.25, -3.5]),
-            messages.vector(k, dt_ns, [1.25, -3.5]),
-            Vector3Stamped,
-        ),
-    ]
-    for raw, built, kind in cases:
-        built.header.frame_id = frame
-        assert len(raw) == len(serialize_message(built))
-        assert deserialize_message(raw, kind) == built
+    built = pose_array(t_ns, frame, xy)
+    raw = cdr.encode_pose_array(t_ns, frame, xy)
+    assert len(raw) == len(serialize_message(built))
+    assert deserialize_message(raw, PoseArray) == built
+    value = deserialize_message(cdr.encode_float64(x), Float64).data
+    assert value == x or (np.isnan(value) and np.isnan(x))

@@ -108,14 +108,14 @@ def test_mcap_round_trip(tmp_path):
         summary["runs"][0]["min_lambda2"]
         <= min(m.data for _, m in by_topic["/monitor/lambda2"]) + 1e-12
     )
+    # telemetry by field name (the mcap decoder reads the recorded conn_maint_interfaces schema);
+    # a sim recording's sample holds one point, the position at the sample
     tel = by_topic["/robot_2/telemetry"][3][1]
-    assert tel.header.frame_id == "robot_2" and list(tel.name) == [
-        "lambda2_estimate",
-        "u_c_x",
-        "u_c_y",
-        "u_c_filtered_x",
-        "u_c_filtered_y",
-    ]
+    assert (tel.header.frame_id, tel.robot) == ("map", 2)
+    assert by_topic["/robot_2/telemetry"][3][0] == by_topic["/world/poses"][3][0]
+    pose = by_topic["/world/poses"][3][1].poses[2].position
+    assert [(p.x, p.y) for p in tel.path] == [(pose.x, pose.y)]
+    assert np.isfinite([tel.lambda2_estimate, tel.u_c.x, tel.u_c_filtered.y]).all()
 
 
 def test_mcap_channels_are_ros2_profile(tmp_path):
@@ -134,7 +134,7 @@ def test_mcap_channels_are_ros2_profile(tmp_path):
     assert {
         "geometry_msgs/msg/PoseArray",
         "std_msgs/msg/Float64",
-        "sensor_msgs/msg/JointState",
+        "conn_maint_interfaces/msg/Telemetry",
     } <= names
 
 

@@ -18,11 +18,12 @@ AFTER_FREEZE = """
 import numpy as np
 from conn_maint import warmup
 from conn_maint.core import config, jit
-from conn_maint.recording import cdr
+from conn_maint.recording import cdr, wire
 from conn_maint.roles.radio import Radio
 from conn_maint.roles.robot import EMPTY_INBOX, RobotController
 from conn_maint.ros import messages
 
+RUN = "run-x"
 for sets in ({}, {"radio.period": 0.01, "receiver.policy": "lqe", "channel.noise_var": 0.5}):
     cfg = config.Config().replace(**sets)
     warmup.warm_up_world(cfg); warmup.warm_up_relay(cfg); warmup.warm_up_robot(cfg)
@@ -30,16 +31,20 @@ for sets in ({}, {"radio.period": 0.01, "receiver.policy": "lqe", "channel.noise
     assert frozen > 20, frozen
     robot = RobotController(cfg, 1)
     for count in (0, 1, 2, 7):
-        _, obstacles = messages.raw_points(
-            cdr.encode_pose_array(0, "map", np.arange(2.0 * count).reshape(count, 2)), 1000)
+        points = np.arange(2.0 * count).reshape(count, 2)
+        perceived = wire.encode_perception(0, RUN, 1, robot.row.p[0], points)
+        _, pose, obstacles = messages.parse_perception(perceived, cfg.robots, RUN, 1, 1000)
         for senders in ([], [0], [0, 2, 3]):
-            rows = np.random.default_rng(count).random((len(senders), len(messages.INBOX_FIELDS)))
-            rows[:, 0] = 0.0
-            msg = messages.inbox(0, 1000, senders, rows)
-            got = messages.parse_inbox(msg, cfg.robots) if senders else EMPTY_INBOX
-            inbox = robot.receive(*got)
+            e = wire.inbox_entries(len(senders))
+            e["sender"] = senders
+            e["arrived"] = np.random.default_rng(count).random(len(senders)) > 0.5
+            e["nu"] = np.random.default_rng(count).random(len(senders))
+            data = wire.encode_inbox(0, RUN, 1, e)
+            _, entries = messages.parse_inbox(data, cfg.robots, RUN, 1, 1000)
+            inbox = robot.receive(entries if senders else EMPTY_INBOX)
             for substeps in (cfg.radio_steps, 0):
-                robot.tick(robot.row.p[0].copy(), obstacles, inbox, substeps)
+                robot.tick(pose, obstacles, inbox, substeps)
+                robot.step(pose, obstacles, entries, substeps)
     _, poses = messages.raw_points(cdr.encode_pose_array(0, "map", np.eye(5, 2)), 1000, 5)
     Radio(cfg).tick(0, poses, {0: np.zeros(7), 3: np.ones(7)}, [0, 1, 3])
 print("ok")
@@ -107,7 +112,9 @@ def _obstacle_counts(path) -> set[int]:
     from conn_maint.recording import bag
 
     return {
-        len(msg.poses) for topic, _, msg in bag.read_messages(path) if topic.endswith("/obstacles")
+        len(msg.obstacles)
+        for topic, _, msg in bag.read_messages(path)
+        if topic.endswith("/perception")
     }
 
 

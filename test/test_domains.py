@@ -31,6 +31,21 @@ def test_leases_of_two_runs_are_exclusive(lock_dir):
     DomainLease(a.domain_id, run_id="run-c").release()  # free again once released
 
 
+def test_teams_under_namespaces_share_a_domain_each_with_its_own_lease(lock_dir):
+    root = DomainLease(run_id="run-a")
+    one = DomainLease(root.domain_id, run_id="run-b", namespace="/team1")
+    two = DomainLease(root.domain_id, run_id="run-c", namespace="team2")
+    try:
+        with pytest.raises(DomainError, match="namespace /team1 is in use .* another run"):
+            DomainLease(root.domain_id, run_id="run-d", namespace="/team1")
+        with pytest.raises(DomainError, match=r"in use on this host by another run \(run-a\)"):
+            DomainLease(root.domain_id, run_id="run-e")
+    finally:
+        for lease in (root, one, two):
+            lease.release()
+    DomainLease(root.domain_id, run_id="run-d", namespace="/team1").release()  # free again
+
+
 def test_the_parts_of_one_run_share_its_domain_with_one_core(lock_dir, reliability):
     core = DomainLease(7, run_id="run-x", core=True)
     robots = DomainLease(7, run_id="run-x", core=False)

@@ -26,7 +26,9 @@ pytestmark = pytest.mark.timeout(300)
 
 @pytest.mark.parametrize("victim", ["relay", "world"])
 def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, reliability):
-    proc, out = start_mission(tmp_path)
+    """World, relay and monitor in a process each (by default they share one: a kill of that is
+    the monitor's, test_ros_system)."""
+    proc, out = start_mission(tmp_path, "--set", "ros.compose_core=false")
     lines, pids = read_until(proc, "starting")
     time.sleep(3.0)
     t = time.monotonic()
@@ -42,7 +44,7 @@ def test_relay_or_world_killed_stops_the_mission_cleanly(tmp_path, victim, relia
     st = bag.read_run_info(files.partial_path(out))["status"]
     assert st.verdict() == "incomplete" and not st["truncated"] and not st["corrupt"]
     reliability(
-        f"{victim} killed with SIGKILL mid-mission",
+        f"{victim} killed with SIGKILL mid-mission (ros.compose_core false: a process each)",
         "the supervisor stops the mission within seconds, "
         "says why, exits non-zero; the MCAP is finalised up to that point, under <out>.partial",
         f"exit {proc.returncode} after {took:.1f} s naming `{victim} (pid ...) exit -9`; no "
@@ -58,11 +60,12 @@ def test_signal_during_startup_leaves_no_process(tmp_path, sig, code, reliabilit
     proc.send_signal(sig)
     _, rest = proc.communicate(timeout=60)
     assert proc.returncode == code, "".join(lines) + rest
-    assert len(pids) == 6 and not any(alive(p) for p in pids.values())
+    assert set(pids) == {"core", "robot_0", "robot_1", "robot_2"}
+    assert not any(alive(p) for p in pids.values())
     reliability(
         f"{signal.Signals(sig).name} to the supervisor during start-up",
         f"every child gone, exit {code}",
-        f"exit {proc.returncode}; all 6 children gone (checked by PID)",
+        f"exit {proc.returncode}; all {len(pids)} children gone (checked by PID)",
     )
 
 
@@ -77,7 +80,7 @@ def test_signal_mid_mission_stops_every_process_and_finalises_the_record(
     _, rest = proc.communicate(timeout=60)
     err = "".join(lines) + rest
     assert proc.returncode == code, err[-3000:]
-    assert len(pids) == 6 and not any(alive(p) for p in pids.values())
+    assert len(pids) == 4 and not any(alive(p) for p in pids.values())
     assert f"{signal.Signals(sig).name} received" in err
     # finalised (footer, CRCs) but the mission did not finish: it is kept apart, never at --out
     assert not out.exists()

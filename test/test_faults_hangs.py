@@ -109,7 +109,7 @@ def test_sweep_killed_takes_its_workers_with_it(tmp_path, reliability):
     )
 
 
-@pytest.mark.parametrize("topic", ["/clock", "/robot_0/path"])
+@pytest.mark.parametrize("topic", ["/clock", "robot_0/telemetry"])
 def test_a_flood_of_stale_messages_never_hangs_a_mission(tmp_path, topic, reliability):
     # the hang guards shorter than their defaults, so a mission the flood stalls ends sooner
     guards = ["--set", "ros.step_timeout=10", "--set", "ros.robot_timeout=5"]

@@ -35,6 +35,8 @@ def test_parameter_service_answers_and_sigint_ends_the_node(tmp_path):
             "--ros-args",
             "-p",
             "channel.p_fail:=0.25",
+            "-p",
+            "ros.compose_core:=false",  # alone in its process
         ],
         env=env,
         stdout=subprocess.PIPE,

@@ -20,13 +20,23 @@ pytestmark = pytest.mark.timeout(600)
 SETS = {"robots": 4, "duration": 1.5}
 
 
+SEPARATE = ("--set", "ros.compose_core=false")  # world, relay and monitor a process each
+
+
 @pytest.mark.parametrize(
-    "victim, seconds", [("robot_1", 2.0), ("relay", 2.0), ("world", 2.0), ("monitor", 5.0)]
+    "victim, seconds, flags",
+    [
+        ("robot_1", 2.0, ()),
+        ("core", 2.0, ()),
+        ("relay", 2.0, SEPARATE),
+        ("world", 2.0, SEPARATE),
+        ("monitor", 5.0, SEPARATE),
+    ],
 )
 def test_a_node_stopped_for_seconds_is_waited_for_and_changes_nothing(
-    tmp_path, victim, seconds, reliability
+    tmp_path, victim, seconds, flags, reliability
 ):
-    proc, out = start_mission(tmp_path, "--json", robots="4", duration="1.5")
+    proc, out = start_mission(tmp_path, "--json", *flags, robots="4", duration="1.5")
     lines, pids = read_until(proc, "starting")
     time.sleep(1.0)
     os.kill(pids[victim], signal.SIGSTOP)
@@ -41,7 +51,7 @@ def test_a_node_stopped_for_seconds_is_waited_for_and_changes_nothing(
     assert_equals_batch(out, SETS)
     wall = float(re.search(r"complete: \d+ steps in ([\d.]+) s", err).group(1))
     reliability(
-        f"{victim} stopped (SIGSTOP) for {seconds:g} s mid-mission, then continued",
+        f"{victim} process stopped (SIGSTOP) for {seconds:g} s mid-mission, then continued",
         "the lockstep waits for it; nothing stands in for its data; the result equals sim",
         "exit 0, equal_to_batch true, no robot declared failed, record = batch (1e-9); "
         f"the mission took {wall:.1f} s",

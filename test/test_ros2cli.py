@@ -26,7 +26,7 @@ WHEELS = Path(
     os.environ.get("CONN_MAINT_ROS2CLI_WHEELS", REPO.parent / "shared" / "ros2cli-wheels")
 )
 # what a user needs to watch a mission: every topic of a 2-robot run (one robot's stand for both)
-ROBOT_TOPICS = ("pose", "obstacles", "packet", "inbox", "path", "telemetry")
+ROBOT_TOPICS = ("perception", "packet", "inbox", "telemetry")
 REQUIRED = [
     "/clock",
     "/world/poses",
@@ -126,16 +126,19 @@ def test_ros2cli_inspects_a_live_mission(tmp_path, ros2):
             "/world",
             "/relay",
             "/monitor",
-            "/robot_0/robot",
-            "/robot_1/robot",
+            "/robot_0",
+            "/robot_1",
         }, nodes.stdout
         listed = ros2(["topic", "list", "-t", *DISCOVER], domain).stdout
         for topic in REQUIRED:
             assert re.search(rf"^{re.escape(topic)} \[\w+/msg/\w+\]$", listed, re.M), topic
-        assert "/robot_0/path [geometry_msgs/msg/PoseArray]" in listed
+        assert "/robot_0/inbox [conn_maint_interfaces/msg/Inbox]" in listed
+        assert "JointState" not in listed  # every robot topic is of the mission's own types
         shown = echo_once(ros2, REQUIRED, domain)
         assert 'level: "\\0"' in shown["/world/robot_status"]  # latched: a late echo gets it
-        assert "frame_id: robot_0/run-" in shown["/robot_0/packet"]
+        packet = shown["/robot_0/packet"]  # by field name, as ros2 topic echo prints them
+        assert "run_id: run-" in packet and "robot: 0" in packet and "nu: " in packet
+        assert "lambda2_estimate: " in shown["/robot_0/telemetry"]
         hz = ros2.popen(["topic", "hz", "-s", "/world/poses"], domain)
         time.sleep(10)
         hz.send_signal(signal.SIGINT)
@@ -170,8 +173,8 @@ def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
     lease = DomainLease()
     types = {
         "/world/robot_status": "diagnostic_msgs/msg/DiagnosticArray",
-        "/robot_1/telemetry": "sensor_msgs/msg/JointState",
-        "/robot_0/inbox": "sensor_msgs/msg/JointState",
+        "/robot_1/telemetry": "conn_maint_interfaces/msg/Telemetry",
+        "/robot_0/inbox": "conn_maint_interfaces/msg/Inbox",
         "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     }
     topics = list(types)
@@ -203,3 +206,17 @@ def test_ros2_topic_echo_of_a_replay_matches_conn_maint_echo(tmp_path, ros2):
         theirs = shown[topic].split("---")[0].strip()
         # the message ros2 topic echo got is one of the recording's, shown the same way
         assert theirs in blocks, f"{topic}:\n{theirs}\n--- ours, first:\n{blocks[0]}"
+
+
+def test_ros2_interface_show_lists_the_mission_messages(ros2):
+    listed = ros2(["interface", "package", "conn_maint_interfaces"], 0)
+    assert listed.returncode == 0, listed.stderr
+    assert set(listed.stdout.split()) == {
+        f"conn_maint_interfaces/msg/{m}"
+        for m in ("Inbox", "InboxEntry", "Packet", "Perception", "Progress", "Telemetry")
+    }
+    shown = ros2(["interface", "show", "conn_maint_interfaces/msg/Inbox"], 0)
+    assert shown.returncode == 0, shown.stderr
+    # the definition as installed, comments and all, the entry type expanded
+    assert "# What the radio (the relay node) delivers to robot i" in shown.stdout
+    assert "InboxEntry[] entries" in shown.stdout and "bool arrived" in shown.stdout

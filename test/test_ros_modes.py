@@ -43,7 +43,7 @@ def test_realtime_releases_ticks_on_the_wall_clock_and_still_equals_sim(tmp_path
     assert rt["ticks"] == 51 and rt["radio_period_s"] == pytest.approx(0.02)
     assert 0 <= rt["late_ticks"] <= rt["ticks"] and rt["worst_lateness_s"] >= 0
     # sim time = wall time: the world cannot step faster than the wall clock (dt = 1 ms)
-    world = [ln for ln in err.splitlines() if ln.startswith("[world]")][-1]
+    world = [ln for ln in err.splitlines() if ln.startswith("[core] world")][-1]
     steps_per_s = float(world.rsplit(" steps/s", 1)[0].rsplit(" ", 1)[-1])
     assert "ticks late" in world and steps_per_s <= 1000 * 1.02
     assert_equals_batch(out, sets)
@@ -72,7 +72,7 @@ def test_several_robots_per_process_equal_sim(tmp_path):
     sets = {"robots": 5, "duration": 0.5, "radio.period": 0.005}
     s, out, err = run(tmp_path, sets, "--robots-per-process", "2")
     assert "started robots_0-1" in err and "started robots_2-3" in err and "started robot_4" in err
-    assert len(child_pids(err)) == 3 + 3
+    assert len(child_pids(err)) == 1 + 3  # the core, and three robot processes
     assert_equals_batch(out, sets)
     # a record with telemetry once per tick of 5 steps: the report plots it on its own times
     rep = subprocess.run(

@@ -38,7 +38,7 @@ def test_three_robot_mission(tmp_path):
     proc, out = run_mission(tmp_path, "--robots", "3", "--duration", "0.1")
     assert proc.returncode == 0, proc.stderr[-3000:]
     pids = child_pids(proc.stderr)
-    assert len(pids) == 6 and not any(alive(p) for p in pids)
+    assert len(pids) == 4 and not any(alive(p) for p in pids)  # the core and 3 robots
     s = json.loads(proc.stdout)
     steps = 100
     assert s["steps_recorded"] == s["steps_expected"] == steps + 1
@@ -52,9 +52,7 @@ def test_three_robot_mission(tmp_path):
     info = bag.read_run_info(out)
     assert config.from_dict(info["config"]).robots == 3
     reliable = ["/clock", "/world/poses", "/monitor/lambda2"] + [
-        f"/robot_{i}/{k}"
-        for i in range(3)
-        for k in ("pose", "obstacles", "path", "telemetry", "packet", "inbox")
+        f"/robot_{i}/{k}" for i in range(3) for k in ("perception", "telemetry", "packet", "inbox")
     ]
     for topic in reliable:
         assert counts.get(topic) == steps + 1, topic
@@ -92,6 +90,12 @@ def test_three_robot_mission(tmp_path):
         assert len(msgs) == steps + 1
         first = reader.deserialize(msgs[0][2], conns[0].msgtype)
         assert len(first.poses) == 3
+        # the mission's own types, decoded by name from the schemas in the file
+        inbox = next(c for c in reader.connections if c.topic == "/robot_1/inbox")
+        assert inbox.msgtype == "conn_maint_interfaces/msg/Inbox"
+        last = reader.deserialize(list(reader.messages(connections=[inbox]))[-1][2], inbox.msgtype)
+        assert last.receiver == 1 and {e.sender for e in last.entries} <= {0, 2}
+        assert all(e.arrived and e.seq == steps for e in last.entries)
     # the recorded true lambda2 is the lambda2 of the recorded poses, step by step
     cfg = config.from_dict(info["config"])
     for (t1, poses), (t2, l2) in zip(
@@ -131,6 +135,12 @@ EQUALITY_CASES = {
     },
     # a radio slower than the integrator: each robot integrates 10 (or 25) steps between ticks
     "period=10dt": {"radio.period": 0.01},
+    # world, relay and monitor a process each instead of composed: the same run
+    "separate core,period=10dt,p_fail=0.3": {
+        "ros.compose_core": False,
+        "radio.period": 0.01,
+        "channel.p_fail": 0.3,
+    },
     "period=25dt,p_fail=0.3,eta=0.5,delay,hold": {
         "radio.period": 0.025,
         "channel.p_fail": 0.3,
@@ -169,7 +179,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
 
     proc, out = start_mission(tmp_path)
     lines, pids = read_until(proc, "starting")
-    monitor_pid = pids["monitor"]
+    monitor_pid = pids["core"]  # the monitor, composed with the world and the relay
     time.sleep(25.0)  # well past the first second of sim time at lockstep speed
     os.kill(monitor_pid, signal.SIGKILL)
     _, rest = proc.communicate(timeout=60)
@@ -197,7 +207,7 @@ def test_monitor_killed_leaves_a_readable_record(tmp_path, reliability):
     )  # at least the first full second
     assert not out.exists()  # the cut record stays under <out>.partial
     reliability(
-        "monitor killed with SIGKILL",
+        "monitor killed with SIGKILL (its process: world, relay and monitor composed)",
         "the MCAP so far is recoverable up to at most the last second of "
         "sim time; `conn-maint report` reads it and says it was cut short",
         f"supervisor exit {proc.returncode} naming the monitor; report recovered "

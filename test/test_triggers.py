@@ -100,9 +100,17 @@ def test_mission_parts_parse_and_bad_ones_are_refused_before_anything_starts():
     robots = Part.parse("robots:1-3", 5)
     assert not robots.core and list(robots.robot_ids(5)) == [1, 2, 3]
     assert expected_ready(config.load(None, {"robots": 5}), robots) == {
-        "/robot_1/robot",
-        "/robot_2/robot",
-        "/robot_3/robot",
+        "/robot_1",
+        "/robot_2",
+        "/robot_3",
+    }
+    team = expected_ready(config.load(None, {"robots": 2}), Part(), "/team1")
+    assert team == {
+        "/team1/world",
+        "/team1/relay",
+        "/team1/monitor",
+        "/team1/robot_0",
+        "/team1/robot_1",
     }
     for bad in ("robots:3-1", "robots:0-5", "robot:1", "world"):
         with pytest.raises(SupervisorError):

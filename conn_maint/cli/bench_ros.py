@@ -5,12 +5,16 @@
   10 ms radio period and N = 10 at 20 ms with at most 1 % late ticks.
 - scale: lockstep missions (as fast as they go) at one radio period for growing teams, robots
   several to a process beyond N = 10: steps and ticks per second, real-time factor, start-up time,
-  and the CPU time of all the mission's processes per radio tick.
+  and the CPU time of all the mission's processes per radio tick; N = 5 also with world, relay
+  and monitor a process each (ros.compose_core false), which splits the core's CPU by role.
 - per_dt: the old model, one radio message per dt (radio.period = dt), N = 5, for comparison.
 - hop: the latency of one rclpy hop on loopback (a ping-pong through 3 processes), the floor
   under any lockstep tick.
 
-Prints figures, asserts nothing (these machines are noisy).
+Per mission, per role (world, relay, monitor, robots): DDS message events per tick (publishes and
+takes, from each node's last /diagnostics, ros.bus) and process wake-ups per tick; CPU per tick per
+process (the core process holds world, relay and monitor when composed); each process's memory at
+the end. Prints figures, asserts nothing (these machines are noisy).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ REALTIME = (
 )
 SCALE_PERIOD = 0.010
 SCALE = (("N5", 5, 1), ("N10", 10, 1), ("N20", 20, 4), ("N50", 50, 10))
+SEPARATE = ("N5_separate_core", 5, 1)  # world, relay, monitor a process each
 # From N = 20 the default gains diverge on the dense graph the team makes at an 8 m formation
 # (k3 < k2 lambda2, a warning of Config.validate), so larger teams fly a formation 1.6 N m wide.
 WIDE_FROM = 20
@@ -47,7 +52,8 @@ def cpu_seconds(pid: int) -> float | None:
 
 
 def role(child_name: str) -> str:
-    """world, relay, monitor or robots (every robot process together)."""
+    """core (world, relay and monitor composed), world, relay, monitor or robots (every robot
+    process together)."""
     return "robots" if child_name.startswith("robot") else child_name
 
 
@@ -58,10 +64,16 @@ class CpuSampler:
     def __init__(self):
         self.first: tuple[int, dict[str, float]] | None = None
         self.last: tuple[int, dict[str, float]] | None = None
+        self.memory: dict[str, float] = {}
 
     def __call__(self, children, step: int) -> None:
         if step <= 0:
             return
+        from .bench_memory import rss_mib
+
+        rss = {c.name: rss_mib(c.pid) for c in children if c.alive()}
+        if None not in rss.values():
+            self.memory = rss  # the newest sample of every process
         cpu = [(role(c.name), cpu_seconds(c.pid)) for c in children if c.alive()]
         if len(cpu) != len(children) or any(t is None for _, t in cpu):
             return  # a process is ending: the mission is over
@@ -91,7 +103,21 @@ def _geometry(robots: int) -> dict:
     return {"formation.radius": 1.6 * robots, "init.spread": 1.6 * robots}
 
 
-def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: float, mode: str):
+def events_per_tick(events: dict[str, dict[str, int]], ticks: int) -> dict[str, dict]:
+    """Per role (world, relay, monitor, robots): DDS publishes + takes per tick, and the wake-ups
+    per tick of the processes that role's nodes report for (``summary.message_events``)."""
+    out: dict[str, dict] = {}
+    for node, counts in events.items():
+        who = "robots" if node.startswith("robot_") else node
+        row = out.setdefault(who, {"messages": 0.0, "wakeups": 0.0})
+        row["messages"] += (counts.get("dds_published", 0) + counts.get("dds_taken", 0)) / ticks
+        row["wakeups"] += counts.get("process_wakeups", 0) / ticks
+    return out
+
+
+def _mission(
+    tmp: str, key: str, robots: int, period: float, k: int, duration: float, mode: str, **sets
+):
     from ..core import config
     from ..recording import summary
     from ..ros import supervisor
@@ -105,6 +131,7 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
             "radio.period": period,
             "ros.mode": mode,
             **_geometry(robots),
+            **sets,
         },
     )
     sampler = CpuSampler()
@@ -117,7 +144,8 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
         geometry=_geometry(robots),
         radio_period_s=period,
         robots_per_process=k,
-        processes=3 + -(-robots // k),
+        compose_core=cfg.ros.compose_core,
+        processes=(1 if cfg.ros.compose_core else 3) + -(-robots // k),
         mode=mode,
         steps=cfg.steps,
         ticks=cfg.steps // cfg.radio_steps,
@@ -128,8 +156,11 @@ def _mission(tmp: str, key: str, robots: int, period: float, k: int, duration: f
         cpu_ms_per_tick=sampler.per_tick_ms(cfg.radio_steps),
         cpu_ms_per_tick_by_role=sampler.per_tick_ms_by_role(cfg.radio_steps),
     )
+    summ = summary.from_bag(path)
+    out["events_per_tick"] = events_per_tick(summ["message_events"], out["ticks"] + 1)
+    out["memory_mib"] = sampler.memory
     if mode == "realtime":
-        out["realtime"] = summary.from_bag(path)["realtime"]
+        out["realtime"] = summ["realtime"]
     os.unlink(path)
     return out
 
@@ -178,6 +209,17 @@ def main(args) -> int:
             out[f"scale_{key}"] = _mission(
                 tmp, key, n, SCALE_PERIOD, k, args.ros_duration, "lockstep"
             )
+        key, n, k = SEPARATE
+        out[f"scale_{key}"] = _mission(
+            tmp,
+            key,
+            n,
+            SCALE_PERIOD,
+            k,
+            args.ros_duration,
+            "lockstep",
+            **{"ros.compose_core": False},
+        )
         key, n, period, k = PER_DT
         out[key] = _mission(tmp, key, n, period, k, min(args.ros_duration, 2.0), "lockstep")
     if args.json:
@@ -196,10 +238,22 @@ def main(args) -> int:
             f"{1e3 * rt['late_tolerance_s']:g} ms), worst {1e3 * rt['worst_lateness_s']:.2f} ms; "
             f"CPU {_cpu(r)}"
         )
-    for key, *_ in SCALE:
+    for key, *_ in (*SCALE, SEPARATE):
         _print_lockstep(out[f"scale_{key}"])
     _print_lockstep(out[PER_DT[0]])
+    for key in [f"realtime_{k}" for k, *_ in REALTIME] + [f"scale_{k}" for k, *_ in SCALE]:
+        _print_events(key, out[key])
     return 0
+
+
+def _print_events(key: str, r: dict) -> None:
+    parts = ", ".join(
+        f"{who} {v['messages']:.1f} msg + {v['wakeups']:.1f} wake-ups"
+        for who, v in sorted(r["events_per_tick"].items())
+    )
+    total = sum(v["messages"] for v in r["events_per_tick"].values())
+    memory = ", ".join(f"{name} {mib:.0f}" for name, mib in sorted(r["memory_mib"].items()))
+    print(f"{key}: per tick {total:.1f} DDS message events ({parts}); memory MiB: {memory}")
 
 
 def _ms(x) -> str:

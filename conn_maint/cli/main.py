@@ -36,9 +36,29 @@ def build_parser() -> argparse.ArgumentParser:
 EXIT_FAILED = 1  # a failure conn_maint reports (not bad input): a run stopped, a file not written
 
 
+ROS_ARGS = "--ros-args"
+ROS_VERBS = ("run",)  # the verbs that start nodes, and hand them ROS arguments
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(our arguments, the ROS arguments): everything from ``--ros-args`` up to a ``--`` that ends
+    them (as rcl reads them), which argparse must not see."""
+    if ROS_ARGS not in argv:
+        return argv, []
+    at = argv.index(ROS_ARGS)
+    rest = argv[at + 1 :]
+    end = rest.index("--") if "--" in rest else len(rest)
+    return argv[:at] + rest[end + 1 :], rest[:end]
+
+
 def main(argv=None) -> int:
     """Dispatch to the verb's module (``guarded``)."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    ours, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = parser.parse_args(ours)
+    if ros_args and args.verb not in ROS_VERBS:
+        parser.error(f"{ROS_ARGS}: only {', '.join(ROS_VERBS)} starts nodes to hand them to")
+    args.ros_args = ros_args
     return guarded(f"conn-maint {args.verb}", args._main, args)
 
 

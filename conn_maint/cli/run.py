@@ -12,7 +12,16 @@ from . import common
 HELP = "run a mission as separate ROS 2 processes (lockstep) and record it to MCAP"
 
 
+ROS_ARGUMENTS = (
+    "ROS arguments: everything after --ros-args (up to a --) goes to every node of the mission, "
+    "as rcl reads it: remaps, --log-level, --params-file, -p NAME:=VALUE. Two mean something to "
+    "the mission itself: -r __ns:=/NAME is --namespace NAME, and -p KEY:=VALUE of a "
+    "configuration key is --set KEY=VALUE (so the scenario every node reads holds it)."
+)
+
+
 def add_arguments(parser) -> None:
+    parser.epilog = ROS_ARGUMENTS
     common.add_scenario_arguments(parser)
     parser.add_argument(
         "--out", default="run.mcap", metavar="FILE.mcap", help="the monitor's recording"
@@ -38,6 +47,12 @@ def add_arguments(parser) -> None:
 
 def _add_deployment_arguments(parser) -> None:
     """Where the mission's parts run, how ticks are released, how robots share processes."""
+    parser.add_argument(
+        "--namespace",
+        metavar="NAME",
+        help="the team's ROS namespace: every node and topic under /NAME (default: none); "
+        "several teams share a domain under several namespaces (= --ros-args -r __ns:=/NAME)",
+    )
     parser.add_argument(
         "--part",
         default="all",
@@ -92,6 +107,8 @@ def _with_mode(cfg, args):
 def main(args) -> int:
     from ..ros import supervisor
 
+    namespace, sets, ros_args = ros_arguments(getattr(args, "ros_args", []), args.namespace)
+    args.sets = [*args.sets, *sets]
     cfg, _ = common.resolve_config(args)
     cfg = _with_mode(cfg, args)
     _check_run_arguments(cfg, args)
@@ -108,6 +125,8 @@ def main(args) -> int:
         robots_per_process=args.robots_per_process,
         part=part,
         run_id=args.run_id,
+        namespace=namespace,
+        ros_args=ros_args,
     ).code
     if code not in (0, supervisor.EXIT_ROBOT_FAILED) or not part.core:
         return code
@@ -122,6 +141,88 @@ def main(args) -> int:
     else:
         _print_summary(summary, out, args.summary_out)
     return code
+
+
+# rcl's options that take a value (rcl_arguments), and those that stand alone
+_WITH_VALUE = (
+    "-r",
+    "--remap",
+    "-p",
+    "--param",
+    "--params-file",
+    "--log-level",
+    "--log-config-file",
+    "-e",
+    "--enclave",
+)
+_ALONE = re.compile(r"--(enable|disable)-(rosout|stdout|external-lib)-logs")
+# set by the supervisor for each node: --scenario, --run-id, --out and the robot's index
+RESERVED = ("scenario_file", "run_id", "robot_id", "out")
+
+
+def ros_arguments(ros_args: list[str], namespace: str | None):
+    """What the ROS arguments given after ``--ros-args`` mean for a mission: (the team's
+    namespace, "" for none; configuration keys set with ``-p KEY:=VALUE``, as --set; the rest,
+    handed to every node). ``-r __ns:=/NAME`` is the namespace (as --namespace); a node's name is
+    the mission's, and the parameters the supervisor sets are refused."""
+    from ..core import config
+
+    keys = set(config.flatten(config.Config()))
+    sets, rest = [], []
+    ns = normal_namespace(namespace) if namespace else None
+    it = iter(ros_args)
+    for flag in it:
+        if _ALONE.fullmatch(flag):
+            rest.append(flag)
+            continue
+        if flag not in _WITH_VALUE:
+            raise common.UsageError(f"--ros-args: {flag!r} is not a ROS argument rcl knows")
+        value = next(it, None)
+        if value is None:
+            raise common.UsageError(f"--ros-args: {flag} needs a value")
+        if flag in ("-r", "--remap") and value.startswith(("__ns:=", "__node:=", "__name:=")):
+            ns = _namespace_remap(value, ns)
+        elif flag in ("-p", "--param") and value.split(":=", 1)[0] in keys | set(RESERVED):
+            sets.append(_config_param(value))
+        else:
+            rest += [flag, value]
+    return ns or "", sets, tuple(rest)
+
+
+def _namespace_remap(value: str, ns: str | None) -> str:
+    name, _, target = value.partition(":=")
+    if name != "__ns":
+        raise common.UsageError(
+            f"--ros-args -r {value}: the mission's nodes keep their names (world, relay, monitor, "
+            "robot_<i>); move the whole team with -r __ns:=/NAME"
+        )
+    new = normal_namespace(target)
+    if ns is not None and ns != new:
+        raise common.UsageError(f"--ros-args -r {value} contradicts --namespace {ns}")
+    return new
+
+
+def _config_param(value: str) -> str:
+    key, _, text = value.partition(":=")
+    if key in RESERVED:
+        raise common.UsageError(
+            f"--ros-args -p {key}: set by the supervisor (use --scenario, --run-id and --out)"
+        )
+    return f"{key}={text}"
+
+
+def normal_namespace(text: str) -> str:
+    """``team1`` or ``/team1`` (or ``/a/b``) as ``/team1``; UsageError unless a valid ROS
+    namespace."""
+    ns = "/" + text.strip("/")
+    if ns == "/":
+        return ""
+    if not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
+        raise common.UsageError(
+            f"namespace {text!r}: each part must start with a letter or '_' and hold only "
+            "letters, digits and '_'"
+        )
+    return ns
 
 
 def _check_run_arguments(cfg, args) -> None:
@@ -210,8 +311,11 @@ def standalone_main(argv=None) -> int:
     under the supervisor's own name."""
     import argparse
 
-    from .main import guarded
+    from .main import guarded, split_ros_args
 
     parser = argparse.ArgumentParser(prog="supervisor", description=HELP)
     add_arguments(parser)
-    return guarded("supervisor", main, parser.parse_args(argv))
+    ours, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = parser.parse_args(ours)
+    args.ros_args = ros_args
+    return guarded("supervisor", main, args)

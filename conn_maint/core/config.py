@@ -341,6 +341,12 @@ class RosConfig:
         lo=0.0,
         unit="s",
     )
+    compose_core: bool = _f(
+        True,
+        "run world, relay and monitor as three nodes on one executor in one process (as ROS "
+        "users compose nodes: what they send each other stays in the process); false: a process "
+        "each",
+    )
     sense_margin: float = _f(
         1.0,
         "with a radio period above dt, the world sends each robot the obstacles within "

@@ -26,14 +26,15 @@ prange = numba.prange
 
 
 def owned(a, dtype) -> np.ndarray:
-    """``a`` as a writable, aligned, C-contiguous array of ``dtype`` (copied only if it is not).
+    """A copy of ``a`` as a writable, aligned, C-contiguous array of ``dtype``.
 
     numba compiles one version per argument type, and a read-only or strided view is another type
-    (a PoseArray of one obstacle read straight from CDR is a read-only (1, 2) view). The functions
+    (a Point[] of one obstacle read straight from CDR is a read-only (1, 2) view). The functions
     that Python callers reach with arrays built from messages pass them through this, so each has
-    exactly one signature whatever the message, and the warm-up compiles it.
+    exactly one signature whatever the message, and the warm-up compiles it. (Always a copy: for
+    the few rows a message holds, cheaper than checking whether one is needed.)
     """
-    return np.require(a, dtype, ("C", "W", "A"))
+    return np.array(a, dtype=dtype, order="C")
 
 
 def dispatchers(package: str = __package__.rsplit(".", 1)[0]) -> list[Dispatcher]:

@@ -87,6 +87,18 @@ def receive(rp, states, i, j, arrived, value, noise, noise_var):
     return _lqe(rp, states[i, j], arrived, value, noise_var)
 
 
+@jit
+def receive_links(rp, states, senders, arrived, value, noise, noise_var, used, usable):
+    """``receive`` on each of one robot's links (receiver row 0 of ``states``): neighbour
+    ``senders[q]``, whether its nu ``arrived[q]``, its ``value[q]`` as received and the channel
+    ``noise[q]`` of a lost one; the values used and whether usable into ``used`` and ``usable``
+    (a robot node's inbox, in one call)."""
+    for q in range(senders.shape[0]):
+        used[q], usable[q] = receive(
+            rp, states, 0, senders[q], arrived[q], value[q], noise[q], noise_var
+        )
+
+
 @inline_jit
 def passes_clean(rp):
     """The policy returns an arrived value as it came, usable (``pass_clean``): all but lqe,

@@ -6,6 +6,11 @@ without following links. Every part of the run that holds a domain holds ``<d>.l
 ``<d>.run`` names that run, so the parts of one mission (``--part core`` and ``--part robots:..``
 with one run id) share a domain on one host while another run is refused; ``<d>.core`` is held by
 the run's one core part. ``<d>.guard`` serialises the taking of a lease.
+
+A run under a namespace (``--namespace team1``) leases the domain for that namespace only
+(``<d>.team1.lock`` and so on): its topics and nodes are apart from every other team's, so several
+teams share a domain, each run its own lease, while two runs of one team in one domain are still
+refused.
 """
 
 from __future__ import annotations
@@ -63,8 +68,16 @@ class DomainLease:
     """Hold a ROS_DOMAIN_ID for run ``run_id`` (``domain_id`` None: a free one at random);
     ``core``: this part steps the world, and a run has one such part."""
 
-    def __init__(self, domain_id: int | None = None, run_id: str = "", core: bool = True):
+    def __init__(
+        self,
+        domain_id: int | None = None,
+        run_id: str = "",
+        core: bool = True,
+        namespace: str = "",
+    ):
         self.run_id, self.core = run_id, core
+        # the lease's name within a domain: the team's namespace, a.b for /a/b
+        self.slot = namespace.strip("/").replace("/", ".")
         self._fds: list[int] = []
         anywhere = random.sample(DOMAIN_RANGE, len(DOMAIN_RANGE))
         ids = [domain_id] if domain_id is not None else anywhere
@@ -75,16 +88,22 @@ class DomainLease:
                 self.domain_id = d
                 return
             holders[d] = holder
+        team = f" for namespace /{namespace.strip('/')}" if self.slot else ""
         if domain_id is None:
-            raise DomainError(f"no free ROS_DOMAIN_ID in {ids[0]}..{ids[-1]}: all held by runs")
-        raise DomainError(f"ROS_DOMAIN_ID {domain_id} {holders[domain_id]}")
+            raise DomainError(
+                f"no free ROS_DOMAIN_ID in {ids[0]}..{ids[-1]}{team}: all held by runs"
+            )
+        raise DomainError(f"ROS_DOMAIN_ID {domain_id}{team} {holders[domain_id]}")
+
+    def _name(self, d: int, kind: str) -> str:
+        return f"{d}.{self.slot}.{kind}" if self.slot else f"{d}.{kind}"
 
     def _take(self, where: Path, d: int) -> str | None:
         """Lease domain d: None, or why not (in use by whom)."""
-        guard = _open(where / f"{d}.guard")
+        guard = _open(where / self._name(d, "guard"))
         try:
             fcntl.flock(guard, fcntl.LOCK_EX)
-            lock = _open(where / f"{d}.lock")
+            lock = _open(where / self._name(d, "lock"))
             why = self._share(where, d, lock)
             if why is None and self.core:
                 why = self._hold_core(where, d)
@@ -100,18 +119,18 @@ class DomainLease:
     def _share(self, where: Path, d: int, lock: int) -> str | None:
         try:  # free: nobody holds it, the lease is ours to name
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            _write(where / f"{d}.run", self.run_id)
+            _write(where / self._name(d, "run"), self.run_id)
             fcntl.flock(lock, fcntl.LOCK_SH)  # under the guard: nobody can come in between
             return None
         except BlockingIOError:
-            holder = _read(where / f"{d}.run")
+            holder = _read(where / self._name(d, "run"))
         if holder != self.run_id or not self.run_id:
             return f"is in use on this host by another run ({holder or 'unnamed'})"
         fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)  # another part of our own run
         return None
 
     def _hold_core(self, where: Path, d: int) -> str | None:
-        core = _open(where / f"{d}.core")
+        core = _open(where / self._name(d, "core"))
         try:
             fcntl.flock(core, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -1,8 +1,9 @@
 """ROS 2 bags in MCAP, written and read without ROS.
 
 The container is written with ``mcap``; message definitions (``ros2msg``) and CDR serialisation
-come from the ``rosbags`` type store of ROS 2 Jazzy, so schemas are exactly Jazzy's and no message
-definition is written by hand. Each channel carries ``offered_qos_profiles`` as rosbag2 (Jazzy)
+come from the ``rosbags`` type store of ROS 2 Jazzy, so schemas are exactly Jazzy's, with the
+mission's own types (``conn_maint_interfaces``) registered from their ``.msg`` files
+(``interfaces``). Each channel carries ``offered_qos_profiles`` as rosbag2 (Jazzy)
 writes it. The resolved configuration goes into a metadata record ``conn_maint`` (key
 ``config_json``) and the scenario into an attachment, so a file alone reproduces its run.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import threading
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,15 +21,18 @@ from typing import Any, NamedTuple
 
 import zstandard
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from .. import files
+from . import interfaces
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+interfaces.register(TYPESTORE)  # the mission's own types, from conn_maint_interfaces' .msg files
 METADATA_NAME = "conn_maint"
 SCENARIO_ATTACHMENT = "scenario.yaml"
 
@@ -68,6 +73,88 @@ def header(t_ns: int, frame_id: str = "map"):
     return msg("std_msgs/msg/Header", stamp=stamp(t_ns), frame_id=frame_id)
 
 
+_MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish time
+
+
+class _Writer(Writer):
+    """mcap's Writer with a faster path for one raw message: one packed record header into the
+    open chunk instead of a Message object and six writes (the recorder writes ~30 messages a
+    radio tick). The file is the same, byte for byte (test_bag checks it against mcap's own
+    path); on an mcap whose internals differ from the pinned one, the normal path is taken."""
+
+    def add_raw(self, channel_id: int, log_time: int, data: bytes, sequence: int) -> None:
+        chunk = getattr(self, "_Writer__chunk_builder", None)
+        stats = getattr(self, "_Writer__statistics", None)
+        if chunk is None or stats is None:
+            self.add_message(channel_id, log_time, data, log_time, sequence)
+            return
+        stats.message_start_time = (
+            min(log_time, stats.message_start_time) if stats.message_count else log_time
+        )
+        stats.message_end_time = max(log_time, stats.message_end_time)
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk.message_start_time = (
+            min(chunk.message_start_time, log_time) if chunk.num_messages else log_time
+        )
+        chunk.message_end_time = max(chunk.message_end_time, log_time)
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id, [])
+        out = chunk.record_writer
+        index.records.append((log_time, out.count))
+        chunk.num_messages += 1
+        out.write(
+            _MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, log_time)
+        )
+        out.write(data)
+        self._Writer__maybe_finalize_chunk()
+
+
+class _Syncer:
+    """fsync on a thread of its own, one request at a time (a newer one replaces a pending
+    one: syncing the file once covers every write before it)."""
+
+    def __init__(self):
+        self.synced = 0
+        self.error: OSError | None = None
+        self._want: tuple[int, int | None] | None = None
+        self._cond = threading.Condition()
+        self._busy = False
+        self._thread: threading.Thread | None = None
+
+    def sync(self, fd: int, t_ns: int | None) -> None:
+        with self._cond:
+            self._want = (fd, t_ns)
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="bag-fsync", daemon=True)
+                self._thread.start()
+            self._cond.notify()
+
+    def wait(self) -> None:
+        """Until every requested sync is done."""
+        with self._cond:
+            while self._want is not None or self._busy:
+                self._cond.wait()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._want is None:
+                    self._cond.wait()
+                (fd, t_ns), self._want = self._want, None
+                self._busy = True
+            try:
+                os.fsync(fd)
+                if t_ns is not None:
+                    self.synced = t_ns
+            except OSError as exc:
+                self.error = exc
+            with self._cond:
+                self._busy = False
+                self._cond.notify_all()
+
+
 class BagWriter:
     """Write a ROS 2 MCAP bag: ``add_topic`` once per topic, then ``write``; ``close`` finalises.
 
@@ -84,8 +171,9 @@ class BagWriter:
         self._fh = open(self.partial, "wb")  # noqa: SIM115 - owned by the writer, closed in close()
         self._closed = False
         self._committed = False
-        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._w = _Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="ros2", library="conn_maint")
+        self._syncer = _Syncer()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._seq: dict[str, int] = {}
@@ -100,7 +188,7 @@ class BagWriter:
         transient_local: bool = False,
     ) -> None:
         if typename not in self._schemas:
-            text, _ = TYPESTORE.generate_msgdef(typename, ros_version=2)
+            text = interfaces.msgdef(TYPESTORE, typename)
             self._schemas[typename] = self._w.register_schema(
                 name=typename, encoding="ros2msg", data=text.encode()
             )
@@ -130,22 +218,28 @@ class BagWriter:
     def write_raw(self, topic: str, data: bytes, t_ns: int) -> None:
         """Write an already CDR-serialised message (what an rclpy raw subscription delivers)."""
         cid, _ = self._channels[topic]
-        self._w.add_message(
-            channel_id=cid,
-            log_time=int(t_ns),
-            publish_time=int(t_ns),
-            data=data,
-            sequence=self._seq[topic],
-        )
+        self._w.add_raw(cid, int(t_ns), data, self._seq[topic])
         self._seq[topic] += 1
         self.counts[topic] += 1
 
-    def flush(self) -> None:
+    def flush(self, t_ns: int | None = None) -> None:
         """Seal the chunk in progress and push it to disk: what is flushed survives a crash of the
-        writer."""
+        writer. The fsync runs on a thread of its own (a recorder composed with the world must not
+        hold a tick back for the disk); ``synced_ns`` becomes ``t_ns`` once it is done, and a
+        failed one is raised by the next flush or close."""
+        self._raise_sync_error()
         self._w.flush()
         self._fh.flush()
-        os.fsync(self._fh.fileno())
+        self._syncer.sync(self._fh.fileno(), t_ns)
+
+    @property
+    def synced_ns(self) -> int:
+        """The sim time of the last flush that reached the disk."""
+        return self._syncer.synced
+
+    def _raise_sync_error(self) -> None:
+        if self._syncer.error is not None:
+            raise self._syncer.error
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         self._w.add_metadata(name, values)
@@ -168,6 +262,8 @@ class BagWriter:
             return self.path if self._committed else self.partial
         self._closed = True
         try:
+            self._syncer.wait()
+            self._raise_sync_error()
             self._w.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())
@@ -182,6 +278,7 @@ class BagWriter:
         """Close without finishing: the partial file stays as it was last flushed."""
         if not self._closed:
             self._closed = True
+            self._syncer.wait()
             self._fh.close()
 
     def __enter__(self):

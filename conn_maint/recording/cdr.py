@@ -1,7 +1,7 @@
-"""A few fields read straight from CDR bytes (little endian, as rclpy and rosbags write them), so
-the recorder can check every message of a run without building message objects (which cost it about
-half its CPU). Only the fixed layouts the run's topics use; anything else is deserialised the usual
-way.
+"""The standard messages the nodes read and write on their hot paths, straight from and into CDR
+bytes (little endian, as rclpy and rosbags write them): geometry_msgs/PoseArray (world/poses) and
+std_msgs/Float64 (monitor/lambda2), and the stamp of any stamped message. Building message objects
+for each cost the recorder about half its CPU. The mission's own types are ``wire``'s.
 
 Offsets: a 4-byte encapsulation header, then the payload, aligned relative to the payload's start.
 A std_msgs/Header is stamp (int32 sec, uint32 nanosec) then frame_id (uint32 length incl. NUL,
@@ -39,12 +39,6 @@ def _header_end(data: bytes) -> int:
     return _ORIGIN + 12 + length
 
 
-def frame_id(data: bytes) -> str:
-    return bytes(
-        data[_ORIGIN + 12 : max(_header_end(data) - 1, _ORIGIN + 12)]
-    ).decode()  # without the NUL
-
-
 def _doubles(data: bytes, off: int, count: int) -> np.ndarray:
     if count and off + 8 * count > len(
         data
@@ -54,11 +48,6 @@ def _doubles(data: bytes, off: int, count: int) -> np.ndarray:
 
 
 POSE_DOUBLES = 7  # geometry_msgs/Pose: x, y, z, qx, qy, qz, qw
-
-
-def stamped_doubles(data: bytes, count: int) -> np.ndarray:
-    """The ``count`` doubles after the header: Vector3Stamped 3, TwistStamped 6, PoseStamped 7."""
-    return _doubles(data, _align(_header_end(data), 8), count)
 
 
 def pose_array(data: bytes) -> np.ndarray:
@@ -108,17 +97,6 @@ def encode_pose_array(t_ns: int, frame: str, xy: np.ndarray) -> bytes:
     return bytes(buf)
 
 
-def encode_pose_stamped(t_ns: int, frame: str, xy) -> bytes:
-    """geometry_msgs/PoseStamped at the planar position ``xy``."""
-    buf = _header(t_ns, frame)
-    _pad(buf, 8)
-    buf += _planar_poses(np.asarray(xy, dtype="<f8").reshape(1, 2)).tobytes()
-    return bytes(buf)
-
-
-def encode_vector3_stamped(t_ns: int, frame: str, v) -> bytes:
-    """geometry_msgs/Vector3Stamped of the planar vector ``v`` (z = 0)."""
-    buf = _header(t_ns, frame)
-    _pad(buf, 8)
-    buf += np.array([v[0], v[1], 0.0], dtype="<f8").tobytes()
-    return bytes(buf)
+def encode_float64(x: float) -> bytes:
+    """std_msgs/Float64."""
+    return _ENCAPSULATION + struct.pack("<d", x)

@@ -59,6 +59,8 @@ def to_yaml(msg, indent: int = 0) -> str:
             lines.append(f"{pad}{f.name}: {_yaml_str(v)}")
         elif f.name in byte_fields:
             lines.append(f"{pad}{f.name}: {_byte(int(v))}")
+        elif isinstance(v, bool | np.bool_):
+            lines.append(f"{pad}{f.name}: {'true' if v else 'false'}")  # YAML's, as ros2 prints
         else:
             lines.append(f"{pad}{f.name}: {v}")
     return "\n".join(lines)

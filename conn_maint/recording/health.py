@@ -5,7 +5,7 @@ recordings.
 ``/diagnostics``: each node, every second of sim time and at its last step, one status named after
 the node whose values are its counters plus ``run_id`` and ``step``.
 
-``/world/robot_status`` (latched): the world, at the start and whenever it declares a robot failed;
+``world/robot_status`` (latched): the world, at the start and whenever it declares a robot failed;
 one status per robot (name ``robot_<i>``); a failed one carries ``left_graph_at_step`` (the first
 step it is no longer in the radio graph; it stands still from the step before) and the reason in
 ``message``.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from ..errors import ConnMaintError
 
 DIAGNOSTICS = "/diagnostics"
-ROBOT_STATUS = "/world/robot_status"
+ROBOT_STATUS = "world/robot_status"  # relative to the team's namespace
 
 
 class BadHealth(ConnMaintError, ValueError):

@@ -31,8 +31,10 @@ def write_run(
         for k, t in enumerate(tr["t"]):
             t_ns = int(round(t * 1e9))
             w.write(topics.CLOCK, topics.clock_msg(t_ns), t_ns)
-            w.write(topics.POSES, topics.poses_msg(t_ns, tr["positions"][k, r]), t_ns)
-            w.write(topics.LAMBDA2, topics.float_msg(tr["lambda2"][k, r]), t_ns)
+            w.write(
+                topics.qualify(topics.POSES), topics.poses_msg(t_ns, tr["positions"][k, r]), t_ns
+            )
+            w.write(topics.qualify(topics.LAMBDA2), topics.float_msg(tr["lambda2"][k, r]), t_ns)
             for i in range(n):
                 telemetry = topics.telemetry_msg(
                     t_ns,
@@ -40,6 +42,7 @@ def write_run(
                     tr["estimates"][k, r, i],
                     tr["u_c"][k, r, i],
                     tr["u_c_filtered"][k, r, i],
+                    tr["positions"][k, r, i],  # a recorded sample: its position alone
                 )
-                w.write(topics.robot_topic(i, "telemetry"), telemetry, t_ns)
+                w.write(topics.qualify(topics.robot_topic(i, "telemetry")), telemetry, t_ns)
         return dict(w.counts)

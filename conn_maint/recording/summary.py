@@ -3,9 +3,10 @@
 Same definitions as the batch simulator: connected = true lambda2 > 1e-9 at every recorded step;
 estimate_final = mean of the robots' estimates at the last recorded step; hf_power_ratio from the
 raw u^c of every recorded tick but the last (the last step's command is never applied). The
-monitor records lambda2 at every step of dt and the robots' telemetry once per radio tick (every
-radio.period), so connectivity is judged at every step and the telemetry figures (HF share,
-estimate spread) are those of the tick samples. A recording of ``sim --out`` is decimated
+monitor records lambda2 at every step of dt and the robots' telemetry (conn_maint_interfaces/
+Telemetry, with each robot's path to the next tick) once per radio tick (every radio.period), so
+connectivity is judged at every step and the telemetry figures (HF share, estimate spread) are
+those of the tick samples. A recording of ``sim --out`` is decimated
 (``--record-every``): its figures are those of the recorded samples.
 
 A robot the world declared failed has NaN estimates and u^c from the tick it stopped; the figures
@@ -22,7 +23,7 @@ import numpy as np
 from rosbags.serde import SerdeError
 
 from ..core import config, metrics, scenario
-from . import bag, cdr, health, topics
+from . import bag, cdr, health, topics, wire
 
 REJECTED = "rejected_"  # the prefix of a node's rejection counters in /diagnostics
 # what decoding a message that is not laid out as ours raises (its bytes, or its type, differ)
@@ -39,13 +40,19 @@ DECODE_ERRORS = (
 )
 
 
-def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: bool = False) -> dict:
+def series(
+    path,
+    n_robots: int,
+    status: bag.BagStatus | None = None,
+    linear: bool = False,
+    namespace: str = topics.ROOT,
+) -> dict:
     """Arrays: t (T,) the steps lambda2 was recorded at, lambda2 (T,), positions (T, N, 2) at those
-    steps (from /world/poses at the ticks and the robots' paths between; ``linear``: straight
-    between ticks, as the world moves robots in ros.mode = async); t_tick (K,) the ticks,
-    estimates (K, N), u_c and u_c_filtered (K, N, 2) from each robot's telemetry. Truncated files
-    give what was recorded before the cut (see ``status``)."""
-    scan = _Scan(n_robots)
+    steps (from world/poses at the ticks and the robots' paths between, in their telemetry;
+    ``linear``: straight between ticks, as the world moves robots in ros.mode = async); t_tick (K,)
+    the ticks, estimates (K, N), u_c and u_c_filtered (K, N, 2) from each robot's telemetry.
+    Truncated files give what was recorded before the cut (see ``status``)."""
+    scan = _Scan(n_robots, namespace)
     scan.read(path, status)
     alive = [v for i, v in enumerate(scan.per_robot) if i not in scan.failures]
     ticks = min([len(scan.tick_times), *map(len, alive)])
@@ -56,7 +63,7 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: boo
     # the steps of the ticks recorded whole: up to the next tick's
     end = tick_t[-1] + (tick_t[1] - tick_t[0] if ticks > 1 else 0)
     t = np.asarray([x for x in scan.lambda_t if x <= tick_t[-1] or x < end])
-    values = np.full((ticks, n_robots, len(topics.TELEMETRY_FIELDS)), np.nan)
+    values = np.full((ticks, n_robots, TELEMETRY_VALUES), np.nan)
     for i, rows in enumerate(scan.per_robot):  # a failed robot has nothing from its failure on
         if rows:
             values[: min(len(rows), ticks), i] = np.stack(rows[:ticks])
@@ -69,7 +76,7 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: boo
         u_c=values[:, :, 1:3],
         u_c_filtered=values[:, :, 3:5],
         counts={
-            topics.POSES: len(scan.tick_times),
+            scan.poses: len(scan.tick_times),
             **{t: len(scan.per_robot[i]) for t, i in scan.telemetry.items()},
         },
         failures=scan.failures,
@@ -77,13 +84,22 @@ def series(path, n_robots: int, status: bag.BagStatus | None = None, linear: boo
     )
 
 
+TELEMETRY_VALUES = 5  # the estimate, u^c (x, y) and filtered u^c (x, y) of a robot at a tick
+
+
+class OldRecording(ValueError):
+    """A recording made before the mission's own message types (conn_maint_interfaces)."""
+
+
 class _Scan:
     """What ``series`` collects from one pass over a recording, topic by topic."""
 
-    def __init__(self, n_robots: int):
+    def __init__(self, n_robots: int, namespace: str):
         self.n = n_robots
-        self.telemetry = {f"/robot_{i}/telemetry": i for i in range(n_robots)}
-        self.path_topics = {f"/robot_{i}/path": i for i in range(n_robots)}
+        q = lambda name: topics.qualify(name, namespace)  # noqa: E731
+        self.poses, self.lambda2 = q(topics.POSES), q(topics.LAMBDA2)
+        self.status, self.diagnostics = q(health.ROBOT_STATUS), health.DIAGNOSTICS
+        self.telemetry = {q(topics.robot_topic(i, "telemetry")): i for i in range(n_robots)}
         self.per_robot: list[list] = [[] for _ in range(n_robots)]
         self.tick_times, self.tick_poses, self.lambda_t, self.lambda_v = [], [], [], []
         self.paths: dict[tuple[int, int], np.ndarray] = {}
@@ -91,13 +107,21 @@ class _Scan:
         self.counters: dict[str, dict[str, int]] = {}
 
     def read(self, path, status) -> None:
-        want = [topics.POSES, topics.LAMBDA2, *self.telemetry, *self.path_topics]
-        for schema, topic, t_ns, raw in bag.scan_messages(
-            path, topics=want + [health.ROBOT_STATUS, health.DIAGNOSTICS], status=status
-        ):
+        want = [self.poses, self.lambda2, self.status, self.diagnostics, *self.telemetry]
+        for schema, topic, t_ns, raw in bag.scan_messages(path, topics=want, status=status):
+            if topic in self.telemetry and schema != topics.TELEMETRY:
+                raise OldRecording(
+                    f"{path}: {topic} holds {schema or 'untyped'} messages, not "
+                    f"{topics.TELEMETRY}: a recording made before the mission's own message "
+                    "types (conn_maint 0.1 before the conn_maint_interfaces package); this "
+                    "version cannot read it"
+                )
             try:
-                if topic in self.path_topics:  # the bulk: read straight from CDR
-                    self.paths[(t_ns, self.path_topics[topic])] = cdr.pose_array(raw)[:, :2]
+                if topic in self.telemetry:  # the bulk: read straight from CDR
+                    self._telemetry(self.telemetry[topic], t_ns, wire.decode_telemetry(raw))
+                elif topic == self.poses:
+                    self.tick_poses.append(cdr.pose_array(raw)[:, :2])
+                    self.tick_times.append(t_ns)
                 else:
                     self._take(topic, t_ns, bag.TYPESTORE.deserialize_cdr(raw, schema))
             except DECODE_ERRORS as exc:
@@ -107,20 +131,21 @@ class _Scan:
                     "recording made by another tool, or damaged"
                 ) from None
 
+    def _telemetry(self, i: int, t_ns: int, m: wire.Telemetry) -> None:
+        self.per_robot[i].append(
+            np.array([m.lambda2_estimate, *m.u_c[:2], *m.u_c_filtered[:2]], dtype=float)
+        )
+        self.paths[(t_ns, i)] = m.path[:, :2]
+
     def _take(self, topic: str, t_ns: int, msg) -> None:
-        if topic == health.ROBOT_STATUS:
+        if topic == self.status:
             self.failures.update(health.failures_of(msg, self.n, None))
-        elif topic == health.DIAGNOSTICS:
+        elif topic == self.diagnostics:
             node, _, values = health.counters_of(msg, None)
             self.counters[node] = values
-        elif topic == topics.POSES:
-            self.tick_poses.append([[p.position.x, p.position.y] for p in msg.poses])
-            self.tick_times.append(t_ns)
-        elif topic == topics.LAMBDA2:
+        elif topic == self.lambda2:
             self.lambda_t.append(t_ns)
             self.lambda_v.append(msg.data)
-        else:
-            self.per_robot[self.telemetry[topic]].append(np.asarray(msg.position, dtype=float))
 
 
 def _positions_between(t, tick_t, tick_p, paths, linear=False) -> np.ndarray:
@@ -174,6 +199,7 @@ def from_series(cfg, s: dict) -> dict:
         radio={k: v for k, v in counters.get("relay", {}).items() if not k.startswith(REJECTED)},
         realtime=_realtime(counters.get("world", {}), cfg),
         message_ages=_ages(counters, cfg),
+        message_events=_events(counters),
     )
 
 
@@ -281,11 +307,26 @@ def from_bag(path) -> dict:
     info = bag.read_run_info(path)
     cfg = config.from_dict(info["config"]).validate()
     status = bag.BagStatus()
-    out = from_series(cfg, series(path, cfg.robots, status, linear=cfg.ros.mode == "async"))
+    linear = cfg.ros.mode == "async"
+    ns = info["metadata"].get("namespace", topics.ROOT)
+    out = from_series(cfg, series(path, cfg.robots, status, linear=linear, namespace=ns))
     out["record_complete"] = bool(status["complete"])
     out.update(exactness(cfg, out, out["record_complete"]))
     out["complete"] = out["record_complete"] and out["equal_to_batch"] is not False
     return out
+
+
+EVENTS = ("dds_published", "dds_taken", "process_wakeups")
+
+
+def _events(counters: dict[str, dict[str, int]]) -> dict:
+    """Each node's DDS publishes and takes over the mission, and its process's wake-ups (counted
+    by the node that reports them for its process: ros.bus), from its last /diagnostics."""
+    return {
+        node: {k: values[k] for k in EVENTS if k in values}
+        for node, values in sorted(counters.items())
+        if any(k in values for k in EVENTS)
+    }
 
 
 def _ages(counters: dict[str, dict[str, int]], cfg) -> dict | None:

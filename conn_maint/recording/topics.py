@@ -1,11 +1,16 @@
-"""Topic names and layouts of what the batch simulator records (``sim --out``), in the layout of
-the distributed system's record."""
+"""Topic names of a mission and the layout of what the batch simulator records (``sim --out``),
+in the layout of the distributed system's record.
+
+Names are relative to the team's namespace (``qualify``), but for /clock and /diagnostics, which
+are global by convention. A recording holds the fully qualified names it was made with; its
+``conn_maint`` metadata records the namespace (``/`` by default).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import bag
+from . import bag, interfaces
 
 QUEUE_DEPTH = (
     1000  # history depth of every run topic, batch recordings and distributed system alike
@@ -16,8 +21,11 @@ QUEUE_DEPTH = (
 RUN_BYTES_PER_ROBOT_STEP = 400
 RUN_BYTES_FIXED = 4 << 20  # chunk buffer, schemas, summary section
 CLOCK = "/clock"
-POSES = "/world/poses"
-LAMBDA2 = "/monitor/lambda2"
+POSES = "world/poses"
+LAMBDA2 = "monitor/lambda2"
+MARKERS = "viz/markers"
+TELEMETRY = interfaces.typename("Telemetry")
+ROOT = "/"
 
 
 SIM_BYTES_PER_ROBOT_SAMPLE = 120  # estimate, u^c, u^c filtered, a pose; zstd keeps it below this
@@ -34,18 +42,25 @@ def run_bytes(robots: int, steps: int) -> int:
 
 
 def robot_topic(i: int, name: str) -> str:
-    return f"/robot_{i}/{name}"
+    return f"robot_{i}/{name}"
 
 
-def layout(n_robots: int) -> list[tuple[str, str, bool]]:
-    """(topic, type, reliable) of everything a run records."""
+def qualify(name: str, namespace: str = ROOT) -> str:
+    """The fully qualified name of ``name`` in ``namespace`` (absolute names stay as they are)."""
+    if name.startswith("/"):
+        return name
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def layout(n_robots: int, namespace: str = ROOT) -> list[tuple[str, str, bool]]:
+    """(topic, type, reliable) of everything a ``sim --out`` recording holds."""
     out = [
         (CLOCK, "rosgraph_msgs/msg/Clock", True),
-        (POSES, "geometry_msgs/msg/PoseArray", True),
-        (LAMBDA2, "std_msgs/msg/Float64", True),
+        (qualify(POSES, namespace), "geometry_msgs/msg/PoseArray", True),
+        (qualify(LAMBDA2, namespace), "std_msgs/msg/Float64", True),
     ]
     for i in range(n_robots):
-        out.append((robot_topic(i, "telemetry"), "sensor_msgs/msg/JointState", True))
+        out.append((qualify(robot_topic(i, "telemetry"), namespace), TELEMETRY, True))
     return out
 
 
@@ -57,24 +72,26 @@ def float_msg(x: float):
     return bag.msg("std_msgs/msg/Float64", data=float(x))
 
 
-# An inbox row per neighbour (ros.messages.inbox): the send step of the packet held, whether its nu
-# arrived (1) or was lost (0), nu as received (noise included; 0 where lost), nu as sent, the clean
-# consensus variables and the neighbour's true position.
-INBOX_FIELDS = ("seq", "arrived", "nu", "nu_sent", "z1", "z2", "w1", "w2", "x", "y")
-
-# sensor_msgs/JointState of a robot's estimate, raw and filtered u^c (ros.messages.telemetry)
-TELEMETRY_FIELDS = ("lambda2_estimate", "u_c_x", "u_c_y", "u_c_filtered_x", "u_c_filtered_y")
+def _vector(v):
+    return bag.msg("geometry_msgs/msg/Vector3", x=float(v[0]), y=float(v[1]), z=0.0)
 
 
-def telemetry_msg(t_ns: int, i: int, estimate: float, u_c, u_c_filtered, run_id: str = ""):
-    """Robot i's telemetry at ``t_ns``, as its node publishes it."""
+def _point(p):
+    return bag.msg("geometry_msgs/msg/Point", x=float(p[0]), y=float(p[1]), z=0.0)
+
+
+def telemetry_msg(t_ns: int, i: int, estimate: float, u_c, u_c_filtered, path, run_id: str = ""):
+    """Robot i's telemetry at ``t_ns``, as its node publishes it (``path``: its positions from
+    the tick on)."""
     return bag.msg(
-        "sensor_msgs/msg/JointState",
-        header=bag.header(t_ns, f"robot_{i}/{run_id}" if run_id else f"robot_{i}"),
-        name=list(TELEMETRY_FIELDS),
-        position=np.array([estimate, *u_c[:2], *u_c_filtered[:2]], dtype=float),
-        velocity=np.zeros(0),
-        effort=np.zeros(0),
+        TELEMETRY,
+        header=bag.header(t_ns),
+        run_id=run_id,
+        robot=i,
+        lambda2_estimate=float(estimate),
+        u_c=_vector(u_c),
+        u_c_filtered=_vector(u_c_filtered),
+        path=[_point(p) for p in np.asarray(path).reshape(-1, 2)],
     )
 
 
@@ -82,11 +99,7 @@ def poses_msg(t_ns: int, positions: np.ndarray):
     """PoseArray in frame ``map``: pose i is robot i (planar, identity orientation)."""
     identity = bag.msg("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=0.0, w=1.0)
     poses = [
-        bag.msg(
-            "geometry_msgs/msg/Pose",
-            position=bag.msg("geometry_msgs/msg/Point", x=float(p[0]), y=float(p[1]), z=0.0),
-            orientation=identity,
-        )
+        bag.msg("geometry_msgs/msg/Pose", position=_point(p), orientation=identity)
         for p in positions
     ]
     return bag.msg("geometry_msgs/msg/PoseArray", header=bag.header(t_ns), poses=poses)

@@ -1,12 +1,14 @@
 """The radio's computation at a tick (the relay node's): who hears whom at the true positions, what
 arrives and how corrupted (``core.channel``, the draws the batch simulator makes), and each
-receiver's inbox rows (``recording.topics.INBOX_FIELDS``)."""
+receiver's inbox entries (``recording.wire.ENTRY``: the fields of conn_maint_interfaces'
+InboxEntry)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..core import channel, graph
+from ..recording import wire
 
 
 class Radio:
@@ -23,8 +25,8 @@ class Radio:
     def tick(self, k: int, p: np.ndarray, got: dict[int, np.ndarray], members: list[int]):
         """Radio tick k: the packets ``got`` (robot -> nu, z1, z2, w1, w2, ...) sent from the true
         positions ``p (N, 2)``; a robot absent from ``got`` or ``members`` (the robots still in
-        the graph) is heard by nobody. Returns [(receiver, senders (m,), rows (m,
-        len(INBOX_FIELDS)))] for every member."""
+        the graph) is heard by nobody. Returns [(receiver, entries (m,) of wire.ENTRY)] for every
+        member."""
         present = np.array([j in got and j in members for j in range(self.n)])
         sent = np.zeros((self.n, channel.PACKET))
         for j, vals in got.items():  # nu, z1, z2, w1, w2 as robot j sent them; where it is
@@ -43,18 +45,20 @@ class Radio:
             self.state,
         )
         self.lost += int(np.sum(r.listed & ~r.arrived))
-        return [(i, *_inbox_rows(r, i)) for i in members]
+        return [(i, _inbox_entries(r, i)) for i in members]
 
 
-def _inbox_rows(r: channel.Delivery, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """(senders, rows) of receiver i's inbox: every neighbour it has heard from, in range."""
+def _inbox_entries(r: channel.Delivery, i: int) -> np.ndarray:
+    """Receiver i's inbox: every neighbour it has heard from, in range, by sender."""
     nb = np.nonzero(r.listed[i])[0]
-    rows = np.column_stack(
-        [
-            r.seq[i, nb],
-            r.arrived[i, nb],
-            np.where(r.arrived[i, nb], r.value[i, nb], 0.0),
-            r.held[i, nb, channel.NU :],
-        ]
-    )
-    return nb, rows
+    e = wire.inbox_entries(len(nb))
+    held = r.held[i, nb]
+    e["sender"] = nb
+    e["seq"] = r.seq[i, nb]
+    e["arrived"] = r.arrived[i, nb]
+    e["nu"] = np.where(r.arrived[i, nb], r.value[i, nb], 0.0)
+    e["nu_sent"] = held[:, channel.NU]
+    e["z"] = held[:, channel.Z1 : channel.Z2 + 1]
+    e["w"] = held[:, channel.W1 : channel.W2 + 1]
+    e["position"][:, :2] = held[:, channel.X : channel.Y + 1]
+    return e

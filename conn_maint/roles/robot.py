@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core import channel, law, receivers, scenario
-from ..recording.topics import INBOX_FIELDS
+from ..core import channel, law, node_tick, receivers, scenario
+from ..core.jit import owned
+from ..recording import wire
 
-INBOX_FIELD_INDEX = {name: q for q, name in enumerate(INBOX_FIELDS)}
-# no neighbour: the senders (m,) and rows (m, len(INBOX_FIELDS)) of an inbox that lists nobody
-EMPTY_INBOX = (np.zeros(0, dtype=int), np.zeros((0, len(INBOX_FIELDS))))
+EMPTY_INBOX = wire.inbox_entries(0)  # an inbox that lists nobody
 
 
 # [m] a robot is sent the obstacles this much beyond its sensing radius: a superset of what its law
@@ -48,9 +47,55 @@ class RobotController:
         receivers.reset_all(self.rp, self.links)
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
         self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
-        self.counts = dict(lost=0, substituted=0, dropped=0, sensing_exceeded=0)
+        self.radio_counts = np.zeros(node_tick.COUNTS, np.int64)  # lost, substituted, dropped
+        self.sensing_exceeded = 0
+        self.channel = node_tick.Channel(
+            *self.key,
+            channel.receiver_word(cfg.channel.scope == "link", i),
+            self.noise_sd,
+            cfg.channel.noise_var,
+        )
         self.reach = cfg.ros.sense_margin if cfg.radio_steps > 1 else np.inf
         self.sense_horizon = sense_horizon(cfg)  # the world's obstacles lie within this
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """What it lost, substituted and dropped, and the ticks it moved beyond its sensing."""
+        lost, substituted, dropped = (int(x) for x in self.radio_counts)
+        return dict(
+            lost=lost,
+            substituted=substituted,
+            dropped=dropped,
+            sensing_exceeded=self.sensing_exceeded,
+        )
+
+    def step(self, pose, sensed, entries: np.ndarray, substeps: int):
+        """``receive`` then ``tick`` in one compiled call (``core.node_tick``): the same
+        computation, for the lockstep trigger, which has the inbox and the pose together."""
+        self.row.p[0] = pose
+        path = np.empty((substeps + 1, 2))
+        path[0] = self.row.p[0]
+        first = np.zeros(law.OUT_LEN)
+        node_tick.robot_tick(
+            self.prm,
+            self.rp,
+            self.channel,
+            self.row,
+            self.links,
+            self.offsets,
+            node_tick.EntryViews.of(entries),
+            owned(sensed, np.float64),
+            substeps,
+            first,
+            path[1:],
+            self.radio_counts,
+        )
+        self._check_reach(path)
+        return first, path
+
+    def _check_reach(self, path: np.ndarray) -> None:
+        if len(path) > 1 and np.max(np.hypot(*(path[1:] - path[0]).T)) > self.reach:
+            self.sensing_exceeded += 1
 
     def packet(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(nu, z, w) as this robot broadcasts them now."""
@@ -65,37 +110,38 @@ class RobotController:
             self.row.p[0] = pose
         start = self.row.p[0].copy()
         out, moves = law.row_tick(self.prm, self.row, inbox, sensed, substeps)
-        if len(moves) and np.max(np.hypot(*(moves - start).T)) > self.reach:
-            self.counts["sensing_exceeded"] += 1
-        return out, np.vstack([start, moves])
+        path = np.vstack([start, moves])
+        self._check_reach(path)
+        return out, path
 
-    def receive(self, senders: np.ndarray, rows: np.ndarray) -> law.Inbox:
-        """The receiver policy on what the radio delivered: ``rows (m, len(INBOX_FIELDS))`` of
-        neighbours ``senders (m,)``."""
-        f = INBOX_FIELD_INDEX
+    def receive(self, entries: np.ndarray) -> law.Inbox:
+        """The receiver policy on what the radio delivered: ``entries (m,)`` of wire.ENTRY (the
+        fields of conn_maint_interfaces' InboxEntry), one per neighbour."""
         ch = self.cfg.channel
+        senders = np.array(entries["sender"], dtype=np.int64)
+        arrived = np.array(entries["arrived"], dtype=np.bool_)
+        noise = np.zeros(len(entries))
         rx = channel.receiver_word(ch.scope == "link", self.i)
-        nu = np.zeros(len(senders))
-        usable = np.zeros(len(senders), np.bool_)
-        for q, j in enumerate(senders):
-            arrived = bool(rows[q, f["arrived"]] > 0.5)
-            seq = int(rows[q, f["seq"]])  # the send step of the packet held (earlier with a delay)
-            noise = (
-                0.0 if arrived else channel.link_noise(*self.key, seq, int(j), rx, self.noise_sd)
-            )
-            value = float(rows[q, f["nu"]])
-            nu[q], usable[q] = receivers.receive(
-                self.rp, self.links, 0, int(j), arrived, value, noise, ch.noise_var
-            )
-            if not arrived:
-                self.counts["lost"] += 1
-                self.counts["substituted" if usable[q] else "dropped"] += 1
+        for q in np.nonzero(~arrived)[0]:
+            # the packet held was sent at step seq (earlier with a delay): its draw is that step's
+            seq, j = int(entries["seq"][q]), int(senders[q])
+            noise[q] = channel.link_noise(*self.key, seq, j, rx, self.noise_sd)
+        used = np.zeros(len(entries))
+        usable = np.zeros(len(entries), np.bool_)
+        value = np.array(entries["nu"], dtype=np.float64)
+        receivers.receive_links(
+            self.rp, self.links, senders, arrived, value, noise, ch.noise_var, used, usable
+        )
+        lost = int(len(arrived) - arrived.sum())
+        if lost:
+            substituted = int(np.count_nonzero(usable & ~arrived))
+            self.radio_counts += (lost, substituted, lost - substituted)
         return law.Inbox(
-            p=rows[:, [f["x"], f["y"]]],
-            z=rows[:, [f["z1"], f["z2"]]],
-            w=rows[:, [f["w1"], f["w2"]]],
-            nu_sent=rows[:, f["nu_sent"]],
+            p=entries["position"][:, :2],
+            z=entries["z"],
+            w=entries["w"],
+            nu_sent=entries["nu_sent"],
             off=self.offsets[senders],
-            nu=nu,
+            nu=used,
             usable=usable,
         )

@@ -27,10 +27,10 @@ MIB = 1 << 20
 
 
 def in_flight(n_robots: int, radio_steps: int) -> int:
-    """How many samples can wait for the recorder at once: every per-tick topic (6 per robot and
-    /clock, /world/poses, /world/robot_status, /diagnostics, /monitor/progress) times the ticks the
+    """How many samples can wait for the recorder at once: every per-tick topic (4 per robot and
+    /clock, world/poses, world/robot_status, /diagnostics, monitor/progress) times the ticks the
     world may run ahead of it."""
-    topics = 6 * n_robots + 5
+    topics = 4 * n_robots + 5
     ticks = (qos.BACKLOG + qos.PROGRESS_EVERY) // radio_steps + 2
     return topics * ticks
 

@@ -1,35 +1,143 @@
-"""Every topic of a run: name, type, QoS and publisher. The monitor records exactly these."""
+"""Every topic of a mission: its name, type, QoS, publisher and readers; the handshake's texts.
+
+Names are relative, so a whole team lives under one namespace (``conn-maint run --namespace
+team1``, or ``-r __ns:=/team1`` on a node started by hand) and several teams share a domain. Only
+what is global by convention is absolute: ``/clock`` and ``/diagnostics``.
+
+Who reads what decides the DDS endpoints a process needs (``ros.bus``): a reader in the process
+of a topic's only publisher is served in that process, the others by one DDS reader per process
+and QoS; and how many matches each endpoint must have before the mission starts
+(``expected_matches``).
+"""
 
 from __future__ import annotations
 
 import hashlib
-import math
 import re
 from dataclasses import dataclass
+from functools import cache
 from typing import NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray, PoseStamped
+from geometry_msgs.msg import PoseArray
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import MarkerArray
+
+from conn_maint_interfaces.msg import Inbox, Packet, Perception, Progress, Telemetry
 
 from ..recording import health, topics
 from . import qos
 
 # the names the recording also needs live in recording.topics (no rclpy there)
 CLOCK, POSES, LAMBDA2 = topics.CLOCK, topics.POSES, topics.LAMBDA2
-READY = "/conn_maint/ready"
-START = "/conn_maint/start"
-END = "/conn_maint/end"
-GONE = "/conn_maint/gone"
-PROGRESS = "/monitor/progress"
-MARKERS = "/viz/markers"
+ROBOT_STATUS, DIAGNOSTICS = health.ROBOT_STATUS, health.DIAGNOSTICS
+PROGRESS = "monitor/progress"
+MARKERS = topics.MARKERS
+READY = "conn_maint/ready"
+START = "conn_maint/start"
+END = "conn_maint/end"
+GONE = "conn_maint/gone"
+
+EVERY_NODE = "every node"
+CORE = ("world", "relay", "monitor")
+
+
+def robot(i: int, name: str) -> str:
+    return topics.robot_topic(i, name)
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str  # relative to the team's namespace, or absolute (/clock, /diagnostics)
+    type: type
+    qos: object  # as offered
+    publisher: str  # a role (world, relay, monitor, robot_<i>) or EVERY_NODE
+    readers: tuple[str, ...]  # the mission's roles that read it (the supervisor's reads aside)
+    per_tick: bool = False  # one message per radio tick, which the record must hold whole
+    recorded: bool = True  # the monitor records it
+
+    @property
+    def typename(self) -> str:
+        mod = self.type.__module__.split(".")[0]
+        return f"{mod}/msg/{self.type.__name__}"
+
+
+def run_topics(n: int) -> list[Topic]:
+    """What the nodes exchange and the monitor records (the supervisor reads some too)."""
+    out = [
+        Topic(CLOCK, Clock, qos.CONTROL, "world", ()),  # for tools; the monitor writes its own
+        Topic(POSES, PoseArray, qos.CONTROL, "world", ("relay", "monitor"), per_tick=True),
+        Topic(ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", ("relay", "monitor")),
+        Topic(DIAGNOSTICS, DiagnosticArray, qos.CONTROL, EVERY_NODE, ("monitor",)),
+        Topic(PROGRESS, Progress, qos.CONTROL, "monitor", ("world",), recorded=False),
+    ]
+    for i in range(n):
+        me = f"robot_{i}"
+        out += [
+            Topic(robot(i, "perception"), Perception, qos.CONTROL, "world", (me, "monitor"), True),
+            Topic(robot(i, "inbox"), Inbox, qos.RADIO_OUT, "relay", (me, "monitor"), True),
+            Topic(robot(i, "packet"), Packet, qos.RADIO_OUT, me, ("relay", "monitor"), True),
+            Topic(robot(i, "telemetry"), Telemetry, qos.CONTROL, me, ("world", "monitor"), True),
+        ]
+    return out
+
+
+MONITOR_TOPICS = [
+    Topic(LAMBDA2, Float64, qos.CONTROL, "monitor", ()),
+    Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", ()),
+]
+RADIO = ("inbox", "packet")  # read best effort by relay and robots in ros.mode = async
+
+
+@cache
+def by_name(n: int) -> dict[str, Topic]:
+    return {t.name: t for t in run_topics(n) + MONITOR_TOPICS}
+
+
+def reader_qos(topic: Topic, role: str, mode: str):
+    """The QoS ``role`` reads ``topic`` with: the radio as qos.radio_in for relay and robots (the
+    monitor records every radio message, so it reads reliably), everything else as offered."""
+    kind = topic.name.rsplit("/", 1)[-1]
+    if kind in RADIO and role != "monitor":
+        return qos.radio_in(mode)
+    return topic.qos
+
+
+class Deployment(NamedTuple):
+    """Which roles share a process: the core (world, relay, monitor) as one composed process, or
+    a process each; robots never read each other's topics, so how they share processes does not
+    change who talks to whom."""
+
+    compose_core: bool
+
+    def process(self, role: str) -> str:
+        return "core" if self.compose_core and role in CORE else role
+
+    def served_here(self, topic: Topic, role: str) -> bool:
+        """``role`` gets ``topic`` in its own process (its only publisher lives there)."""
+        return topic.publisher != EVERY_NODE and self.process(topic.publisher) == self.process(
+            role
+        )
+
+    def dds_readers(self, topic: Topic, mode: str) -> set[tuple[str, str]]:
+        """The DDS readers of ``topic``: one per process and QoS among its readers that are not
+        served in their publisher's process."""
+        return {
+            (self.process(r), repr(reader_qos(topic, r, mode)))
+            for r in topic.readers
+            if not self.served_here(topic, r)
+        }
+
+
+def expected_matches(topic: Topic, deployment: Deployment, mode: str) -> int:
+    """How many DDS readers a publisher of ``topic`` must have matched before the mission starts
+    (a sample written before a reader matched never reaches it)."""
+    return len(deployment.dds_readers(topic, mode))
 
 
 # The handshake: each node announces "<fully qualified name> run=<run id> config=<digest>
-# at=<host>:<pid>" on READY (latched) once its publishers have matched; the supervisor that owns
+# at=<host>:<pid>" on READY (latched) once its endpoints have matched; the supervisor that owns
 # the core of the mission then sends "start run=<run id>" on START, and "end run=<run id>
 # code=<exit>" on END (latched) when the monitor has finished, so the supervisors of other parts
 # stop their nodes. ``at`` tells apart two processes that claim one node (two core parts of a run).
@@ -87,88 +195,9 @@ def parse_gone(data: str, run_id: str) -> tuple[list[int], str] | None:
     return [int(x) for x in m.group(2).split(",")], m.group(3)
 
 
-# The monitor's progress (PROGRESS, sensor_msgs/JointState): frame_id = monitor/<run id>, name =
-# PROGRESS_FIELDS, position = their values. The world takes it as backpressure (and as the
-# acknowledgement of failures), the supervisor as its progress line.
-PROGRESS_FIELDS = ("step", "steps", "lambda2", "failures")
-
-
-class Progress(NamedTuple):
-    step: int  # the last step whose lambda2 the monitor recorded
-    steps: int
-    lambda2: float  # at that step (NaN before the first)
-    failures: int  # robot failures the monitor has seen
-
-
-def progress_msg(p: Progress, dt_ns: int, run_id: str) -> JointState:
-    msg = JointState()
-    msg.header.frame_id = f"monitor/{run_id}"
-    t = max(p.step, 0) * dt_ns
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
-    msg.name = list(PROGRESS_FIELDS)
-    msg.position = [float(max(p.step, 0)), float(p.steps), float(p.lambda2), float(p.failures)]
-    return msg
-
-
-def parse_progress(msg: JointState, run_id: str) -> Progress | None:
-    """The progress a message of this run carries, or None unless it is laid out as
-    ``progress_msg`` writes it with a finite step count and failure count."""
-    if msg.header.frame_id != f"monitor/{run_id}":
-        return None
-    if list(msg.name) != list(PROGRESS_FIELDS) or len(msg.position) != len(PROGRESS_FIELDS):
-        return None
-    step, steps, l2, failures = msg.position
-    if not all(math.isfinite(x) and x >= 0 and x == int(x) for x in (step, steps, failures)):
-        return None
-    return Progress(int(step), int(steps), float(l2), int(failures))
-
-
-@dataclass(frozen=True)
-class Topic:
-    name: str
-    type: type
-    qos: object
-    publisher: str
-    stamped: bool  # carries a Header/Time as its first field (the bag's log time is read from it)
-
-    @property
-    def typename(self) -> str:
-        mod = self.type.__module__.split(".")[0]
-        return f"{mod}/msg/{self.type.__name__}"
-
-
-def robot(i: int, name: str) -> str:
-    return f"/robot_{i}/{name}"
-
-
-def run_topics(n: int) -> list[Topic]:
-    out = [
-        Topic(CLOCK, Clock, qos.CONTROL, "world", True),
-        Topic(POSES, PoseArray, qos.CONTROL, "world", True),
-        Topic(health.ROBOT_STATUS, DiagnosticArray, qos.LATCHED, "world", True),
-        Topic(health.DIAGNOSTICS, DiagnosticArray, qos.CONTROL, "every node", True),
-    ]
-    for i in range(n):
-        out += [
-            Topic(robot(i, "pose"), PoseStamped, qos.CONTROL, "world", True),
-            Topic(robot(i, "obstacles"), PoseArray, qos.CONTROL, "world", True),
-            # as offered (reliable): the monitor, relay and robots read them reliably, but for
-            # relay and robots in ros.mode = async (qos.radio_in)
-            Topic(robot(i, "packet"), JointState, qos.RADIO_OUT, f"robot_{i}", True),
-            Topic(robot(i, "inbox"), JointState, qos.RADIO_OUT, "relay", True),
-            Topic(robot(i, "path"), PoseArray, qos.CONTROL, f"robot_{i}", True),
-            Topic(robot(i, "telemetry"), JointState, qos.CONTROL, f"robot_{i}", True),
-        ]
-    return out
-
-
-MONITOR_TOPICS = [
-    Topic(LAMBDA2, Float64, qos.CONTROL, "monitor", False),
-    Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", True),
-]
 HANDSHAKE = [
-    Topic(READY, String, qos.LATCHED, "every node", False),
-    Topic(START, String, qos.LATCHED, "supervisor", False),
-    Topic(END, String, qos.LATCHED, "supervisor", False),
-    Topic(GONE, String, qos.LATCHED, "supervisor", False),
+    Topic(READY, String, qos.LATCHED, EVERY_NODE, (), recorded=False),
+    Topic(START, String, qos.LATCHED, "supervisor", (), recorded=False),
+    Topic(END, String, qos.LATCHED, "supervisor", (), recorded=False),
+    Topic(GONE, String, qos.LATCHED, "supervisor", (), recorded=False),
 ]

@@ -24,6 +24,7 @@ import importlib.metadata
 import re
 import signal
 import sys
+import time
 from pathlib import Path
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -31,7 +32,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-WAKE_NS = 100_000_000  # how soon a stop request or a context shut down elsewhere is noticed
 TESTED_RCLPY = ("7.1.6",)  # the versions whose private handles this loop was tested against
 _warned = []
 
@@ -84,7 +84,14 @@ class QuietEndpoints:
     """Node mixin: publishers and subscriptions without rclpy's default QoS-event handlers
     (incompatible QoS or type warnings). The executor adds each of them to its wait set on every
     wake-up; with the ~20 endpoints of a lockstep node that was most of a step's CPU. Our QoS all
-    come from qos.py, so our own endpoints always match."""
+    come from qos.py, so our own endpoints always match. It also counts the changes to the node's
+    waitable entities (``lean_generation``), so ``spin`` rebuilds its wait set only then."""
+
+    lean_generation = 0
+
+    def _changed(self, entity):
+        self.lean_generation += 1
+        return entity
 
     def create_publisher(self, *args, event_callbacks=None, **kwargs):
         return super().create_publisher(
@@ -95,20 +102,90 @@ class QuietEndpoints:
         )
 
     def create_subscription(self, *args, event_callbacks=None, **kwargs):
-        return super().create_subscription(
-            *args,
-            event_callbacks=event_callbacks
-            or SubscriptionEventCallbacks(use_default_callbacks=False),
-            **kwargs,
+        return self._changed(
+            super().create_subscription(
+                *args,
+                event_callbacks=event_callbacks
+                or SubscriptionEventCallbacks(use_default_callbacks=False),
+                **kwargs,
+            )
         )
 
+    def create_timer(self, *args, **kwargs):
+        return self._changed(super().create_timer(*args, **kwargs))
 
-def spin(nodes, until=None) -> None:
+    def create_service(self, *args, **kwargs):
+        return self._changed(super().create_service(*args, **kwargs))
+
+    def create_guard_condition(self, *args, **kwargs):
+        return self._changed(super().create_guard_condition(*args, **kwargs))
+
+    def destroy_subscription(self, entity):
+        return self._changed(super().destroy_subscription(entity))
+
+    def destroy_timer(self, entity):
+        return self._changed(super().destroy_timer(entity))
+
+    def destroy_service(self, entity):
+        return self._changed(super().destroy_service(entity))
+
+    def destroy_guard_condition(self, entity):
+        return self._changed(super().destroy_guard_condition(entity))
+
+
+SERVICES_EVERY_NS = 20_000_000  # services (ros2 param) join the wait set at most this often
+
+
+class _Entities:
+    """What the nodes have to wait on, gathered once per change (``lean_generation``)."""
+
+    def __init__(self, nodes, ctx):
+        self.generation = _generation(nodes)
+        self.subs = [e for node in nodes for e in node.subscriptions]
+        self.timers = [e for node in nodes for e in node.timers]
+        self.services = [e for node in nodes for e in node.services]
+        self.guards = [e for node in nodes for e in node.guards]
+        for sub in self.subs:
+            if sub._callback_type is not Subscription.CallbackType.MessageOnly:
+                raise ValueError(f"{sub.topic_name}: lean_spin calls message-only callbacks")
+        self.wait_set = _rclpy.WaitSet(
+            len(self.subs),
+            len(self.guards),
+            len(self.timers),
+            0,
+            len(self.services),
+            0,
+            ctx.handle,
+        )
+
+    def fill(self, with_services: bool) -> None:
+        ws = self.wait_set
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        for tmr in self.timers:
+            ws.add_timer(tmr.handle)
+        for gc in self.guards:
+            ws.add_guard_condition(gc.handle)
+        if with_services:
+            for srv in self.services:
+                ws.add_service(srv.handle)
+
+
+def _generation(nodes) -> int:
+    return sum(node.lean_generation for node in nodes)
+
+
+def spin(nodes, until=None, bus=None) -> None:
     """Serve ``nodes`` (one node or several, of one context, on one wait set) until ``until()`` is
-    true (then return) or their context shuts down (then raise ExternalShutdownException)."""
+    true (then return) or their context shuts down (then raise ExternalShutdownException).
+    ``bus`` (``ros.bus``): what the nodes publish to each other in this process is delivered
+    between wake-ups, and each wake-up is counted. Services (the parameter services, for ``ros2
+    param``) are waited on every SERVICES_EVERY_NS at most: a request waits that long at worst,
+    and a lockstep wake-up does not pay for them."""
     nodes = list(nodes) if isinstance(nodes, list | tuple) else [nodes]
     if not lean_loop_supported():
-        _stock_spin(nodes, until)
+        _stock_spin(nodes, until, bus)
         return
     for node in nodes:
         if list(node.clients) or list(node.waitables):
@@ -116,45 +193,30 @@ def spin(nodes, until=None) -> None:
                 f"{node.get_name()}: lean_spin serves no clients or waitables; use rclpy.spin"
             )
     ctx = nodes[0].context
-    entities = wait_set = subs = timers = services = guards = None
+    entities = None
+    services_at = 0
     try:
         while ctx.ok():
             if until is not None and until():
                 return
-            now = tuple(
-                tuple(e for node in nodes for e in getattr(node, kind))
-                for kind in ("subscriptions", "timers", "services", "guards")
-            )
-            if now != entities:  # entities were added (or removed): a new wait set
-                entities = now
-                subs, timers, services, guards = now
-                for sub in subs:
-                    if sub._callback_type is not Subscription.CallbackType.MessageOnly:
-                        raise ValueError(
-                            f"{sub.topic_name}: lean_spin calls message-only callbacks"
-                        )
-                wait_set = _rclpy.WaitSet(
-                    len(subs), len(guards), len(timers), 0, len(services), 0, ctx.handle
-                )
-            wait_set.clear_entities()
-            for sub in subs:
-                wait_set.add_subscription(sub.handle)
-            for srv in services:
-                wait_set.add_service(srv.handle)
-            for tmr in timers:
-                wait_set.add_timer(tmr.handle)
-            for gc in guards:
-                wait_set.add_guard_condition(gc.handle)
-            _serve(wait_set, ctx, subs, timers, services, guards)
+            if entities is None or entities.generation != _generation(nodes):
+                entities = _Entities(nodes, ctx)  # entities were added or removed
+            now = time.monotonic_ns()
+            with_services = now >= services_at
+            if with_services:
+                services_at = now + SERVICES_EVERY_NS
+            entities.fill(with_services)
+            busy = bus is not None and bus.pending()
+            _serve(entities, with_services, SERVICES_EVERY_NS if not busy else 0, bus)
         raise ExternalShutdownException()
     finally:
         # Hold no entity past the loop: the node is destroyed next, as after rclpy.spin.
-        if wait_set is not None:
-            wait_set.clear_entities()
-        wait_set = entities = subs = timers = services = guards = None
+        if entities is not None:
+            entities.wait_set.clear_entities()
+        entities = None
 
 
-def _stock_spin(nodes, until) -> None:
+def _stock_spin(nodes, until, bus) -> None:
     """``spin`` on rclpy's own executor: the same contract (return when ``until()``, raise
     ExternalShutdownException when the context shuts down)."""
     ctx = nodes[0].context
@@ -165,37 +227,55 @@ def _stock_spin(nodes, until) -> None:
         while ctx.ok():
             if until is not None and until():
                 return
-            executor.spin_once(timeout_sec=WAKE_NS * 1e-9)
+            busy = bus is not None and bus.pending()
+            executor.spin_once(timeout_sec=0.0 if busy else SERVICES_EVERY_NS * 1e-9)
+            if bus is not None:
+                bus.drain()
         raise ExternalShutdownException()
     finally:
         for node in nodes:
             executor.remove_node(node)
 
 
-def _serve(wait_set, ctx, subs, timers, services, guards) -> None:
-    """One wake-up: wait, then call what is ready (timers, subscriptions, services, guard
-    conditions)."""
-    wait_set.wait(WAKE_NS)
-    if not ctx.ok():
-        return
-    ready = wait_set.get_ready_entities("timer")
-    for tmr in timers:
-        if tmr.handle.pointer in ready and tmr.handle.is_timer_ready():
-            tmr.handle.call_timer()
-            tmr.callback()
-    ready = wait_set.get_ready_entities("subscription")
-    for sub in subs:
-        if sub.handle.pointer in ready:
-            got = sub.handle.take_message(sub.msg_type, sub.raw)
-            if got is not None:
-                sub.callback(got[0])
-    ready = wait_set.get_ready_entities("service")
-    for srv in services:
-        if srv.handle.pointer in ready:
-            request, header = srv.handle.service_take_request(srv.srv_type.Request)
-            if header is not None:
-                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-    ready = wait_set.get_ready_entities("guard_condition")
-    for gc in guards:
-        if gc.handle.pointer in ready and gc.callback is not None:
-            gc.callback()
+def _serve(entities: _Entities, with_services: bool, timeout_ns: int, bus) -> None:
+    """One wake-up: wait, then call what is ready (timers, subscriptions: every message each
+    holds, services, guard conditions), then what the bus has for this process."""
+    ws = entities.wait_set
+    ws.wait(timeout_ns)
+    if bus is not None:
+        bus.events["process", "wakeups"] += 1
+    ready = ws.get_ready_entities("timer")
+    if ready:
+        for tmr in entities.timers:
+            if tmr.handle.pointer in ready and tmr.handle.is_timer_ready():
+                tmr.handle.call_timer()
+                tmr.callback()
+    ready = ws.get_ready_entities("subscription")
+    if ready:
+        for sub in entities.subs:
+            if sub.handle.pointer in ready:
+                _take_all(sub)
+    if with_services:
+        ready = ws.get_ready_entities("service")
+        for srv in entities.services:
+            if srv.handle.pointer in ready:
+                request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                if header is not None:
+                    srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+    ready = ws.get_ready_entities("guard_condition")
+    if ready:
+        for gc in entities.guards:
+            if gc.handle.pointer in ready and gc.callback is not None:
+                gc.callback()
+    if bus is not None:
+        bus.drain()
+
+
+def _take_all(sub) -> None:
+    """Every message the subscription holds, in one pass: a reader woken once for several
+    messages takes them together (a wake-up costs more than a take)."""
+    while True:
+        got = sub.handle.take_message(sub.msg_type, sub.raw)
+        if got is None:
+            return
+        sub.callback(got[0])

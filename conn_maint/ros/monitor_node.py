@@ -1,26 +1,29 @@
 """monitor: ground truth and the record. Computes the true lambda2 at every step of dt with the
-core function, publishes it on /monitor/lambda2 once per radio tick, publishes /viz/markers, and
-writes every topic of the run into one MCAP file (a ROS 2 bag: the CDR bytes as received, each
-channel with its offered QoS).
+core function, publishes it on monitor/lambda2 once per radio tick, publishes viz/markers, and
+writes every topic of the run into one MCAP file (a ROS 2 bag: the CDR bytes as sent, each channel
+with its offered QoS).
 
-Between two radio ticks (every M = radio.period / dt steps) the robots move along the paths they
-published; the monitor judges connectivity at each of those steps, from /world/poses at the tick
-and the paths after it, and records lambda2 at every step (log time k dt) while the run's topics
-carry one message per tick.
+Between two radio ticks (every M = radio.period / dt steps) the robots move along the paths of
+their telemetry; the monitor judges connectivity at each of those steps, from world/poses at the
+tick and the paths after it, and records lambda2 at every step (log time k dt) while the run's
+topics carry one message per tick.
 
-Only this run's messages, in lockstep order, go into the record: each is checked as the nodes check
-it (layout, finite values, run id, the tick it must carry) and anything else is dropped and counted
-(``/diagnostics``). Log times are sim time: the header stamp (every run topic is stamped).
-Messages without a run id (the geometry ones and /clock) are told apart by content: /world/poses
-must put every robot at the end of the path it sent (see _accept_poses).
+What it records it reads as the other nodes do: composed with the world and the relay (the
+default), what they send stays in the process and the monitor takes the robots' messages from the
+same DDS reads as they do (``ros.bus``); alone, it subscribes to everything. Only this run's
+messages, in lockstep order, go into the record: each is checked as the nodes check it (layout,
+finite values, run id, the tick it must carry) and anything else is dropped and counted
+(``/diagnostics``). Log times are sim time (every run topic is stamped). world/poses and /clock
+carry no run id: /clock is written here, and world/poses must put every robot at the end of the
+path it sent (``_accept_next_poses``).
 
 The true lambda2 is that of the robots still in the graph: one the world declared failed
-(``/world/robot_status``) stands still from the tick it failed and leaves the graph from the step
-given there; the monitor acknowledges each failure on /monitor/progress before the world publishes
+(``world/robot_status``) stands still from the tick it failed and leaves the graph from the step
+given there; the monitor acknowledges each failure on monitor/progress before the world publishes
 that tick. Every second of sim time the current chunk is sealed and synced to disk, so a monitor
 killed mid-run leaves a file readable up to the last such second. The monitor ends itself (exit 0)
 once every per-tick topic of the live robots holds one message per tick, lambda2 one per step, and
-every live node has sent its last /diagnostics; it publishes /monitor/progress at the tick of every
+every live node has sent its last /diagnostics; it publishes monitor/progress at the tick of every
 qos.PROGRESS_EVERY steps, which the world uses as backpressure and the supervisor as its progress
 line.
 """
@@ -28,47 +31,41 @@ line.
 from __future__ import annotations
 
 import json
-import struct
 import sys
+import time
 
 import numpy as np
 import yaml
-from geometry_msgs.msg import PoseArray, PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Header
 
 from .. import warmup
-from ..core import graph, law, scenario
-from ..recording import bag, cdr, health
-from ..roles.robot import sense_horizon
+from ..core import graph, scenario
+from ..recording import bag, cdr, health, wire
 from . import graph_topics as gt
 from . import markers, messages, qos
-from .node_base import LockstepNode, run
+from .node_base import ALONE_HELP, LockstepNode, help_requested, run
 
-PER_TICK = (
-    gt.CLOCK,
-    gt.POSES,
-    "pose",
-    "obstacles",
-    "packet",
-    "inbox",
-    "path",
-    "telemetry",
-)
 NEVER = np.iinfo(np.int64).max
-MAX_CANDIDATES = 8  # /world/poses of one tick kept until one is told apart from the others
-# Geometry messages carry no run id: these are recorded once they agree with /world/poses.
-CHECKED_BY_CONTENT = ("pose", "obstacles", "path")
+MAX_CANDIDATES = 8  # world/poses of one tick kept until one is told apart from the others
+# The record's chunks are compressed as they fill: small ones spread that work over the ticks (a
+# second's 1 MB chunk compressed at once held the composed world back ~15 ms in realtime)
+CHUNK_BYTES = 64 << 10
+ROBOT_TOPICS = ("perception", "inbox", "packet", "telemetry")  # one per robot and tick
 
 
-def numbers(msg) -> list[float]:
-    """Every floating-point value a deserialised run message carries (all must be finite to be
-    recorded): sensor_msgs/JointState's arrays; DiagnosticArray carries none."""
-    if isinstance(msg, JointState):
-        return [*msg.position, *msg.velocity, *msg.effort]
-    return []
+def _robot_step(kind: str, data, n: int, run_id: str, i: int, dt_ns: int):
+    """(step, telemetry or None) of robot i's ``kind`` message, checked as its reader checks it."""
+    if kind == "perception":
+        return messages.parse_perception(data, n, run_id, i, dt_ns)[0], None
+    if kind == "inbox":
+        return messages.parse_inbox(data, n, run_id, i, dt_ns)[0], None
+    if kind == "packet":
+        return messages.parse_packet(data, n, run_id, i, dt_ns).seq, None
+    return messages.parse_telemetry(data, n, run_id, i, dt_ns)
 
 
 def _agree(candidate: np.ndarray, want: np.ndarray) -> bool:
@@ -79,172 +76,198 @@ def _agree(candidate: np.ndarray, want: np.ndarray) -> bool:
 
 class MonitorNode(LockstepNode):
     def __init__(self, **node_kwargs):
-        super().__init__("monitor", **node_kwargs)
+        super().__init__("monitor", role="monitor", **node_kwargs)
         # compiled code loaded (or compiled) before ready, not mid-step
         warmup.warm_up_world(self.cfg)
-        self.declare_parameter("out", "run.mcap")
+        self.declare_parameter(
+            "out", "run.mcap", ParameterDescriptor(description="the recording this monitor writes")
+        )
         path = self.get_parameter("out").value
         cfg = self.cfg
         self.n = cfg.robots
         self.steps = cfg.steps
         self.sc = scenario.generate(cfg)
+        self.scene = markers.Scene(self.sc, cfg)
         self._open_record(path)
-        self.last_poses_k = -self.ticks.period  # the last tick of /world/poses recorded
+        self.last_poses_k = -self.ticks.period  # the last tick of world/poses recorded
         self.judged = 0  # the next tick whose steps get their lambda2
         self.tick_poses: dict[int, np.ndarray] = {}
-        self.pose_candidates: dict[int, list] = {}  # (bytes, positions) of the next tick
-        self.held: dict[int, list] = {}  # pose, obstacles, path messages per tick, see _release
-        self.obstacles = np.ascontiguousarray(self.sc.obstacles, dtype=float).reshape(-1, 2)
-        self._cand = np.zeros((1, max(len(self.obstacles), 1)), np.int64)
-        self.sense_radius = sense_horizon(cfg)
+        self.pose_candidates: dict[int, list] = {}  # (bytes, positions) of the next ticks
         self.tick_paths: dict[int, dict[int, np.ndarray]] = {}
-        self.linear = cfg.ros.mode == "async"  # positions between ticks: see _between
-        # async robots run on their own clocks: their paths are not the world's motion
-        self.checked_by_content = CHECKED_BY_CONTENT[:2] if self.linear else CHECKED_BY_CONTENT
-        self.content_topics = [
-            gt.robot(i, kind) for i in range(self.n) for kind in self.checked_by_content
-        ]
+        self.held: dict[int, list] = {}  # telemetry per tick, until its world/poses is in
+        self.linear = cfg.ros.mode == "async"  # positions between ticks: see _steps_of
         self.forgotten = 0  # tick poses and paths below this tick are dropped (_forget)
         self.nodes = {"world", "relay"} | {f"robot_{i}" for i in range(self.n)}
         self.final_diagnostics: set[str] = set()
         self.left_graph_at = np.full(self.n, NEVER)
         self.failures: dict[int, health.Failure] = {}
-        self.lambda2_pub = self.create_publisher(Float64, gt.LAMBDA2, qos.CONTROL)
-        self.marker_pub = self.create_publisher(gt.MONITOR_TOPICS[1].type, gt.MARKERS, qos.CONTROL)
-        self.progress_pub = self.expect(
-            self.create_publisher(JointState, gt.PROGRESS, qos.CONTROL), 2
-        )
-        for t in gt.run_topics(cfg.robots):
-            if t.name != gt.CLOCK:  # written here, at each recorded tick (see _accept_next_poses)
-                sub = self.create_subscription(t.type, t.name, self._recorder(t), t.qos, raw=True)
-                self.expect(sub, 1)  # its publisher (/diagnostics: every node) has matched
+        self.lambda2_pub = self.publisher(self.topic(gt.LAMBDA2))
+        self.marker_pub = self.publisher(self.topic(gt.MARKERS))
+        self.progress_pub = self.publisher(self.topic(gt.PROGRESS))
+        self.subscribe(self.topic(gt.POSES), self._on_poses)
+        self.subscribe(self.topic(gt.ROBOT_STATUS), self._on_status)
+        self.subscribe(self.topic(gt.DIAGNOSTICS), self._on_diagnostics)
+        for i in range(self.n):
+            for kind in ROBOT_TOPICS:
+                self.subscribe(self.topic(gt.robot(i, kind)), self._robot_recorder(i, kind))
         self.last_lambda2 = float("nan")
         self.closed = False
         self.mission_complete = False  # every per-step topic and final diagnostics recorded
         self.write_error = None
-        self.synced_ns = 0
         self.recorded_at = None  # wall clock of the last message recorded
         self.create_timer(1.0, self._watchdog, clock=self.steady)
 
-    # --- checking
-    # ------------------------------------------------------------------------------------
+    # --- the record and what it must hold
+    # ----------------------------------------------------------------------------
 
     def _open_record(self, path: str) -> None:
-        """The bag with every run topic declared, and how many messages each must get."""
+        """The bag with every recorded topic declared under its full name, and how many messages
+        each must get."""
         cfg = self.cfg
-        self.writer = bag.BagWriter(path)
+        self.writer = bag.BagWriter(path, chunk_size=CHUNK_BYTES)
         self.writer.add_run_info(
             cfg.to_json(),
             yaml.safe_dump(cfg.to_dict(), sort_keys=False),
             source="monitor_node",
             run_id=self.run_id,
+            namespace=self.get_namespace(),
         )
-        self.topics = gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS
-        for t in self.topics:
+        recorded = [t for t in gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS if t.recorded]
+        self.names = {t.name: self.resolve_topic_name(t.name) for t in recorded}
+        for t in recorded:
             self.writer.add_topic(
-                t.name,
+                self.names[t.name],
                 t.typename,
                 qos.is_reliable(t.qos),
                 qos.DEPTH,
                 qos.is_transient_local(t.qos),
             )
-        per_tick = [
-            t for t in self.topics if t.name.rsplit("/", 1)[-1] in PER_TICK or t.name in PER_TICK
-        ]
         # Completion waits for one message per tick on each (the radio's too: its writers are
         # reliable, and so is this reader, see qos.RADIO_OUT), and lambda2 at every step.
-        self.expected = {t.name: self.ticks.count() for t in per_tick}
-        self.expected[gt.LAMBDA2] = self.steps + 1
+        self.expected = {self.names[t.name]: self.ticks.count() for t in recorded if t.per_tick}
+        self.expected[self.names[gt.CLOCK]] = self.ticks.count()
+        self.expected[self.names[gt.LAMBDA2]] = self.steps + 1
 
-    def _recorder(self, topic):
-        name, kind, msg_type = topic.name, topic.name.rsplit("/", 1)[-1], topic.type
-        owner = name.split("/")[1] if name.startswith("/robot_") else None
-        per_tick = name in self.expected
-        # the senders of the messages that carry a run id in their frame
-        radio_sender = {"inbox": "relay", "packet": owner}.get(kind)
+    def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
+        """Record ``data`` on ``topic`` (a name as in graph_topics) at sim time ``t_ns``."""
+        self.recorded_at = time.monotonic()
+        try:
+            self.writer.write_raw(self.names[topic], data, t_ns)
+            if flush:
+                self.writer.flush(t_ns)
+        except OSError as exc:
+            self.write_error = exc
+            self.fail(
+                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was "
+                f"synced (sim time up to t = {self.writer.synced_ns * 1e-9:.3f} s); stopping the "
+                "run"
+            )
+
+    def _count(self, topic: str) -> int:
+        return self.writer.counts[self.names[topic]]
+
+    # --- what comes in
+    # ----------------------------------------------------------------------------
+
+    def _robot_recorder(self, i: int, kind: str):
+        """Robot i's ``kind`` topic: checked as its reader checks it, then recorded in tick
+        order; telemetry is held until world/poses of its tick is in (see _hold_telemetry)."""
+        topic = gt.robot(i, kind)
+        # what the world and the relay send from this process they checked as they made it
+        trusted = self.bus.from_here(self.topic(topic))
 
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
             try:
-                msg, values, stamp_ns = self._read(name, msg_type, data)
-                if not np.all(np.isfinite(values)):
-                    raise messages.BadMessage("non_finite", name)
-                period = self.ticks.period
-                k = messages.step_of_ns(stamp_ns, self.dt_ns)
-                self._check_shape(name, kind, k, values)
-                if radio_sender:
-                    messages.check_frame(msg.header.frame_id, radio_sender, self.run_id)
-                if kind == "telemetry":
-                    messages.parse_telemetry(msg, owner, self.run_id)
-                if name == gt.POSES:
-                    self._check_pose_candidate(k)
-                elif kind in self.checked_by_content:
-                    self._check_held(name, k)
-                elif per_tick:
-                    messages.check_step(k, self.writer.counts[name] * period)
-                elif name == health.ROBOT_STATUS:
-                    self._on_status(msg)
-                elif name == health.DIAGNOSTICS:
-                    self._on_diagnostics(msg, k)
-            except (messages.BadMessage, health.BadHealth, cdr.BadLayout, struct.error) as exc:
-                self.reject(
-                    exc
-                    if isinstance(exc, messages.BadMessage)
-                    else messages.BadMessage(
-                        "foreign_run" if isinstance(exc, health.BadHealth) else "malformed"
-                    )
-                )
+                if trusted:
+                    k, telemetry = cdr.stamp_ns(data) // self.dt_ns, None
+                else:
+                    k, telemetry = _robot_step(kind, data, self.n, self.run_id, i, self.dt_ns)
+                if telemetry is not None:
+                    self._hold_telemetry(i, k, data, telemetry.path[:, :2])
+                    return
+                messages.check_step(k, self._count(topic) * self.ticks.period)
+            except messages.BadMessage as exc:
+                self.reject(exc)
                 return
-            if name == health.DIAGNOSTICS and msg.status[0].name == "monitor":
-                return  # the monitor writes its own counters directly
-            if name == gt.POSES:  # written once told apart from another run's
-                self.pose_candidates.setdefault(k, []).append((data, values[:, :2]))
-                self._accept_poses()
-                self._maybe_finish()
-                return
-            if kind in self.checked_by_content:  # held until /world/poses of the tick is in
-                self.held.setdefault(k, []).append((name, kind, int(owner[6:]), data, values))
-                self._accept_poses()
-                self._maybe_finish()
-                return
-            self._write(name, data, k * self.dt_ns)
+            self._write(topic, data, k * self.dt_ns)
             self._maybe_finish()
 
         return on_message
 
-    def _check_shape(self, name: str, kind: str, k: int, values: np.ndarray) -> None:
-        if name == gt.POSES and values.shape != (self.n, cdr.POSE_DOUBLES):
-            raise messages.BadMessage("malformed", f"{len(values)} poses, expected {self.n}")
-        if kind == "path" and len(values) != self.ticks.substeps(k) + 1:
-            raise messages.BadMessage(
-                "malformed", f"{name}: {len(values)} poses, expected {self.ticks.substeps(k) + 1}"
-            )
+    def _hold_telemetry(self, i: int, k: int, data: bytes, path: np.ndarray) -> None:
+        """Telemetry of a tick not yet recorded, within reach, held until world/poses of its tick
+        is recorded: then it is recorded if its path starts where the world had the robot (what
+        the world checks before it moves the robot along it), one per robot and tick."""
+        topic, period = gt.robot(i, "telemetry"), self.ticks.period
+        if k < self._count(topic) * period:
+            raise messages.BadMessage("stale", f"{topic} step {k}")
+        if k % period or k > self.last_poses_k + self._reach():
+            raise messages.BadMessage("future", f"{topic} step {k}")
+        if len(path) != self.ticks.substeps(k) + 1:
+            raise messages.BadMessage("malformed", f"{topic}: a path of {len(path)} at step {k}")
+        held = self.held.setdefault(k, [])
+        if len(held) >= MAX_CANDIDATES * self.n:
+            raise messages.BadMessage("duplicate", f"{topic} step {k}")
+        held.append((i, data, path))
+        self._accept_poses()
+        self._maybe_finish()
 
-    @staticmethod
-    def _read(name: str, msg_type, data: bytes):
-        """(message or None, every float it carries, stamp in ns). The per-tick geometry topics
-        are read straight from their bytes: building message objects for each was half the
-        recorder's CPU. The rest (radio, telemetry, health) is deserialised."""
-        if msg_type is PoseStamped:
-            return None, cdr.stamped_doubles(data, cdr.POSE_DOUBLES), cdr.stamp_ns(data)
-        if msg_type is PoseArray:
-            return None, cdr.pose_array(data), cdr.stamp_ns(data)
-        if msg_type is Clock:
-            return None, np.zeros(0), cdr.stamp_ns(data)
-        msg = deserialize_message(data, msg_type)
-        return msg, np.asarray(numbers(msg), dtype=float), messages.stamp_ns(msg.header.stamp)
+    def _reach(self) -> int:
+        """How far ahead of the last recorded world/poses a message of the run can be: the world
+        holds while this record is qos.BACKLOG steps behind."""
+        return qos.BACKLOG + qos.PROGRESS_EVERY + 2 * self.ticks.period
 
-    def _on_status(self, msg) -> None:
-        failed = health.failures_of(msg, self.n, self.run_id)
+    def _release_held(self, k: int) -> None:
+        """Record the telemetry of tick k that agrees with world/poses there (lockstep: each
+        path starts at its robot's pose; async robots dead-reckon, so any); others, of another
+        run, are dropped as foreign_run, and a second one per robot as duplicate."""
+        p = self.tick_poses.get(k)
+        for i, data, path in self.held.pop(k, ()):
+            topic = gt.robot(i, "telemetry")
+            if p is None:  # its tick is judged and gone: too late to be this run's
+                self.reject(messages.BadMessage("stale", f"{topic} step {k}"))
+            elif self._count(topic) * self.ticks.period != k:
+                self.reject(messages.BadMessage("duplicate", f"{topic} step {k}"))
+            elif not (self.linear or np.array_equal(path[0], p[i])):
+                self.reject(messages.BadMessage("foreign_run", f"{topic} step {k}"))
+            else:
+                self._write(topic, data, k * self.dt_ns)
+                self.tick_paths.setdefault(k, {})[i] = path
+
+    def _on_poses(self, data: bytes) -> None:
+        """world/poses: held as a candidate of its tick until told apart (_accept_next_poses)."""
+        if self.closed:
+            return
+        try:
+            k, p = messages.raw_points(data, self.dt_ns, self.n)
+            self._check_pose_candidate(k)
+        except messages.BadMessage as exc:
+            self.reject(exc)
+            return
+        self.pose_candidates.setdefault(k, []).append((data, p))
+        self._accept_poses()
+        self._maybe_finish()
+
+    def _on_status(self, data: bytes) -> None:
+        if self.closed:
+            return
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+            failed = health.failures_of(msg, self.n, self.run_id)
+            k = messages.step_of_ns(messages.stamp_ns(msg.header.stamp), self.dt_ns)
+        except (health.BadHealth, messages.BadMessage):
+            self.reject(messages.BadMessage("foreign_run", "robot status"))
+            return
+        self._write(gt.ROBOT_STATUS, data, k * self.dt_ns)
         new = [f for i, f in failed.items() if i not in self.failures]
         for f in new:
             self.failures[f.robot] = f
             self.left_graph_at[f.robot] = f.left_graph_at_step
             self.nodes.discard(f"robot_{f.robot}")
-            for t in list(self.expected):
-                if t.startswith(f"/robot_{f.robot}/"):
-                    del self.expected[t]
+            for kind in ROBOT_TOPICS:
+                self.expected.pop(self.names[gt.robot(f.robot, kind)], None)
             self.get_logger().warn(
                 f"robot_{f.robot} left the graph at step {f.left_graph_at_step}: {f.reason}"
             )
@@ -252,104 +275,65 @@ class MonitorNode(LockstepNode):
             self._publish_progress(self.last_poses_k)  # acknowledge to the world
             self._accept_poses()
 
-    def _on_diagnostics(self, msg, k: int) -> None:
-        node, step, _ = health.counters_of(msg, self.run_id)
-        if node not in self.nodes | {"monitor"} or step != k or k > self.steps:
-            raise messages.BadMessage(
-                "unknown_robot" if node not in self.nodes else "malformed", "diagnostics"
-            )
+    def _on_diagnostics(self, data: bytes) -> None:
+        if self.closed:
+            return
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+            node, step, _ = health.counters_of(msg, self.run_id)
+            if node == "monitor":
+                return  # its own: the monitor writes them as it publishes them
+            k = messages.step_of_ns(messages.stamp_ns(msg.header.stamp), self.dt_ns)
+            if node not in self.nodes or step != k or k > self.steps:
+                raise messages.BadMessage(
+                    "unknown_robot" if node not in self.nodes else "malformed", "diagnostics"
+                )
+        except health.BadHealth:
+            self.reject(messages.BadMessage("foreign_run", "diagnostics"))
+            return
+        except messages.BadMessage as exc:
+            self.reject(exc)
+            return
         if k == self.steps:
             self.final_diagnostics.add(node)
-
-    # --- ground truth and the record
-    # -------------------------------------------------------------------
+        self._write(health.DIAGNOSTICS, data, k * self.dt_ns)
+        self._maybe_finish()
 
     def _watchdog(self) -> None:
         """Every wait has a deadline: a record that stops growing before it is complete (a message
         lost for good, a node that went silent) is closed as incomplete, with what it lacks."""
         if self.recorded_at is None or self.closed:
             return
-        waited = (self.steady.now() - self.recorded_at).nanoseconds * 1e-9
+        waited = time.monotonic() - self.recorded_at
         limit = 2 * self.cfg.ros.step_timeout + self.cfg.radio_tick
         if waited > limit:
-            counts = self.writer.counts
-            short = {n: want - counts[n] for n, want in self.expected.items() if counts[n] < want}
             self.fail(
                 f"nothing recorded for {waited:.0f} s (limit 2 x ros.step_timeout + a radio "
-                f"tick); still missing, per topic: {dict(list(short.items())[:8])}"
+                f"tick); still missing, per topic: {dict(list(self._short().items())[:8])}"
             )
 
-    def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
-        self.recorded_at = self.steady.now()
-        try:
-            self.writer.write_raw(topic, data, t_ns)
-            if flush:
-                self.writer.flush()
-        except OSError as exc:
-            self.write_error = exc
-            self.fail(
-                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was "
-                "synced "
-                f"(sim time up to t = {self.synced_ns * 1e-9:.3f} s); stopping the run"
-            )
-        if flush:
-            self.synced_ns = t_ns
+    def _short(self) -> dict[str, int]:
+        counts = self.writer.counts
+        return {n: want - counts[n] for n, want in self.expected.items() if counts[n] < want}
+
+    # --- ground truth
+    # ----------------------------------------------------------------------------
 
     def _check_pose_candidate(self, k: int) -> None:
-        """A /world/poses of a tick not yet recorded, at most as far ahead as the world can be
-        (it holds while this record is qos.BACKLOG steps behind), a few per tick."""
+        """A world/poses of a tick not yet recorded, at most as far ahead as the world can be (it
+        holds while this record is qos.BACKLOG steps behind), a few per tick."""
         period = self.ticks.period
         if k <= self.last_poses_k:
-            raise messages.BadMessage("stale", f"/world/poses step {k}")
+            raise messages.BadMessage("stale", f"world/poses step {k}")
         ahead = qos.BACKLOG + qos.PROGRESS_EVERY + period
         if k % period or k > min(self.last_poses_k + ahead, self.steps):
-            raise messages.BadMessage("future", f"/world/poses step {k}")
+            raise messages.BadMessage("future", f"world/poses step {k}")
         if len(self.pose_candidates.get(k, ())) >= MAX_CANDIDATES:
-            raise messages.BadMessage("duplicate", f"/world/poses step {k}")
-
-    def _check_held(self, name: str, k: int) -> None:
-        """A pose, obstacles or path of a tick not yet recorded for its topic, within reach."""
-        if k < self.writer.counts[name] * self.ticks.period:
-            raise messages.BadMessage("stale", f"{name} step {k}")
-        if k % self.ticks.period or k > self.last_poses_k + self._reach():
-            raise messages.BadMessage("future", f"{name} step {k}")
-        if len(self.held.get(k, ())) >= MAX_CANDIDATES * 3 * self.n:
-            raise messages.BadMessage("duplicate", f"{name} step {k}")
-
-    def _reach(self) -> int:
-        """How far ahead of the last recorded /world/poses a message of the run can be: the world
-        holds while this record is qos.BACKLOG steps behind."""
-        return qos.BACKLOG + qos.PROGRESS_EVERY + 2 * self.ticks.period
-
-    def _release_held(self, k: int) -> None:
-        """Record the pose, obstacles and path messages of tick k that agree with /world/poses
-        there (once it is recorded): robot i's pose is its entry, its obstacles those the world
-        senses for it (the same function, the same inputs), its path starts there (lockstep).
-        Others, of another run, are dropped as foreign_run; one per topic and tick is kept."""
-        p = self.tick_poses.get(k)
-        for name, kind, i, data, values in self.held.pop(k, ()):
-            if p is None:  # its tick is judged and gone: too late to be this run's
-                self.reject(messages.BadMessage("stale", f"{name} step {k}"))
-            elif self.writer.counts[name] * self.ticks.period != k:
-                self.reject(messages.BadMessage("duplicate", f"{name} step {k}"))
-            elif not self._agrees(kind, p[i], values):
-                self.reject(messages.BadMessage("foreign_run", f"{name} step {k}"))
-            else:
-                self._write(name, data, k * self.dt_ns)
-                if kind == "path":
-                    self.tick_paths.setdefault(k, {})[i] = values[:, :2]
-
-    def _agrees(self, kind: str, pose: np.ndarray, values: np.ndarray) -> bool:
-        if kind == "pose":
-            return np.array_equal(values[:2], pose)
-        if kind == "path":
-            return self.linear or np.array_equal(values[0, :2], pose)
-        count = law.sense_obstacles(*pose, self.obstacles, self.sense_radius, self._cand, 0)
-        return np.array_equal(values[:, :2], self.obstacles[self._cand[0, :count]])
+            raise messages.BadMessage("duplicate", f"world/poses step {k}")
 
     def _accept_poses(self) -> None:
-        """Record what can be recorded now: held messages of recorded ticks, then the next ticks'
-        /world/poses as far as they can be told apart; then judge."""
+        """Record what can be recorded now: held telemetry of recorded ticks, then the next
+        ticks' world/poses as far as they can be told apart; then judge."""
         while True:
             for k in sorted(k for k in self.held if k <= self.last_poses_k):
                 self._release_held(k)
@@ -358,7 +342,7 @@ class MonitorNode(LockstepNode):
         self._judge()
 
     def _accept_next_poses(self) -> bool:
-        """Record the next tick's /world/poses, which carries no run id, once told apart from
+        """Record the next tick's world/poses, which carries no run id, once told apart from
         another run's: at tick 0 the team stands where the scenario puts it, then each robot is at
         the end of the path it sent (a failed one where it stopped). Candidates that disagree are
         dropped as foreign_run; ros.mode = async moves robots at their velocity, so there the
@@ -382,14 +366,12 @@ class MonitorNode(LockstepNode):
             for i in movers:
                 want[i] = paths[i][-1] if i in paths else np.nan
         chosen = next((c for c in candidates if want is None or _agree(c[1], want)), None)
-        if chosen is None:
-            for _ in candidates:
-                self.reject(messages.BadMessage("foreign_run", f"/world/poses step {k}"))
-            del self.pose_candidates[k]
-            return False
-        for _ in range(len(candidates) - 1):
-            self.reject(messages.BadMessage("foreign_run", f"/world/poses step {k}"))
         del self.pose_candidates[k]
+        rejected = len(candidates) - (chosen is not None)
+        for _ in range(rejected):
+            self.reject(messages.BadMessage("foreign_run", f"world/poses step {k}"))
+        if chosen is None:
+            return False
         self._write(gt.POSES, chosen[0], k * self.dt_ns)
         # /clock carries nothing but the tick's time: recording the world's would let a flood of
         # stale clocks displace one from this reader's queue and leave the record short forever
@@ -400,7 +382,7 @@ class MonitorNode(LockstepNode):
         return True
 
     def _judge(self) -> None:
-        """lambda2 at every step of each tick whose positions are all in: /world/poses at the tick
+        """lambda2 at every step of each tick whose positions are all in: world/poses at the tick
         and at the next (the failures declared in between are then known), and in between the
         path of each robot that moved (async: the straight line the world moved it along)."""
         while True:
@@ -416,71 +398,79 @@ class MonitorNode(LockstepNode):
             ):
                 return
             p = self.tick_poses[j]
-            for s in range(1 if last else period):
-                self._record_lambda2(j + s, self._between(p, j, s, movers, paths), s == 0)
+            self._record_tick(j, self._steps_of(p, j, 1 if last else period, movers, paths))
             self._after_tick(j, p)
             self.judged = j + period
             self._forget()
 
     def _forget(self) -> None:
         """Drop the tick poses and paths nothing can still need: those before the last judged
-        tick (the next tick's poses are checked against it) and before the oldest tick whose pose,
-        obstacles or path a live robot's topic is still to record (this node may take many
-        messages of one topic before another's: in async nobody waits, and in lockstep the world
-        runs up to qos.BACKLOG steps ahead)."""
+        tick (the next tick's poses are checked against it) and before the oldest tick whose
+        telemetry a live robot has yet to record (its path is checked against the poses of its
+        tick; this node may take many messages of one topic before another's: in async nobody
+        waits, and in lockstep the world runs up to qos.BACKLOG steps ahead)."""
         period = self.ticks.period
         waiting = [
-            self.writer.counts[t] * period for t in self.content_topics if t in self.expected
+            self._count(gt.robot(i, "telemetry")) * period
+            for i in range(self.n)
+            if self.names[gt.robot(i, "telemetry")] in self.expected
         ]
         limit = min(min(waiting, default=self.judged), self.judged - period)
         while self.forgotten < limit:
             self.tick_poses.pop(self.forgotten, None)
             self.tick_paths.pop(self.forgotten, None)
-            self.forgotten += period
+            self.forgotten += self.ticks.period
 
-    def _between(self, p: np.ndarray, j: int, s: int, movers: list[int], paths) -> np.ndarray:
-        """Positions s steps after tick j."""
-        if not s:
-            return p
-        q = p.copy()
-        line = (self.tick_poses[j + self.ticks.period] - p) * (s / self.ticks.period)
-        if self.linear:  # async: each robot at constant velocity from tick to tick
-            return q + line
-        for i in movers:
-            # a failed robot's lost path: the straight line between its tick poses
-            q[i] = paths[i][s] if i in paths else q[i] + line[i]
+    def _steps_of(self, p: np.ndarray, j: int, steps: int, movers: list[int], paths) -> np.ndarray:
+        """Positions (steps, N, 2) at each step of tick j: its poses ``p``, then each robot that
+        moved along its path (a failed robot's lost path, and every robot in async: the straight
+        line between its tick poses, as the world moves it)."""
+        q = np.repeat(p[None], steps, axis=0)
+        if steps == 1:
+            return q
+        fraction = (np.arange(steps) / self.ticks.period)[:, None, None]
+        line = (self.tick_poses[j + steps] - p)[None] * fraction
+        for i in range(self.n) if self.linear else movers:
+            if i in paths and not self.linear:
+                q[1:, i] = paths[i][1:steps]
+            else:
+                q[1:, i] = p[i] + line[1:, i]
         return q
 
     def _path_awaited(self, i: int, paths: dict) -> bool:
         """Robot i's path of a tick is still to come (a failed robot's may never come)."""
         return i not in paths and i not in self.failures
 
-    def _record_lambda2(self, k: int, p: np.ndarray, publish: bool) -> None:
-        in_graph = k < self.left_graph_at
-        l2 = (
-            float(graph.lambda2(graph.weights(p[in_graph], self.cfg.radio.range, self.cfg.sigma2)))
-            if in_graph.sum() > 1
-            else 0.0
-        )
-        out = messages.scalar(l2)
-        if publish:
-            self.last_lambda2 = l2
-            self.lambda2_pub.publish(out)
-        self._write(gt.LAMBDA2, serialize_message(out), k * self.dt_ns)
+    def _record_tick(self, j: int, q: np.ndarray) -> None:
+        """lambda2 at each step of tick j from the positions ``q (steps, N, 2)`` of the robots
+        still in the graph (failures take effect at ticks, so one set for the whole tick);
+        published at the tick, recorded at every step."""
+        in_graph = j < self.left_graph_at
+        if in_graph.sum() > 1:
+            a = graph.weights(q[:, in_graph], self.cfg.radio.range, self.cfg.sigma2)
+            l2 = graph.lambda2(a)
+        else:
+            l2 = np.zeros(len(q))
+        self.last_lambda2 = float(l2[0])
+        for s, value in enumerate(l2.tolist()):
+            data = cdr.encode_float64(value)
+            if s == 0:
+                self.lambda2_pub.publish(data)
+            self._write(gt.LAMBDA2, data, (j + s) * self.dt_ns)
 
     def _after_tick(self, k: int, p: np.ndarray) -> None:
         """Markers, diagnostics and progress at the ticks that reach their period."""
         t_ns = k * self.dt_ns
         if self.ticks.due(k, self.cfg.ros.viz_every):
             header = Header(stamp=messages.step_time(k, self.dt_ns), frame_id=messages.FRAME)
-            arr = markers.scene(header, p, self.sc, self.cfg, k < self.left_graph_at)
+            arr = serialize_message(self.scene.markers(header, p, k < self.left_graph_at))
             self.marker_pub.publish(arr)
-            self._write(gt.MARKERS, serialize_message(arr), t_ns)
+            self._write(gt.MARKERS, arr, t_ns)
         if self.diagnostics_due(k):
-            msg = self.publish_diagnostics(k)
+            data = self.publish_diagnostics(k)
             if self.ticks.due(k, self.steps_per_second):
                 # written here, flushed: a killed monitor's file reads up to here
-                self._write(health.DIAGNOSTICS, serialize_message(msg), t_ns, flush=True)
+                self._write(health.DIAGNOSTICS, data, t_ns, flush=True)
         if self.ticks.due(k, qos.PROGRESS_EVERY):
             self._publish_progress(k)
 
@@ -491,12 +481,20 @@ class MonitorNode(LockstepNode):
         node was stopped, say) could fall out of its writer's history (qos.DEPTH) before it
         came, and the record would never be complete."""
         period = self.ticks.period
-        per_tick = [t for t in self.expected if t != gt.LAMBDA2]
+        lambda2 = self.names[gt.LAMBDA2]
+        per_tick = [t for t in self.expected if t != lambda2]
         oldest = min((self.writer.counts[t] * period for t in per_tick), default=k + period)
-        progress = gt.Progress(
-            min(k, oldest - period), self.steps, self.last_lambda2, len(self.failures)
+        step = max(min(k, oldest - period), 0)
+        self.progress_pub.publish(
+            wire.encode_progress(
+                step * self.dt_ns,
+                self.run_id,
+                step,
+                self.steps,
+                self.last_lambda2,
+                len(self.failures),
+            )
         )
-        self.progress_pub.publish(gt.progress_msg(progress, self.dt_ns, self.run_id))
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
@@ -510,23 +508,24 @@ class MonitorNode(LockstepNode):
         if self.closed:
             return
         self.closed = True
-        counts = self.writer.counts
-        short = {n: (counts[n], want) for n, want in self.expected.items() if counts[n] < want}
+        short = {n: (self.writer.counts[n], want) for n, want in self.expected.items()}
+        short = {n: gw for n, gw in short.items() if gw[0] < gw[1]}
         if self.write_error is not None:
             self.writer.abandon()
             print(
                 f"monitor: {self.writer.partial} cut short by a write error "
                 f"({self.write_error.strerror or self.write_error}); it holds what was synced, up "
-                "to "
-                f"t = {self.synced_ns * 1e-9:.3f} s",
+                f"to t = {self.writer.synced_ns * 1e-9:.3f} s",
                 flush=True,
             )
             return
         complete = self.mission_complete and not short
         last = min(max(self.last_poses_k, 0), self.steps)
-        self._write(
-            health.DIAGNOSTICS, serialize_message(self.diagnostics_msg(last)), last * self.dt_ns
-        )
+        data = serialize_message(self.diagnostics_msg(last, **self.bus.counts(self.role)))
+        self._write(health.DIAGNOSTICS, data, last * self.dt_ns)
+        self._close_record(complete, short)
+
+    def _close_record(self, complete: bool, short: dict) -> None:
         self.writer.add_metadata(
             "record_counts",
             {
@@ -562,7 +561,12 @@ class MonitorNode(LockstepNode):
         )
 
 
+MONITOR_HELP = "  out             the recording it writes (MCAP)\n" + ALONE_HELP
+
+
 def main(args=None) -> int:
+    if help_requested(args, __doc__, "monitor_node", MONITOR_HELP):
+        return 0
     return run(MonitorNode, args)
 
 

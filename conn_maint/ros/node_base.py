@@ -16,14 +16,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
-from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from ..core import jit
 from ..processes import orphans
 from ..recording import health
-from . import diagnostics, graph_topics, lean_spin, messages, params, qos
+from . import bus, diagnostics, graph_topics, lean_spin, messages, params, qos
 
 EXIT_OK, EXIT_BAD_PARAMS, EXIT_FAILED = 0, 2, 3
 UNMATCHED_SAY_S = 10.0
@@ -56,43 +56,48 @@ class Ticks:
 
 
 class LockstepNode(lean_spin.QuietEndpoints, Node):
-    """A node that announces itself on /conn_maint/ready once each of its publishers has matched
-    the subscribers it expects, and begins when its run's /conn_maint/start arrives."""
+    """A node of a mission in the role ``role`` (world, relay, monitor, robot_<i>), whose mission
+    endpoints go through the process's ``bus`` (``ros.bus``). It announces itself on
+    conn_maint/ready once every DDS endpoint has matched the peers it expects, and begins when
+    its run's conn_maint/start arrives."""
 
-    def __init__(self, name: str, **kwargs):
+    def __init__(self, name: str, role=None, bus_factory=None, **kwargs):
         super().__init__(name, **kwargs)
         self.cfg = params.declare_config(self)
         self.run_id = params.declare_run_id(self)
+        self.role = role if isinstance(role, str) else role(self)
+        self.bus = (bus_factory or own_bus)(self)
         self.dt_ns = int(round(self.cfg.dt * 1e9))
         self.steps_per_second = max(1, int(round(1.0 / self.cfg.dt)))
         self.ticks = Ticks(self.cfg.radio_steps, self.cfg.steps)
         self.exit_code = EXIT_OK
         self.rejected: Counter[str] = Counter(dict.fromkeys(messages.REJECT_REASONS, 0))
-        self._expect: list[tuple[object, int]] = []
         self._ready_pub = self.create_publisher(String, graph_topics.READY, qos.LATCHED)
-        self._diag_pub = self.expect(
-            self.create_publisher(DiagnosticArray, health.DIAGNOSTICS, qos.CONTROL), 1
-        )
+        self._diag_pub = self.publisher(self.topic(health.DIAGNOSTICS))
         self._started = False
         self.create_subscription(String, graph_topics.START, self._on_start, qos.LATCHED)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=self.steady)
         self._unmatched_said = time.monotonic()  # _say_what_is_unmatched: when it last spoke
 
-    def expect(self, endpoint, matches: int):
-        """Declare that ``endpoint`` must have ``matches`` matched peers before the run may start:
-        subscribers of a publisher, publishers of a subscription. Discovery is not symmetric (a
-        writer can see its reader before the reader has matched the writer, and a sample sent
-        in between never reaches it), so both sides are waited for."""
-        self._expect.append((endpoint, matches))
-        return endpoint
+    def topic(self, name: str) -> graph_topics.Topic:
+        """The mission's topic ``name`` (relative, as in graph_topics)."""
+        return graph_topics.by_name(self.cfg.robots)[name]
+
+    def publisher(self, topic: graph_topics.Topic):
+        """A publisher of the mission's ``topic`` (bytes in, as the record holds them)."""
+        return self.bus.publisher(self, self.role, topic)
+
+    def subscribe(self, topic: graph_topics.Topic, callback) -> None:
+        """``callback(bytes)`` for each message of the mission's ``topic`` this node reads."""
+        self.bus.subscribe(self, self.role, topic, callback)
 
     def _check_ready(self) -> None:
-        waiting = [(e, n) for e, n in self._expect if _matched(e) < n]
+        waiting = self.bus.unmatched()
         if waiting:
             self._say_what_is_unmatched(waiting)
             return
-        self._ready_timer.cancel()
+        self.destroy_timer(self._ready_timer)  # off the wait set
         name, digest = self.get_fully_qualified_name(), graph_topics.config_digest(self.cfg)
         at = f"{socket.gethostname()}:{os.getpid()}"
         ready = graph_topics.ready_data(name, self.run_id, digest, at)
@@ -105,7 +110,7 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         if now - self._unmatched_said < UNMATCHED_SAY_S:
             return
         self._unmatched_said = now
-        shown = ", ".join(f"{e.topic_name} {_matched(e)}/{n}" for e, n in waiting[:6])
+        shown = ", ".join(f"{e.topic_name} {got}/{want}" for e, got, want in waiting[:6])
         more = f" and {len(waiting) - 6} more" if len(waiting) > 6 else ""
         print(f"{self.get_name()}: not ready, matched/expected: {shown}{more}", flush=True)
 
@@ -123,9 +128,8 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
     def diagnostics_msg(self, k: int, **counts: int) -> DiagnosticArray:
         """This node's counters at step k: its rejections by reason and ``counts``."""
         warn = any(self.rejected.values())
-        name = self.get_fully_qualified_name().lstrip("/").replace("/robot", "") or "node"
         return diagnostics.counters(
-            name,
+            self.role,
             k,
             self.dt_ns,
             {**counts, **{f"rejected_{r}": v for r, v in self.rejected.items()}},
@@ -133,11 +137,12 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
             warn,
         )
 
-    def publish_diagnostics(self, k: int, **counts: int) -> DiagnosticArray:
-        """Publish ``diagnostics_msg`` on /diagnostics; returns it."""
-        msg = self.diagnostics_msg(k, **counts)
-        self._diag_pub.publish(msg)
-        return msg
+    def publish_diagnostics(self, k: int, **counts: int) -> bytes:
+        """Publish ``diagnostics_msg`` (with this node's DDS events) on /diagnostics; returns its
+        bytes."""
+        data = serialize_message(self.diagnostics_msg(k, **counts, **self.bus.counts(self.role)))
+        self._diag_pub.publish(data)
+        return data
 
     def rejected_so_far(self) -> dict[str, int] | int:
         """The reasons with rejections and their counts, or 0 (for the closing line of a node)."""
@@ -165,22 +170,66 @@ class LockstepNode(lean_spin.QuietEndpoints, Node):
         raise SystemExit(EXIT_FAILED)
 
 
-def _matched(endpoint) -> int:
-    """Peers matched with a publisher (its subscribers) or a subscription (its publishers)."""
-    if isinstance(endpoint, Subscription):
-        return endpoint.get_publisher_count()
-    return endpoint.get_subscription_count()
+def own_bus(node) -> bus.Bus:
+    """A bus for a node alone in its process."""
+    return bus.Bus(
+        [node.role], graph_topics.Deployment(node.cfg.ros.compose_core), node.cfg.ros.mode
+    )
+
+
+PARAMETERS_HELP = """
+ROS parameters (--ros-args -p NAME:=VALUE), all read-only:
+  scenario_file   the run's resolved scenario (YAML; empty: the built-in reference scenario);
+                  a -p of a configuration key that contradicts it makes the node refuse to start
+  run_id          the mission's id (the supervisor draws one per run); messages of another run
+                  are dropped
+  <config key>    every configuration key, e.g. channel.p_fail, ros.mode, ros.compose_core
+                  (ros2 param describe <node> <key> gives its description, unit and range)
+Give every node of a run the same parameters."""
+
+
+# the core nodes' own note (the default composes them: core_node)
+ALONE_HELP = (
+    "Alone in its process it needs -p ros.compose_core:=false (by default world, relay and\n"
+    "monitor run together in core_node).\n"
+)
+
+
+def help_requested(args, doc: str, prog: str, extra: str = "") -> bool:
+    """Print the node's help (its module's description, its parameters) when ``-h`` or ``--help``
+    comes before any ``--ros-args``; True if it did."""
+    argv = list(sys.argv[1:] if args is None else args[1:])
+    head = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if not ({"-h", "--help"} & set(head)):
+        return False
+    print(f"usage: {prog} [-h] [--ros-args ...]\n\n{doc.strip()}\n{extra}{PARAMETERS_HELP}")
+    return True
+
+
+class SharedBus:
+    """The one bus of a process of several nodes (``roles``), made when the first node has read
+    its configuration."""
+
+    def __init__(self, roles):
+        self.roles, self.bus = list(roles), None
+
+    def __call__(self, node) -> bus.Bus:
+        if self.bus is None:
+            deployment = graph_topics.Deployment(node.cfg.ros.compose_core)
+            self.bus = bus.Bus(self.roles, deployment, node.cfg.ros.mode)
+        return self.bus
 
 
 def run(node_class, args=None) -> int:
-    """``run_nodes`` of one node."""
+    """``run_nodes`` of one node, on its own bus."""
     return run_nodes([node_class], args)
 
 
-def run_nodes(factories, args=None) -> int:
-    """init, build a node from each of ``factories``, spin them together on one wait set; Ctrl-C,
-    SIGTERM, external shutdown and a finished node are clean exits. A node that stops (done or
-    failed) stops the process, with every node in it.
+def run_nodes(factories, args=None, roles=None) -> int:
+    """init, build a node from each of ``factories`` (with the process's bus: one for ``roles``,
+    or the node's own when it is alone), spin them together on one wait set; Ctrl-C, SIGTERM,
+    external shutdown and a finished node are clean exits. A node that stops (done or failed)
+    stops the process, with every node in it.
 
     With CONN_MAINT_PROFILE=DIR the spin runs under cProfile and the stats go to DIR/<node>.prof (a
     developer's tool for finding where a lockstep step's time goes)."""
@@ -192,10 +241,11 @@ def run_nodes(factories, args=None) -> int:
     code = EXIT_OK
     profiler = None
     try:
+        shared = SharedBus(roles) if roles is not None else None
         try:
             for make in factories:
-                nodes.append(make())
-        except params.ParameterError as exc:
+                nodes.append(make(bus_factory=shared) if shared else make())
+        except (params.ParameterError, bus.CompositionError) as exc:
             name = getattr(make, "__name__", None) or make.func.__name__
             print(f"{name}: refusing to start: {exc}", file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMS
@@ -205,7 +255,7 @@ def run_nodes(factories, args=None) -> int:
 
             profiler = cProfile.Profile(time.process_time)  # CPU time: waiting is not the cost
             profiler.enable()
-        lean_spin.spin(nodes, until=stopped)
+        lean_spin.spin(nodes, until=stopped, bus=nodes[0].bus)
     except ExternalShutdownException:
         pass
     except SystemExit as exc:

@@ -6,7 +6,7 @@ flagged (``arrived`` 0), never replaced: the robot's receiver policy decides wha
 It ticks with the radio, every M = radio.period / dt steps. Draws come from ``core.channel`` keyed
 by (seed, step, sender[, receiver]), so they equal the batch simulator's whatever the order in
 which packets arrive. A robot the world declared failed
-(``/world/robot_status``) is heard by nobody and gets no inbox from the step it left the graph.
+(``world/robot_status``) is heard by nobody and gets no inbox from the step it left the graph.
 """
 
 from __future__ import annotations
@@ -15,16 +15,15 @@ import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray
-from sensor_msgs.msg import JointState
+from rclpy.serialization import deserialize_message
 
 from .. import warmup
 from ..core import channel, scenario
-from ..recording import health
+from ..recording import health, wire
 from ..roles.radio import Radio
 from . import graph_topics as gt
-from . import messages, qos
-from .node_base import LockstepNode, run
+from . import messages
+from .node_base import ALONE_HELP, LockstepNode, help_requested, run
 
 NEVER = np.iinfo(np.int64).max
 
@@ -34,7 +33,7 @@ class RelayNode(LockstepNode):
     trigger's business (``LockstepDelivery``, or ``TimerDelivery`` in ``ros.mode = async``)."""
 
     def __init__(self, **node_kwargs):
-        super().__init__("relay", **node_kwargs)
+        super().__init__("relay", role="relay", **node_kwargs)
         # compiled code loaded (or compiled) before ready, not mid-step
         warmup.warm_up_relay(self.cfg)
         cfg, n = self.cfg, self.cfg.robots
@@ -43,34 +42,19 @@ class RelayNode(LockstepNode):
         self.left_graph_at = np.full(n, NEVER)
         self.counts = dict(delivered=0, lost=0)
         self.declared_failed: set[int] = set()  # robots the world declared failed, whenever
-        self.inbox_pubs = [
-            self.expect(self.create_publisher(JointState, gt.robot(i, "inbox"), qos.RADIO_OUT), 2)
-            for i in range(n)
-        ]
+        self.inbox_pubs = [self.publisher(self.topic(gt.robot(i, "inbox"))) for i in range(n)]
         self.trigger = (TimerDelivery if cfg.ros.mode == "async" else LockstepDelivery)(self)
-        poses = self.create_subscription(
-            PoseArray, gt.POSES, self._on_poses, qos.CONTROL, raw=True
-        )
-        status = self.create_subscription(
-            DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
-        )
-        packets = [
-            self.create_subscription(
-                JointState,
-                gt.robot(i, "packet"),
-                self._packet_callback(i),
-                qos.radio_in(cfg.ros.mode),
-            )
-            for i in range(n)
-        ]
-        for sub in (poses, status, *packets):
-            self.expect(sub, 1)  # each from one publisher (the world, or robot i)
+        self.subscribe(self.topic(gt.POSES), self._on_poses)
+        self.subscribe(self.topic(gt.ROBOT_STATUS), self._on_status)
+        for i in range(n):
+            self.subscribe(self.topic(gt.robot(i, "packet")), self._packet_callback(i))
 
     def on_start(self) -> None:
         self.trigger.on_start()
 
-    def _on_status(self, msg: DiagnosticArray) -> None:
+    def _on_status(self, data: bytes) -> None:
         try:
+            msg = deserialize_message(data, DiagnosticArray)
             failed = health.failures_of(msg, self.n, self.run_id)
         except health.BadHealth:
             self.reject(messages.BadMessage("foreign_run", "robot status"))
@@ -88,18 +72,14 @@ class RelayNode(LockstepNode):
             self.reject(exc)
 
     def _packet_callback(self, i: int):
-        def on_packet(msg: JointState) -> None:
+        def on_packet(data: bytes) -> None:
             try:
-                sender, k, vals = messages.parse_packet(msg, self.n, self.run_id)
-                if sender != i:
-                    raise messages.BadMessage(
-                        "unknown_robot", f"robot_{sender}'s packet on robot_{i}'s topic"
-                    )
-                if messages.step_of(msg.header.stamp, self.dt_ns) != k:
-                    raise messages.BadMessage("malformed", "seq and stamp disagree")
-                if k >= self.left_graph_at[i]:
+                m = messages.parse_packet(data, self.n, self.run_id, i, self.dt_ns)
+                if m.seq >= self.left_graph_at[i]:
                     raise messages.BadMessage("from_failed_robot", f"robot_{i}")
-                self.trigger.on_packet(i, k, vals)
+                # nu, z1, z2, w1, w2 and where it sends from (channel.PACKET)
+                vals = np.array([m.nu, *m.z, *m.w, *m.position[:2]])
+                self.trigger.on_packet(i, m.seq, vals)
             except messages.BadMessage as exc:
                 self.reject(exc)
 
@@ -113,25 +93,26 @@ class RelayNode(LockstepNode):
         ``p`` through the channel, and each robot still in the graph its inbox."""
         inboxes = self.radio.tick(k, p, got, self.in_graph(k))
         self.counts["lost"] = self.radio.lost
-        if self.diagnostics_due(k):
+        for i, entries in inboxes:
+            self.inbox_pubs[i].publish(wire.encode_inbox(k * self.dt_ns, self.run_id, i, entries))
+            self.counts["delivered"] += len(entries)
+        if self.diagnostics_due(k):  # after the tick's inboxes: off the robots' critical path
             self.publish_diagnostics(k, **self.counts)
-        for i, nb, rows in inboxes:
-            self.inbox_pubs[i].publish(messages.inbox(k, self.dt_ns, nb, rows, self.run_id))
-            self.counts["delivered"] += len(nb)
 
     def finish(self) -> None:
         print(f"relay: {self.counts}; rejected {self.rejected_so_far()}", flush=True)
 
 
 class LockstepDelivery:
-    """Tick k is delivered once /world/poses(k) and the packet(k) of every robot in the graph are
+    """Tick k is delivered once world/poses(k) and the packet(k) of every robot in the graph are
     in, however long that takes: packets are read reliably (``qos.radio_in``), so one is late,
     never lost, while its robot lives. A robot the world declared failed is not waited for (its
     process is gone: the packet it had still to send never comes).
 
-    /world/poses carries no run id. The poses used are those every packet (which does) agrees
-    with: a robot sends where it is, so poses of another run (a recording played into the domain)
-    are told apart and dropped as foreign_run, even when they arrive first."""
+    world/poses carries no run id (composed with the world, the relay takes it from the world
+    itself). The poses used are those every packet (which does) agrees with: a robot sends where
+    it is, so poses of another run (a recording played into the domain) are told apart and
+    dropped as foreign_run, even when they arrive first."""
 
     MAX_CANDIDATES = 8  # poses of one tick kept while the packets are not all in
 
@@ -185,7 +166,7 @@ class LockstepDelivery:
 
 class TimerDelivery:
     """``ros.mode = async``: a radio tick every radio period on the relay's own wall clock, with
-    the newest packet of each robot and the newest /world/poses, whatever their age."""
+    the newest packet of each robot and the newest world/poses, whatever their age."""
 
     def __init__(self, relay: RelayNode):
         self.relay = relay
@@ -228,6 +209,8 @@ class TimerDelivery:
 
 
 def main(args=None) -> int:
+    if help_requested(args, __doc__, "relay_node", ALONE_HELP):
+        return 0
     return run(RelayNode, args)
 
 

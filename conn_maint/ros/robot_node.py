@@ -1,16 +1,19 @@
 """robot_<i>: one robot. Holds its nu, z, w and low-pass filter state and its receiver policy's
-state per link; sees only its own pose, the obstacles the world says it senses, and the inbox the
-relay delivers.
+state per link; sees only what the world tells it it perceives (its pose and the obstacles it
+senses) and the inbox the relay delivers.
 
-At each radio tick k (every M = radio.period / dt steps), once pose(k), obstacles(k) and inbox(k)
-are in: its receiver policy (``core.receivers.receive``) turns what arrived into the nu values it
-uses, then ``core.law.row_tick`` integrates its own state for M steps of dt with that inbox held
-(the functions the batch kernel calls for every robot) -> publish path(k) (geometry_msgs/PoseArray:
-its pose at step k, then its position after each step, k+1 .. k+M) and telemetry(k) (its estimate,
-u^c and filtered u^c) -> publish its radio packet for tick k+M. Sending the packet in the same
-callback keeps the radio off the world's critical path. ``roles.robot.RobotController`` is that
-computation; what triggers it (every input of the tick in, or the node's own timer) is the node's
-business.
+At each radio tick k (every M = radio.period / dt steps), once perception(k) and inbox(k) are in:
+its receiver policy (``core.receivers.receive``) turns what arrived into the nu values it uses,
+then ``core.law.row_tick`` integrates its own state for M steps of dt with that inbox held (the
+functions the batch kernel calls for every robot) -> publish telemetry(k) (its estimate, u^c,
+filtered u^c, and its path: its pose at step k, then its position after each step, k+1 .. k+M)
+-> publish its radio packet for tick k+M. Sending the packet in the same callback keeps the radio
+off the world's critical path. ``roles.robot.RobotController`` is that computation; what
+triggers it (every input of the tick in, or the node's own timer) is the node's business.
+
+Topics are ``robot_<i>/...`` relative to the node's namespace (the team's), whatever the node is
+called: ``robot_node --ros-args -r __ns:=/team1 -p robot_id:=2`` is robot 2 of team1 (its node
+name robot_2 unless remapped).
 """
 
 from __future__ import annotations
@@ -20,54 +23,43 @@ import re
 import sys
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 
 from .. import warmup
 from ..core import law
-from ..recording import cdr
+from ..recording import wire
 from ..roles.robot import EMPTY_INBOX, RobotController
-from . import messages, params, qos
-from .node_base import LockstepNode, run, run_nodes
+from . import graph_topics as gt
+from . import messages, params
+from .node_base import LockstepNode, help_requested, run_nodes
+
+
+def _role(node) -> str:
+    return f"robot_{params.declare_robot_id(node, node.cfg)}"
 
 
 class RobotNode(LockstepNode):
     """Robot i's node: its messages in and out; when a tick runs is its trigger's business
     (``LockstepTicks``, or ``TimerTicks`` in ``ros.mode = async``)."""
 
-    def __init__(self, **node_kwargs):
-        super().__init__("robot", **node_kwargs)
+    def __init__(self, name: str = "robot", **node_kwargs):
+        super().__init__(name, role=_role, **node_kwargs)
         # compiled code loaded (or compiled) before ready, not mid-step
         warmup.warm_up_robot(self.cfg)
         cfg = self.cfg
-        self.i = params.declare_robot_id(self, cfg)
+        self.i = int(self.role.removeprefix("robot_"))
+        if self.get_name() == "robot":
+            self.get_logger().warn(
+                f"named 'robot': give robot_id on the command line (-p robot_id:={self.i}) or "
+                f"-r __node:=robot_{self.i}, so that two robots do not share a node name"
+            )
         self.brain = RobotController(cfg, self.i)
         self.k = 0  # the tick this robot is on
-        # relative names: the supervisor starts each robot in namespace /robot_<i>
-        self.packet_pub = self.expect(
-            self.create_publisher(JointState, "packet", qos.RADIO_OUT), 2
-        )
-        self.path_pub = self.expect(self.create_publisher(PoseArray, "path", qos.CONTROL), 2)
-        self.telemetry_pub = self.expect(
-            self.create_publisher(JointState, "telemetry", qos.CONTROL), 1
-        )
+        self.packet_pub = self.publisher(self.topic(gt.robot(self.i, "packet")))
+        self.telemetry_pub = self.publisher(self.topic(gt.robot(self.i, "telemetry")))
         self.trigger = (TimerTicks if cfg.ros.mode == "async" else LockstepTicks)(self)
-        for sub in (
-            self.create_subscription(PoseStamped, "pose", self._on_pose, qos.CONTROL, raw=True),
-            self.create_subscription(
-                PoseArray, "obstacles", self._on_obstacles, qos.CONTROL, raw=True
-            ),
-            self.create_subscription(
-                JointState, "inbox", self._on_inbox, qos.radio_in(cfg.ros.mode)
-            ),
-        ):
-            self.expect(sub, 1)  # each from one publisher (world, world, relay)
-        if self.get_namespace() != f"/robot_{self.i}":
-            raise params.ParameterError(
-                f"robot_id = {self.i} runs in namespace {self.get_namespace()!r}; "
-                f"expected /robot_{self.i}"
-            )
+        self.subscribe(self.topic(gt.robot(self.i, "perception")), self._on_perception)
+        self.subscribe(self.topic(gt.robot(self.i, "inbox")), self._on_inbox)
 
     def on_start(self) -> None:
         self.send_packet()
@@ -76,52 +68,52 @@ class RobotNode(LockstepNode):
     def send_packet(self) -> None:
         nu, z, w = self.brain.packet()
         xy = self.brain.row.p[0]  # where it is at the tick it sends for
+        t_ns = self.k * self.dt_ns
         self.packet_pub.publish(
-            messages.packet(self.i, self.k, self.dt_ns, nu, z, w, self.run_id, xy=xy)
+            wire.encode_packet(t_ns, self.run_id, self.k, self.i, nu, z, w, xy)
         )
 
-    def _on_pose(self, data: bytes) -> None:
+    def _on_perception(self, data: bytes) -> None:
         try:
-            k, xy = messages.raw_stamped_xy(data, 7, self.dt_ns)
-            self.trigger.on_pose(k, xy)
+            self.trigger.on_perception(
+                *messages.parse_perception(data, self.cfg.robots, self.run_id, self.i, self.dt_ns)
+            )
         except messages.BadMessage as exc:
             self.reject(exc)
 
-    def _on_obstacles(self, data: bytes) -> None:
+    def _on_inbox(self, data: bytes) -> None:
         try:
-            k, pts = messages.raw_points(data, self.dt_ns)
-            self.trigger.on_obstacles(k, pts)
+            k, entries = messages.parse_inbox(
+                data, self.cfg.robots, self.run_id, self.i, self.dt_ns
+            )
+            self.trigger.on_inbox(k, entries)
         except messages.BadMessage as exc:
             self.reject(exc)
 
-    def _on_inbox(self, msg: JointState) -> None:
-        try:
-            senders, rows = messages.parse_inbox(msg, self.cfg.robots, self.run_id)
-            k = messages.step_of(msg.header.stamp, self.dt_ns)
-            seq = rows[:, 0]
-            if np.any(seq > k) or np.any(seq < 0) or np.any(seq != np.floor(seq)):
-                raise messages.BadMessage("malformed", "inbox seq after its stamp, or not a step")
-            if np.any(senders == self.i):
-                raise messages.BadMessage("malformed", "inbox lists the receiver")
-            self.trigger.on_inbox(k, senders, rows)
-        except messages.BadMessage as exc:
-            self.reject(exc)
-
-    def run_tick(self, pose, sensed, inbox: law.Inbox) -> None:
-        """Tick ``self.k``: the controller, then path, telemetry and diagnostics out, and the
-        packet of the next tick."""
+    def run_tick(self, tick) -> None:
+        """Tick ``self.k``: ``tick(substeps)`` (the controller: its output at the tick and its
+        path), then telemetry (with the path) and diagnostics out, and the packet of the next
+        tick."""
         k = self.k
         substeps = self.ticks.substeps(k)
-        out, path = self.brain.tick(pose, sensed, inbox, substeps)
+        out, path = tick(substeps)
         t_ns = k * self.dt_ns
-        if self.diagnostics_due(k):
-            self.publish_diagnostics(k, **self.trigger.counters(), **self.brain.counts)
-        self.path_pub.publish(cdr.encode_pose_array(t_ns, messages.FRAME, path))
-        values = out[[law.LAM, law.UC_X, law.UC_Y, law.UF_X, law.UF_Y]]
-        self.telemetry_pub.publish(messages.telemetry(self.i, k, self.dt_ns, values, self.run_id))
+        self.telemetry_pub.publish(
+            wire.encode_telemetry(
+                t_ns,
+                self.run_id,
+                self.i,
+                out[law.LAM],
+                out[[law.UC_X, law.UC_Y]],
+                out[[law.UF_X, law.UF_Y]],
+                path,
+            )
+        )
         self.k += max(substeps, 1)
         if self.k <= self.cfg.steps:
             self.send_packet()
+        if self.diagnostics_due(k):  # after the tick's messages: off the world's critical path
+            self.publish_diagnostics(k, **self.trigger.counters(), **self.brain.counts)
 
     def finish(self) -> None:
         exceeded = self.brain.counts["sensing_exceeded"]
@@ -139,16 +131,15 @@ class RobotNode(LockstepNode):
 
 
 class LockstepTicks:
-    """Tick k runs once pose(k), obstacles(k) and inbox(k) are all in (lockstep and realtime: the
+    """Tick k runs once perception(k) and inbox(k) are both in (lockstep and realtime: the
     world paces the ticks). Nothing stands in for a missing message, however long it takes: the
     radio is read reliably here (``qos.radio_in``), so a message is late, never lost, while its
     sender lives; a dead sender is the supervisor's to report and the world's to declare."""
 
     def __init__(self, robot: RobotNode):
         self.robot = robot
-        self.pose: dict[int, np.ndarray] = {}
-        self.sensed: dict[int, np.ndarray] = {}
-        self.inbox: dict[int, tuple] = {}
+        self.perceived: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.inbox: dict[int, np.ndarray] = {}
 
     def on_start(self) -> None:
         pass
@@ -164,34 +155,26 @@ class LockstepTicks:
         store[k] = value
         self._try_tick()
 
-    def on_pose(self, k: int, xy) -> None:
+    def on_perception(self, k: int, xy, obstacles) -> None:
         # The world moves a robot along the path it sent, so its pose is where the robot already
-        # knows it is: a pose of another run (no run id on geometry messages) is told apart.
-        if not np.array_equal(xy, self.robot.brain.row.p[0]):
+        # knows it is; and it sends the obstacles within the sensing horizon of that pose.
+        brain = self.robot.brain
+        if not np.array_equal(xy, brain.row.p[0]):
             raise messages.BadMessage("foreign_run", f"pose {xy} is not where this robot is")
-        self._keep(k, self.pose, xy)
-
-    def on_obstacles(self, k: int, pts) -> None:
-        # the world sends the obstacles within the sensing horizon of this robot's pose
-        reach = self.robot.brain.sense_horizon + 1e-9
-        if len(pts) and np.max(np.hypot(*(pts - self.robot.brain.row.p[0]).T)) > reach:
+        reach = brain.sense_horizon + 1e-9
+        if len(obstacles) and np.max(np.hypot(*(obstacles - brain.row.p[0]).T)) > reach:
             raise messages.BadMessage("foreign_run", "obstacles beyond this robot's horizon")
-        self._keep(k, self.sensed, pts)
+        self._keep(k, self.perceived, (xy, obstacles))
 
-    def on_inbox(self, k: int, senders, rows) -> None:
-        self._keep(k, self.inbox, (senders, rows))
+    def on_inbox(self, k: int, entries) -> None:
+        self._keep(k, self.inbox, entries)
 
     def _try_tick(self) -> None:
         robot, k = self.robot, self.robot.k
-        if (
-            k > robot.cfg.steps
-            or k not in self.pose
-            or k not in self.sensed
-            or k not in self.inbox
-        ):
+        if k > robot.cfg.steps or k not in self.perceived or k not in self.inbox:
             return
-        inbox = robot.brain.receive(*self.inbox.pop(k))
-        robot.run_tick(self.pose.pop(k), self.sensed.pop(k), inbox)
+        (pose, sensed), entries = self.perceived.pop(k), self.inbox.pop(k)
+        robot.run_tick(lambda substeps: robot.brain.step(pose, sensed, entries, substeps))
 
 
 class TimerTicks:
@@ -205,7 +188,7 @@ class TimerTicks:
         self.pose = None  # (step, xy) newer than the last tick's
         self.pose_k = -1
         self.sensed = np.zeros((0, 2))
-        self.inbox = robot.brain.receive(*EMPTY_INBOX)
+        self.inbox = robot.brain.receive(EMPTY_INBOX)
         self.inbox_k = -1
         self.ages = dict(ticks=0, pose_age_sum=0, pose_age_max=0, inbox_age_sum=0, inbox_age_max=0)
 
@@ -221,16 +204,13 @@ class TimerTicks:
         if k <= last:
             raise messages.BadMessage("stale", f"step {k} <= {last}")
 
-    def on_pose(self, k: int, xy) -> None:
+    def on_perception(self, k: int, xy, obstacles) -> None:
         self._newer(k, self.pose_k)
-        self.pose, self.pose_k = xy, k
+        self.pose, self.pose_k, self.sensed = xy, k, obstacles
 
-    def on_obstacles(self, k: int, pts) -> None:
-        self.sensed = pts
-
-    def on_inbox(self, k: int, senders, rows) -> None:
+    def on_inbox(self, k: int, entries) -> None:
         self._newer(k, self.inbox_k)
-        self.inbox, self.inbox_k = self.robot.brain.receive(senders, rows), k
+        self.inbox, self.inbox_k = self.robot.brain.receive(entries), k
 
     def _tick(self) -> None:
         robot = self.robot
@@ -244,7 +224,7 @@ class TimerTicks:
             a[f"{kind}_age_sum"] += age
             a[f"{kind}_age_max"] = max(a[f"{kind}_age_max"], age)
         pose, self.pose = self.pose, None
-        robot.run_tick(pose, self.sensed, self.inbox)
+        robot.run_tick(lambda substeps: robot.brain.tick(pose, self.sensed, self.inbox, substeps))
 
 
 ROBOTS_FLAG = "--robots"  # before --ros-args: several robots in this process, e.g. --robots 0,1,2
@@ -263,21 +243,43 @@ def robots_in_process(argv: list[str]) -> list[int] | None:
     return [int(x) for x in text.split(",")]
 
 
+def robot_id_argument(argv: list[str]) -> int | None:
+    """The ``robot_id`` given as ``-p robot_id:=N`` (or ``--param``) among the ROS arguments: the
+    node is named after it (robot_<N>), which a node's name must be before it can read its
+    parameters."""
+    ros = argv[argv.index("--ros-args") + 1 :] if "--ros-args" in argv else []
+    for flag, value in zip(ros, ros[1:], strict=False):
+        m = re.fullmatch(r"robot_id:=(\d+)", value)
+        if flag in ("-p", "--param") and m:
+            return int(m.group(1))
+    return None
+
+
+ROBOT_HELP = """  robot_id        this robot's index i (0 .. robots-1): its topics are
+                  robot_<i>/... in the node's namespace; the node is named robot_<i>
+  --robots i,j,.. (before --ros-args) several robots in this process, each its own node
+"""
+
+
 def main(args=None) -> int:
-    ids = robots_in_process(sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
+    if help_requested(args, __doc__, "robot_node", ROBOT_HELP):
+        return 0
+    ids = robots_in_process(argv)
     if ids is None:
-        return run(RobotNode, args)
-    # one process, one executor, several robots: each its own node in its own namespace
+        rid = robot_id_argument(argv)
+        name = "robot" if rid is None else f"robot_{rid}"
+        return run_nodes([functools.partial(RobotNode, name)], args)
+    # one process, one executor, several robots: each its own node, robot_<i>
     return run_nodes(
         [
             functools.partial(
-                RobotNode,
-                namespace=f"/robot_{i}",
-                parameter_overrides=[Parameter("robot_id", value=i)],
+                RobotNode, f"robot_{i}", parameter_overrides=[Parameter("robot_id", value=i)]
             )
             for i in ids
         ],
         args,
+        roles=[f"robot_{i}" for i in ids],
     )
 
 

@@ -26,10 +26,10 @@ from .. import files
 from ..errors import ConnMaintError
 from ..processes.children import ProcessGroup
 from ..processes.domains import DomainLease
-from . import dds
+from ..recording import wire
+from . import dds, messages
 from . import graph_topics as gt
 
-NODES = ("world", "relay", "monitor")
 EXIT_ROBOT_FAILED = (
     4  # the mission ran to its end, but robots failed (and --allow-robot-failures was not given)
 )
@@ -101,39 +101,47 @@ class Part:
         return self.core and self.robots is None
 
 
-def node_commands(
-    cfg,
-    scenario_file: str,
-    out: str,
-    run_id: str = "",
-    robots_per_process: int = 1,
-    part: Part = Part(),
-) -> list[tuple[str, list[str]]]:
+@dataclass(frozen=True)
+class Launch:
+    """How a part's processes are started: the team's namespace, the run's scenario file, id and
+    recording, and the ROS arguments every node gets besides its own."""
+
+    scenario_file: str
+    out: str
+    run_id: str = ""
+    namespace: str = ""  # "" or "/team1"
+    robots_per_process: int = 1
+    ros_args: tuple[str, ...] = ()
+
+
+def node_commands(cfg, launch: Launch, part: Part = Part()) -> list[tuple[str, list[str]]]:
     """(name, argv) of every child of ``part``; each is ``python -m conn_maint.ros.<node>`` with
-    ROS arguments. Robots go ``robots_per_process`` to a process (named robot_<i> when alone,
-    else robots_<first>-<last>)."""
+    ROS arguments. The core is one process (core, ros.compose_core) or three; robots go
+    ``robots_per_process`` to a process (named robot_<i> when alone, else
+    robots_<first>-<last>), each robot its own node robot_<i>."""
     py = [sys.executable, "-m"]
-    common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
+    common = ["-p", f"scenario_file:={launch.scenario_file}", "-p", f"run_id:={launch.run_id}"]
+    if launch.namespace:
+        common = ["-r", f"__ns:={launch.namespace}", *common]
+    common += list(launch.ros_args)
 
-    def node(module: str, name: str, *extra: str) -> list[str]:
-        return py + [module, "--ros-args", "-r", f"__node:={name}", *common, *extra]
+    def node(module: str, *extra: str) -> list[str]:
+        return py + [f"conn_maint.ros.{module}", "--ros-args", *common, *extra]
 
-    cmds = (
-        [
-            ("world", node("conn_maint.ros.world_node", "world")),
-            ("relay", node("conn_maint.ros.relay_node", "relay")),
-            ("monitor", node("conn_maint.ros.monitor_node", "monitor", "-p", f"out:={out}")),
-        ]
-        if part.core
-        else []
-    )
+    out = ("-p", f"out:={launch.out}")
+    cmds = []
+    if part.core and cfg.ros.compose_core:
+        cmds.append(("core", node("core_node", *out)))
+    elif part.core:
+        cmds += [("world", node("world_node")), ("relay", node("relay_node"))]
+        cmds.append(("monitor", node("monitor_node", *out)))
     robots = list(part.robot_ids(cfg.robots))
-    for at in range(0, len(robots), robots_per_process):
-        ids = robots[at : at + robots_per_process]
+    k = launch.robots_per_process
+    for ids in (robots[at : at + k] for at in range(0, len(robots), k)):
         if len(ids) == 1:
             i = ids[0]
-            argv = node("conn_maint.ros.robot_node", "robot", "-r", f"__ns:=/robot_{i}")
-            cmds.append((f"robot_{i}", argv + ["-p", f"robot_id:={i}"]))
+            argv = node("robot_node", "-r", f"__node:=robot_{i}", "-p", f"robot_id:={i}")
+            cmds.append((f"robot_{i}", argv))
         else:
             group = ",".join(map(str, ids))
             argv = py + ["conn_maint.ros.robot_node", "--robots", group, "--ros-args", *common]
@@ -141,12 +149,15 @@ def node_commands(
     return cmds
 
 
-def expected_ready(cfg, part: Part = Part()) -> set[str]:
-    """The nodes a part waits for before the start: all of them (the core starts the mission),
-    or its own robots."""
+def expected_ready(cfg, part: Part = Part(), namespace: str = "") -> set[str]:
+    """The nodes (fully qualified) a part waits for before the start: all of them (the core
+    starts the mission), or its own robots."""
     robots = range(cfg.robots) if part.core else part.robot_ids(cfg.robots)
-    core = {"/world", "/relay", "/monitor"} if part.core else set()
-    return core | {f"/robot_{i}/robot" for i in robots}
+    core = {f"{namespace}/{name}" for name in gt.CORE} if part.core else set()
+    return core | {f"{namespace}/robot_{i}" for i in robots}
+
+
+MONITOR_PROCESSES = ("core", "monitor")  # the process the monitor runs in
 
 
 def is_robot_process(name: str) -> bool:
@@ -204,6 +215,8 @@ def supervise(
     robots_per_process: int = 1,
     part: Part = Part(),
     run_id: str | None = None,
+    namespace: str = "",
+    ros_args: tuple[str, ...] = (),
 ) -> MissionResult:
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
     code.
@@ -213,7 +226,8 @@ def supervise(
     is then EXIT_ROBOT_FAILED unless ``allow_robot_failures``; world, relay or monitor dying stops
     the mission. ``watch(children, step)``, if given, is called between spins during the mission
     (benchmarks sample the children's memory with it). ``part`` and ``run_id``: this machine's
-    share of a mission over several machines (see Part)."""
+    share of a mission over several machines (see Part). ``namespace`` ("" or "/team1"): the
+    team's; ``ros_args``: ROS arguments every node gets besides its own."""
     options = Options(
         log or (lambda s: print(s, file=sys.stderr, flush=True)),
         show_progress,
@@ -222,8 +236,10 @@ def supervise(
         robots_per_process,
         part,
         run_id or new_run_id(),
+        namespace,
+        tuple(ros_args),
     )
-    lease = DomainLease(domain_id, options.run_id, core=part.core)
+    lease = DomainLease(domain_id, options.run_id, core=part.core, namespace=namespace)
     return Mission(cfg, out, options).run(lease, localhost)
 
 
@@ -236,6 +252,8 @@ class Options:
     robots_per_process: int
     part: Part
     run_id: str
+    namespace: str = ""
+    ros_args: tuple[str, ...] = ()
 
 
 class Mission:
@@ -259,7 +277,7 @@ class Mission:
         self.twice: dict[str, set[str]] = {}  # nodes announced by two processes
         self.started = False
         self.ended: int | None = None  # the core's exit code, once it announced the end
-        self.progress = gt.Progress(0, cfg.steps, float("nan"), 0)
+        self.progress = wire.Progress(0, options.run_id, 0, cfg.steps, float("nan"), 0)
         self.progress_seen = time.monotonic()
         self.node = None
         self.start_pub = self.end_pub = self.gone_pub = None
@@ -317,41 +335,36 @@ class Mission:
         remove_stale_rundirs()
         scenario_file = os.path.join(rundir, "scenario.yaml")
         Path(scenario_file).write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
-        for name, argv in node_commands(
-            self.cfg,
-            scenario_file,
-            self.out,
-            self.result.run_id,
-            self.options.robots_per_process,
-            self.part,
-        ):
+        o = self.options
+        launch = Launch(
+            scenario_file, self.out, o.run_id, o.namespace, o.robots_per_process, o.ros_args
+        )
+        for name, argv in node_commands(self.cfg, launch, self.part):
             child = self.group.start(name, argv)
             self.log(f"supervisor: started {name} pid {child.pid}")
 
     def _open_node(self, domain_id: int) -> None:
-        """The supervisor's own participant: it only listens (ready, progress, robot status, the
-        world's diagnostics) and sends start."""
+        """The supervisor's own participant, in the team's namespace: it only listens (ready,
+        progress, robot status, the nodes' diagnostics) and sends start, gone and end."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
-        from sensor_msgs.msg import JointState
         from std_msgs.msg import String
 
-        from ..recording import health
+        from conn_maint_interfaces.msg import Progress
+
         from . import qos
 
         # The supervisor handles SIGINT/SIGTERM itself (graded shutdown of its children); rclpy's
         # own handler would shut the context down under it, so it is not installed.
         rclpy.init(domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = node = Node("supervisor")
+        self.node = node = Node("supervisor", namespace=self.options.namespace or "/")
         node.create_subscription(String, gt.READY, self._on_ready, qos.LATCHED)
-        node.create_subscription(JointState, gt.PROGRESS, self._on_progress, qos.CONTROL)
+        node.create_subscription(Progress, gt.PROGRESS, self._on_progress, qos.CONTROL, raw=True)
+        node.create_subscription(DiagnosticArray, gt.ROBOT_STATUS, self._on_status, qos.LATCHED)
         node.create_subscription(
-            DiagnosticArray, health.ROBOT_STATUS, self._on_status, qos.LATCHED
-        )
-        node.create_subscription(
-            DiagnosticArray, health.DIAGNOSTICS, self._on_diagnostics, qos.CONTROL
+            DiagnosticArray, gt.DIAGNOSTICS, self._on_diagnostics, qos.CONTROL
         )
         self.gone_pub = node.create_publisher(String, gt.GONE, qos.LATCHED)
         if self.part.core:
@@ -378,7 +391,7 @@ class Mission:
         twice; the run cannot be one mission."""
         if self.twice:
             node, where = next(iter(sorted(self.twice.items())))
-            core = node in ("/world", "/relay", "/monitor")
+            core = node.rsplit("/", 1)[-1] in gt.CORE
             what = "two core parts of run" if core else "robots started twice in run"
             raise SupervisorError(
                 f"{what} {self.result.run_id}: {node} is announced by "
@@ -394,8 +407,8 @@ class Mission:
         if code is not None:
             self.ended = code
 
-    def _on_progress(self, msg) -> None:
-        progress = gt.parse_progress(msg, self.result.run_id)
+    def _on_progress(self, data: bytes) -> None:
+        progress = messages.parse_progress(data, self.result.run_id)
         if progress is not None:
             self.progress = progress
             self.progress_seen = time.monotonic()
@@ -432,7 +445,7 @@ class Mission:
         rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def _wait_until_ready(self) -> None:
-        want = expected_ready(self.cfg, self.part)
+        want = expected_ready(self.cfg, self.part, self.options.namespace)
         t0 = time.monotonic()
         while self.ready < want:
             self._spin()
@@ -462,7 +475,7 @@ class Mission:
         self.start_pub.publish(String(data=gt.start_data(self.result.run_id)))
         t_start = time.monotonic()
         last_show = 0.0
-        monitor = next(c for c in self.group.children if c.name == "monitor")
+        monitor = next(c for c in self.group.children if c.name in MONITOR_PROCESSES)
         self.progress_seen = time.monotonic()
         silence = 3 * self.cfg.ros.step_timeout + self.cfg.radio_tick
         while monitor.alive():
@@ -475,7 +488,8 @@ class Mission:
                     "radio tick); the mission is stuck"
                 )
             if any(
-                c.name != "monitor" and not is_robot_process(c.name) for c in self.group.exited()
+                c.name not in MONITOR_PROCESSES and not is_robot_process(c.name)
+                for c in self.group.exited()
             ):
                 raise SupervisorError(_exit_report(self.group, "stopped before the mission ended"))
             if self.watch:

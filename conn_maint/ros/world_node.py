@@ -1,11 +1,12 @@
 """world: owns simulated time and the robots' true positions.
 
 Lockstep, per radio tick k (every M = radio.period / dt steps): publishes tick k (``/clock``,
-``/world/poses``, each live robot's ``pose`` and sensed ``obstacles``), then waits for every live
-robot's ``path`` stamped k: its pose at k and the M positions it moves through to the next tick,
-integrated by the robot with the law and forward Euler as the batch simulator integrates them. The
-world moves each robot along it (the robot's pose at tick k+M is the path's last point) and
-publishes tick k+M. After the last step it publishes the final poses and waits to be shut down.
+``world/poses``, and to each live robot its ``perception``: its pose and the obstacles it senses),
+then waits for every live robot's ``telemetry`` stamped k, whose path is its pose at k and the M
+positions it moves through to the next tick, integrated by the robot with the law and forward
+Euler as the batch simulator integrates them. The world moves each robot along it (the robot's
+pose at tick k+M is the path's last point) and publishes tick k+M. After the last step it
+publishes the final poses and waits to be shut down.
 
 Obstacles: a robot is sent those within its sensing radius of its pose at the tick, plus
 ``ros.sense_margin`` when M > 1 (it moves between ticks, and its law counts only those in range at
@@ -17,8 +18,8 @@ after that deadline is late; late ticks and the worst lateness are counted (``/d
 
 Robot failure: a robot whose process ended (a supervisor reports it on ``/conn_maint/gone`` as
 soon as it sees the process gone) is declared failed at the tick the world is on, k. It stands
-still from step k on (a path it sent for k is not applied), gets no more pose or obstacles, and
-leaves the radio graph from the next tick, k+M (``/world/robot_status``, latched). Tick k+M is
+still from step k on (a path it sent for k is not applied), gets no more perception, and
+leaves the radio graph from the next tick, k+M (``world/robot_status``, latched). Tick k+M is
 published only once the monitor has acknowledged the failure, so the relay and the monitor apply
 it from the same step. A live process is waited for, however slow: only as the last resort
 against a hang is a robot whose path(k) is ``ros.robot_timeout`` late while others answered
@@ -31,19 +32,17 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .. import warmup
 from ..core import law, scenario
-from ..recording import cdr, health
+from ..recording import cdr, health, wire
 from ..roles.robot import sense_horizon
 from . import diagnostics, messages, qos
 from . import graph_topics as gt
-from .node_base import LockstepNode, run
+from .node_base import ALONE_HELP, LockstepNode, help_requested, run
 
 
 class Pacer:
@@ -81,7 +80,7 @@ class WorldNode(LockstepNode):
     ``TimerRelease`` in ``ros.mode = async``)."""
 
     def __init__(self, **node_kwargs):
-        super().__init__("world", **node_kwargs)
+        super().__init__("world", role="world", **node_kwargs)
         # compiled code loaded (or compiled) before ready, not mid-step
         warmup.warm_up_world(self.cfg)
         cfg = self.cfg
@@ -95,32 +94,15 @@ class WorldNode(LockstepNode):
         self.alive = np.ones(self.n, dtype=bool)
         self.failed: dict[int, health.Failure] = {}
         # for ros2 tools with use_sim_time; no node of ours reads it (the monitor writes its own)
-        self.clock_pub = self.create_publisher(Clock, gt.CLOCK, qos.CONTROL)
-        self.poses_pub = self.expect(self.create_publisher(PoseArray, gt.POSES, qos.CONTROL), 2)
-        self.status_pub = self.expect(
-            self.create_publisher(DiagnosticArray, health.ROBOT_STATUS, qos.LATCHED), 2
-        )
-        self.pose_pubs, self.obst_pubs = [], []
+        self.clock_pub = self.publisher(self.topic(gt.CLOCK))
+        self.poses_pub = self.publisher(self.topic(gt.POSES))
+        self.status_pub = self.publisher(self.topic(gt.ROBOT_STATUS))
+        self.perception_pubs = [
+            self.publisher(self.topic(gt.robot(i, "perception"))) for i in range(self.n)
+        ]
         for i in range(self.n):
-            # each robot and the monitor subscribe
-            self.pose_pubs.append(
-                self.expect(
-                    self.create_publisher(PoseStamped, gt.robot(i, "pose"), qos.CONTROL), 2
-                )
-            )
-            self.obst_pubs.append(
-                self.expect(
-                    self.create_publisher(PoseArray, gt.robot(i, "obstacles"), qos.CONTROL), 2
-                )
-            )
-            path = self.create_subscription(
-                PoseArray, gt.robot(i, "path"), self._path_callback(i), qos.CONTROL, raw=True
-            )
-            self.expect(path, 1)
-        progress = self.create_subscription(
-            JointState, gt.PROGRESS, self._on_monitor_progress, qos.CONTROL
-        )
-        self.expect(progress, 1)
+            self.subscribe(self.topic(gt.robot(i, "telemetry")), self._telemetry_callback(i))
+        self.subscribe(self.topic(gt.PROGRESS), self._on_monitor_progress)
         self.create_subscription(String, gt.GONE, self._on_gone, qos.LATCHED)
         self.pacer: Pacer | None = None
         self.trigger = (TimerRelease if cfg.ros.mode == "async" else LockstepRelease)(self)
@@ -130,32 +112,40 @@ class WorldNode(LockstepNode):
 
     def on_start(self) -> None:
         self._t_first = self.steady.now()
-        if self.cfg.ros.mode != "lockstep":
-            self.pacer = Pacer(self._t_first.nanoseconds, self.dt_ns, self.cfg.ros.late_tolerance)
         self.publish_status()
         self.trigger.on_start()
 
+    def paced_timer(self, callback) -> None:
+        """A timer every radio period, and the pacer whose deadlines are its calls: tick k is due
+        k dt after the timer's start. (Deadlines read off a clock taken before the timer was made
+        fell between its calls whenever this process was descheduled in between: every tick then
+        waited for the call after its deadline, late by up to a period.)"""
+        timer = self.create_timer(self.cfg.radio_tick, callback, clock=self.steady)
+        now = self.steady.now().nanoseconds
+        start = now + timer.time_until_next_call() - timer.timer_period_ns
+        self.pacer = Pacer(start, self.dt_ns, self.cfg.ros.late_tolerance)
+
     def publish_status(self) -> None:
-        self.status_pub.publish(
-            diagnostics.robot_status(self.k, self.dt_ns, self.n, self.failed, self.run_id)
-        )
+        status = diagnostics.robot_status(self.k, self.dt_ns, self.n, self.failed, self.run_id)
+        self.status_pub.publish(serialize_message(status))
 
     def publish_tick(self) -> None:
-        """Tick ``self.k`` out: /clock, /world/poses, each live robot's pose and obstacles."""
+        """Tick ``self.k`` out: /clock, world/poses, each live robot's perception."""
         k, t_ns = self.k, self.k * self.dt_ns
         if self.pacer is not None:
             self.pacer.record(k, self.steady.now().nanoseconds)
-        if self.diagnostics_due(k):
-            self.publish_diagnostics(k, **self._counters())
-        self.clock_pub.publish(Clock(clock=messages.step_time(k, self.dt_ns)))
+        self.clock_pub.publish(serialize_message(Clock(clock=messages.step_time(k, self.dt_ns))))
         self.poses_pub.publish(cdr.encode_pose_array(t_ns, messages.FRAME, self.p))
         for i in np.nonzero(self.alive)[0]:
-            self.pose_pubs[i].publish(cdr.encode_pose_stamped(t_ns, messages.FRAME, self.p[i]))
             count = law.sense_obstacles(
                 *self.p[i], self.obstacles, self.sense_radius, self._cand, 0
             )
             sensed = self.obstacles[self._cand[0, :count]]
-            self.obst_pubs[i].publish(cdr.encode_pose_array(t_ns, messages.FRAME, sensed))
+            self.perception_pubs[i].publish(
+                wire.encode_perception(t_ns, self.run_id, int(i), self.p[i], sensed)
+            )
+        if self.diagnostics_due(k):  # after the tick: off the robots' critical path
+            self.publish_diagnostics(k, **self._counters())
         self._last_progress = self.steady.now()
 
     def _counters(self) -> dict[str, int]:
@@ -167,20 +157,20 @@ class WorldNode(LockstepNode):
             out.update(self.pacer.counters())
         return out
 
-    def _path_callback(self, i: int):
-        def on_path(data: bytes) -> None:
+    def _telemetry_callback(self, i: int):
+        def on_telemetry(data: bytes) -> None:
             try:
-                k, path = messages.raw_points(data, self.dt_ns)
+                k, m = messages.parse_telemetry(data, self.n, self.run_id, i, self.dt_ns)
                 if not self.alive[i]:
                     raise messages.BadMessage("from_failed_robot", f"robot_{i}")
-                self.trigger.on_path(i, k, path)
+                self.trigger.on_path(i, k, m.path[:, :2])
             except messages.BadMessage as exc:
                 self.reject(exc)
 
-        return on_path
+        return on_telemetry
 
-    def _on_monitor_progress(self, msg: JointState) -> None:
-        progress = gt.parse_progress(msg, self.run_id)
+    def _on_monitor_progress(self, data: bytes) -> None:
+        progress = messages.parse_progress(data, self.run_id)
         if progress is None:
             self.reject(messages.BadMessage("malformed", "monitor progress"))
             return
@@ -261,10 +251,8 @@ class LockstepRelease:
         self.awaiting_deadline = False
 
     def on_start(self) -> None:
-        if self.world.pacer is not None:
-            self.world.create_timer(
-                self.world.cfg.radio_tick, self._on_deadline, clock=self.world.steady
-            )
+        if self.world.cfg.ros.mode == "realtime":
+            self.world.paced_timer(self._on_deadline)
         self._release()
 
     def _release(self) -> None:
@@ -321,7 +309,7 @@ class LockstepRelease:
     def on_failure(self) -> None:
         self._maybe_advance()
 
-    def on_progress(self, progress: gt.Progress) -> None:
+    def on_progress(self, progress: wire.Progress) -> None:
         self.monitor_k = max(self.monitor_k, progress.step)
         self.monitor_failures = max(self.monitor_failures, progress.failures)
         if self.held_back:
@@ -368,7 +356,7 @@ class TimerRelease:
         self.heard = [None] * world.n  # wall clock of each robot's newest path
 
     def on_start(self) -> None:
-        self.world.create_timer(self.world.cfg.radio_tick, self._tick, clock=self.world.steady)
+        self.world.paced_timer(self._tick)
         self.world.publish_tick()
 
     def on_path(self, i: int, k: int, path: np.ndarray) -> None:
@@ -395,7 +383,7 @@ class TimerRelease:
     def on_failure(self) -> None:
         pass  # nobody is waited for
 
-    def on_progress(self, progress: gt.Progress) -> None:
+    def on_progress(self, progress: wire.Progress) -> None:
         pass  # nobody is waited for
 
     def on_watchdog(self, waited: float) -> None:
@@ -419,6 +407,8 @@ class TimerRelease:
 
 
 def main(args=None) -> int:
+    if help_requested(args, __doc__, "world_node", ALONE_HELP):
+        return 0
     return run(WorldNode, args)
 
 
