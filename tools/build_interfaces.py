@@ -117,8 +117,17 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--source", type=Path, default=REPO / PACKAGE, help="the package's folder")
     parser.add_argument("--build-dir", type=Path, help="default: <venv>/build/" + PACKAGE)
+    parser.add_argument(
+        "--fix-paths-only",
+        action="store_true",
+        help="only point the wheels' exported CMake targets at this machine's headers (for a "
+        "venv colcon builds with)",
+    )
     args = parser.parse_args(argv)
     venv = args.venv.resolve()
+    if args.fix_paths_only:
+        print(f"{PACKAGE}: {fix_exported_paths(venv)} exported CMake files pointed at {venv}")
+        return 0
     try:
         tools = require_tools(venv)
     except MissingTool as exc:
