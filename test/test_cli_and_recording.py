@@ -141,3 +141,28 @@ def test_mcap_channels_are_ros2_profile(tmp_path):
 def test_not_a_conn_maint_bag(tmp_path):
     with pytest.raises(ValueError, match="not a conn_maint recording"):
         bag.read_run_info(write_foreign_mcap(tmp_path / "other.mcap"))
+
+
+def test_a_recording_made_before_the_typed_messages_is_named_as_such(tmp_path):
+    """Telemetry as sensor_msgs/JointState (the layout before conn_maint_interfaces): report and
+    the summary say what the file is, in one line, instead of a traceback."""
+    from conn_maint.core import config as cfgmod
+
+    path = tmp_path / "old.mcap"
+    cfg = cfgmod.Config().replace(robots=2)
+    with bag.BagWriter(path) as w:
+        w.add_run_info(cfg.to_json(), "robots: 2\n")
+        w.add_topic("/robot_0/telemetry", "sensor_msgs/msg/JointState")
+        msg = bag.msg(
+            "sensor_msgs/msg/JointState",
+            header=bag.header(0, "robot_0"),
+            name=["lambda2_estimate"],
+            position=np.array([1.0]),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        w.write("/robot_0/telemetry", msg, 0)
+    out = cli("report", str(path), "--out", str(tmp_path / "rep"))
+    assert out.returncode == 2, out.stderr
+    assert "made before the mission's own message types" in out.stderr
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1

@@ -59,6 +59,13 @@ def add_arguments(parser) -> None:
         help="mission length of each ros measurement [s]",
     )
     parser.add_argument(
+        "--baseline",
+        metavar="DIR",
+        help="bench ros: also run every mission with the conn_maint checkout in DIR (e.g. a git "
+        "worktree of an earlier commit, warmed up: bench/baseline.sh makes one), interleaved, "
+        "and print today's figures beside it",
+    )
+    parser.add_argument(
         "--memory-steps", type=int, default=100_000, help="lockstep steps of the memory run"
     )
     parser.add_argument("--memory-robots", type=int, default=5, help="robots in the memory run")

@@ -197,18 +197,67 @@ def hop_latency_ms(hops: int = 3, rounds: int = 1000) -> float:
     raise RuntimeError("pingpong did not report: " + " | ".join(group.children[0].lines[-5:]))
 
 
+# Runs one mission of another checkout of conn_maint (``--baseline``) and prints its result: the
+# same _mission(tmp, key, robots, period, k, duration, mode) every version of this module has.
+BASELINE_DRIVER = """
+import json, sys, tempfile
+import conn_maint
+from conn_maint.cli import bench_ros
+spec = json.loads(sys.argv[1])
+with tempfile.TemporaryDirectory() as tmp:
+    print(json.dumps(dict(bench_ros._mission(tmp, *spec), code=conn_maint.__file__)))
+"""
+
+
+def baseline_mission(code_dir: str, *spec) -> dict:
+    """``_mission(tmp, *spec)`` as the conn_maint at ``code_dir`` runs it (its own processes,
+    its own compiled cache beside its sources): today's code against another, in one invocation."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=code_dir)
+    with tempfile.TemporaryDirectory() as cwd:  # not this checkout's folder: it would come first
+        done = subprocess.run(
+            [sys.executable, "-c", BASELINE_DRIVER, json.dumps(spec)],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=cwd,
+            timeout=3600,
+        )
+    if done.returncode != 0:
+        raise RuntimeError(f"baseline mission {spec[0]} failed: {done.stderr[-1500:]}")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    if not result["code"].startswith(os.path.realpath(code_dir)):
+        raise RuntimeError(f"the baseline ran {result['code']}, not the code in {code_dir}")
+    return result
+
+
+def _measure(out: dict, key: str, tmp: str, baseline: str | None, *spec, **sets) -> None:
+    """One mission of today's code, and before it the same of ``baseline`` (if given and the
+    mission exists there: ``sets`` do not), interleaved so that the machine's drift falls on
+    both."""
+    if baseline and not sets:
+        old = baseline_mission(baseline, *spec)
+    new = _mission(tmp, *spec, **sets)
+    if baseline and not sets:
+        new["baseline"] = old
+    out[key] = new
+
+
 def main(args) -> int:
     cores = os.cpu_count()
     out: dict = {"cores": cores, "duration_s": args.ros_duration, "hop_ms": hop_latency_ms()}
+    base = getattr(args, "baseline", None)
+    if base:
+        out["baseline"] = base
     with tempfile.TemporaryDirectory() as tmp:
         for key, n, period, k in REALTIME:
-            out[f"realtime_{key}"] = _mission(
-                tmp, key, n, period, k, args.ros_duration, "realtime"
-            )
+            spec = (key, n, period, k, args.ros_duration, "realtime")
+            _measure(out, f"realtime_{key}", tmp, base, *spec)
         for key, n, k in SCALE:
-            out[f"scale_{key}"] = _mission(
-                tmp, key, n, SCALE_PERIOD, k, args.ros_duration, "lockstep"
-            )
+            spec = (key, n, SCALE_PERIOD, k, args.ros_duration, "lockstep")
+            _measure(out, f"scale_{key}", tmp, base, *spec)
         key, n, k = SEPARATE
         out[f"scale_{key}"] = _mission(
             tmp,
@@ -243,7 +292,25 @@ def main(args) -> int:
     _print_lockstep(out[PER_DT[0]])
     for key in [f"realtime_{k}" for k, *_ in REALTIME] + [f"scale_{k}" for k, *_ in SCALE]:
         _print_events(key, out[key])
+        if "baseline" in out[key]:
+            _print_against(key, out[key])
     return 0
+
+
+def _print_against(key: str, r: dict) -> None:
+    """Today's figures beside the baseline's, same mission, same unit."""
+    b = r["baseline"]
+    line = (
+        f"{key} against the baseline: {r['steps_per_s']:.0f} / {b['steps_per_s']:.0f} steps/s "
+        f"= {r['steps_per_s'] / b['steps_per_s']:.2f}x; CPU {_ms(r['cpu_ms_per_tick'])} / "
+        f"{_ms(b['cpu_ms_per_tick'])} per tick"
+    )
+    if "realtime" in r:
+        line += (
+            f"; late {100 * r['realtime']['late_share']:.1f} % / "
+            f"{100 * b['realtime']['late_share']:.1f} % of ticks"
+        )
+    print(line)
 
 
 def _print_events(key: str, r: dict) -> None:

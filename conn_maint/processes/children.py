@@ -127,15 +127,20 @@ class ProcessGroup:
         """The worst exit code, shell style (a death by signal s is 128 + s). Ends by the SIGINT or
         SIGTERM of a graded shutdown count as clean; having to SIGKILL does not. Children named in
         ``ignore`` (whose end the caller has already accounted for) do not count."""
-        worst = 0
+        return max((code for _, code in self.unclean(ignore_signal_exits, ignore)), default=0)
+
+    def unclean(
+        self, ignore_signal_exits: bool = True, ignore: set[str] = frozenset()
+    ) -> list[tuple[Child, int]]:
+        """(child, shell-style exit code) of each child that did not end cleanly (see
+        ``worst_exit``)."""
+        out = []
         for c in self.children:
-            if c.name in ignore:
-                continue
             rc = c.returncode
-            if rc is None or rc == 0:
+            if c.name in ignore or rc is None or rc == 0:
                 continue
             code = 128 - rc if rc < 0 else rc
             if ignore_signal_exits and code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
                 continue
-            worst = max(worst, code)
-        return worst
+            out.append((c, code))
+        return out

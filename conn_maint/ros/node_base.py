@@ -4,10 +4,10 @@ shutdown as a clean exit."""
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import socket
 import sys
-import threading
 import time
 from collections import Counter
 
@@ -269,7 +269,7 @@ def run_nodes(factories, args=None, roles=None) -> int:
             code = code or node.exit_code
             node.finish()
         if nodes:
-            _exit_if_teardown_hangs(code)
+            _exit_if_teardown_hangs()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -277,23 +277,15 @@ def run_nodes(factories, args=None, roles=None) -> int:
 
 
 TEARDOWN_S = 3.0
+EXIT_TEARDOWN_HUNG = 1  # what faulthandler exits with
 
 
-def _exit_if_teardown_hangs(code: int) -> None:
+def _exit_if_teardown_hangs() -> None:
     """Everything a node owns is flushed and reported by ``finish``; what remains is DDS teardown.
-    That hung (deaf to SIGTERM) in about 1 of 30 concurrent missions while lean_spin's wait set
-    still held the node's entities; since the wait set is released, 54 missions showed no hang.
-    This stays as the safety net: rather than leave the supervisor to SIGKILL a node whose work is
-    done, exit with its code."""
-
-    def bail() -> None:
-        print(
-            f"{sys.argv[0]}: DDS teardown still running after {TEARDOWN_S:g} s; exiting",
-            file=sys.stderr,
-            flush=True,
-        )
-        os._exit(code)
-
-    timer = threading.Timer(TEARDOWN_S, bail)
-    timer.daemon = True
-    timer.start()
+    That hung (deaf to SIGINT and SIGTERM) in about 1 of 30 concurrent missions while lean_spin's
+    wait set still held the node's entities, and once since in a 10-robot bench, inside a call
+    that held the interpreter's lock, where a Python timer never ran. The safety net is
+    faulthandler's watchdog, a thread of its own outside the interpreter: after TEARDOWN_S it
+    prints every thread's stack (what hung) and exits (EXIT_TEARDOWN_HUNG), so the supervisor does
+    not have to SIGKILL a node whose work is done."""
+    faulthandler.dump_traceback_later(TEARDOWN_S, exit=True, file=sys.stderr)

@@ -598,13 +598,20 @@ class Mission:
         return EXIT_ROBOT_FAILED
 
     def _shut_down(self, code: int) -> int:
-        """Stop every child; a clean mission's code becomes the worst exit of a child that had no
-        reason to fail. Also reads the world's own stepping rate."""
+        """Stop every child. After a mission that ran to its end (the monitor finished the record:
+        every node's last diagnostics are in it), a child that fails to end cleanly only fails its
+        teardown: it is named, the mission's code stands. Also reads the world's own stepping
+        rate."""
         self.group.shutdown()
         if code in (0, EXIT_ROBOT_FAILED):
-            # robots that died were handled above; the others must have ended cleanly
+            # robots that died were handled above
             declared = {f"robot_{f.robot}" for f in self.result.robot_failures}
-            code = max(code, self.group.worst_exit(ignore=self.robots_gone | declared))
+            for c, _ in self.group.unclean(ignore=self.robots_gone | declared):
+                self.log(
+                    f"supervisor: warning: {c.name} (pid {c.pid}) did not end cleanly after the "
+                    f"mission ({exit_reason(c.returncode)}); its part was done and is in the "
+                    "record"
+                )
         counters = self.result.world_counters
         if counters.get("wall_ms"):
             self.result.lockstep_steps_per_s = counters["step"] / (counters["wall_ms"] * 1e-3)
