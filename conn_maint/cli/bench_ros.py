@@ -71,9 +71,10 @@ class CpuSampler:
             return
         from .bench_memory import rss_mib
 
-        rss = {c.name: rss_mib(c.pid) for c in children if c.alive()}
-        if None not in rss.values():
-            self.memory = rss  # the newest sample of every process
+        for c in children:  # each process's largest resident set so far
+            mib = rss_mib(c.pid) if c.alive() else None
+            if mib is not None:
+                self.memory[c.name] = max(self.memory.get(c.name, 0.0), mib)
         cpu = [(role(c.name), cpu_seconds(c.pid)) for c in children if c.alive()]
         if len(cpu) != len(children) or any(t is None for _, t in cpu):
             return  # a process is ending: the mission is over
