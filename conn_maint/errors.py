@@ -4,3 +4,8 @@ caller can tell "bad input or a failed run, reported in one line" from a bug (an
 
 class ConnMaintError(Exception):
     """A failure conn_maint reports to its user: its message is one line naming the problem."""
+
+
+class BadInput(ConnMaintError):
+    """Input the command cannot use (an argument, a path, a file, the environment): reported on
+    one line, exit code 2, whatever layer finds it."""

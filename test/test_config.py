@@ -3,6 +3,9 @@ precisely."""
 
 import math
 import os
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -79,7 +82,9 @@ def test_unknown_key_in_file(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text("radio:\n  range: 16\n  rnage: 3\n")
     with pytest.raises(
-        ConfigError, match=r"radio.rnage: unknown key \(allowed: delta, period, range\)"
+        ConfigError,
+        match=r"radio.rnage: unknown key; did you mean radio.range\? "
+        r"\(allowed: delta, period, range\)",
     ):
         config.load(f)
 
@@ -192,3 +197,122 @@ def test_messages_quote_only_a_short_prefix_of_a_huge_value():
     with pytest.raises(ConfigError) as exc:
         config.load(None, {"channel.scope": "x" * 100_000})
     assert len(str(exc.value)) < 200
+
+
+BOMB = (
+    "robots: [&a [1, 1, 1, 1, 1, 1, 1, 1, 1], "
+    + ", ".join(f"&{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 9) + "]" for i in range(8))
+    + "]\n"
+)
+
+
+@pytest.mark.timeout(60)
+def test_an_alias_bomb_under_a_real_key_is_refused_before_anything_walks_it(tmp_path, reliability):
+    """700 bytes that grow past 2 GB once expanded: refused as it is read, in one line."""
+    f = tmp_path / "bomb.yaml"
+    f.write_text(BOMB)
+    assert len(BOMB) < 1000
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "sim", "--scenario", str(f)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    took = time.monotonic() - t0
+    assert r.returncode == 2 and "an alias (*name): not allowed" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and took < 30
+    reliability(
+        f"a {len(BOMB)}-byte scenario with aliases of aliases under `robots:` (a YAML bomb)",
+        "refused as it is read, before anything expands it: exit 2, one line",
+        f"exit 2 after {took:.1f} s: `{r.stderr.strip()[:110]}`",
+    )
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("verb", ["sim", "run"])
+def test_a_fifo_as_scenario_is_refused_at_once(tmp_path, verb, reliability):
+    fifo = tmp_path / "scenario.fifo"
+    os.mkfifo(fifo)  # nobody will ever write to it
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", verb, "--scenario", str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "not a regular file" in r.stderr, r.stderr
+    reliability(
+        f"conn-maint {verb} --scenario naming a FIFO with no writer",
+        "refused at once (it is opened without blocking and checked before it is read)",
+        f"exit 2: `{r.stderr.strip()[:100]}`",
+    )
+
+
+@pytest.mark.parametrize(
+    "sets, fragment",
+    [
+        (["dt=1e-20"], "5e+20 steps"),
+        (["dt=1e-20", "duration=0.01"], "1e+18 steps"),
+    ],
+)
+def test_a_step_count_past_its_bound_is_refused_in_one_line(sets, fragment, reliability):
+    args = [x for s in sets for x in ("--set", s)]
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "sim", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and fragment in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "more than 1e+09" in r.stderr
+    reliability(
+        f"sim --set {' --set '.join(sets)}",
+        "exit 2 with one line: the step count and its bound (10^9)",
+        f"exit 2: `{r.stderr.strip()[:110]}`",
+    )
+
+
+def test_a_typo_in_a_key_gets_a_suggestion():
+    with pytest.raises(
+        ConfigError, match=r"channel.p_fial: unknown key; did you mean channel.p_fail"
+    ):
+        config.load(None, {"channel.p_fial": 0.3})
+    with pytest.raises(ConfigError, match=r"chanel: unknown key; did you mean channel\?"):
+        config.load(None, {"chanel.p_fail": 0.3})
+
+
+def test_a_dimensionless_bound_has_no_stray_unit():
+    with pytest.raises(ConfigError) as exc:
+        config.load(None, {"channel.noise_var": -1.0})
+    assert str(exc.value) == "channel.noise_var = -1.0: must be >= 0.0"
+    with pytest.raises(ConfigError, match=r"must be >= 0.0 \[1/s\]$"):
+        config.load(None, {"estimator.kp": -1.0})
+
+
+def test_the_duration_of_a_batch_is_in_its_work_estimate(reliability):
+    """The spectrum's low bins grow with the mission: a 5000 s batch is hours, and says so."""
+    from conn_maint.cli import common
+
+    cfg = config.load(None, {"duration": 5000.0})
+    short = config.load(None, {"duration": 50.0})
+    _, hours = common.work_seconds([(8, cfg)])
+    _, minute = common.work_seconds([(8, short)])
+    assert hours > 3600 and hours / minute > 100 * 0.9  # quadratic in the duration, not linear
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "conn_maint.cli.main", "sim", "--seeds", "8"]
+        + ["--duration", "5000"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = proc.stderr.readline()
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+    assert " h at ~" in first and "with the spectrum of u^c" in first, first
+    reliability(
+        "sim --seeds 8 --duration 5000 (its cost per step grows with the duration)",
+        "announced with an estimate that counts the spectrum's bins",
+        f"first line: `{first.strip()[:110]}`",
+    )

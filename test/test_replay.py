@@ -214,3 +214,29 @@ def test_echo_report_and_replay_read_a_cut_recording_alike(tmp_path, reliability
         "each reads it up to the cut and says so (the cause, never 'None')",
         "; ".join(f"{v}: exit {code}" for v, (code, _) in said.items()),
     )
+
+
+@pytest.mark.parametrize("flag, value", [("--rate", "nan"), ("--rate", "inf"), ("--start", "nan")])
+def test_replay_refuses_non_finite_rates_and_times(tmp_path, flag, value):
+    rec = tmp_path / "r.mcap"
+    made = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "conn_maint.cli.main",
+            "sim",
+            "--duration",
+            "0.02",
+            "--out",
+            str(rec),
+        ],
+        capture_output=True,
+    )
+    assert made.returncode == 0
+    r = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "replay", str(rec), flag, value],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and f"{flag} {float(value)}: must be a finite" in r.stderr, r.stderr

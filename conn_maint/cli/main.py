@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-from ..errors import ConnMaintError
+from ..errors import BadInput, ConnMaintError
 from . import common
 
 VERBS = ("sim", "run", "sweep", "calibrate", "reproduce", "report", "replay", "echo", "bench")
@@ -67,7 +67,7 @@ def guarded(prog: str, verb_main, args) -> int:
     input, 1 otherwise); anything else is a bug and keeps its traceback."""
     try:
         return verb_main(args)
-    except common.UsageError as exc:
+    except BadInput as exc:  # an argument, a path, a file or the environment the command can't use
         print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return common.EXIT_USAGE
     except ConnMaintError as exc:

@@ -3,6 +3,7 @@ Foxglove, RViz."""
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
@@ -72,8 +73,11 @@ def _check_recording(args) -> int:
 def main(args) -> int:
     from .. import files
 
-    if args.rate < 0:
-        raise common.UsageError(f"--rate {args.rate}: must be >= 0")
+    if not math.isfinite(args.rate) or args.rate < 0:
+        raise common.UsageError(f"--rate {args.rate}: must be a finite number >= 0")
+    for flag, value in (("--start", args.start), ("--end", args.end)):
+        if value is not None and not math.isfinite(value):
+            raise common.UsageError(f"{flag} {value}: must be a finite time [s]")
     try:
         files.check_regular(args.bag, "recording")
     except files.InputFileError as exc:

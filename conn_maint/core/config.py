@@ -9,6 +9,7 @@ that names the dotted key, the value and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import os
@@ -479,7 +480,8 @@ def _validate_fields(obj, prefix: str) -> None:
                 f"{key} = {quote(value)}: must be one of {', '.join(meta['choices'])}"
             )
         if _out_of_range(meta, value):
-            unit = f" {meta['unit']}" if meta.get("unit") else ""
+            # a unit in brackets, as in the parameter descriptions ("1": dimensionless, none)
+            unit = f" [{meta['unit']}]" if meta.get("unit") not in (None, "", "1") else ""
             raise ConfigError(f"{key} = {value}: must be {_describe_range(meta)}{unit}")
 
 
@@ -493,6 +495,9 @@ def _rates(cfg: Config) -> tuple[float, float]:
     alone = max(e.gamma, e.k1 + 2.0 * e.k3)
     worst = max(e.gamma + e.kp * n, e.k1 + e.k2 * n + 2.0 * e.k3)
     return alone, worst
+
+
+MAX_STEPS = 10**9  # a mission's steps: 10^9 already take the better part of an hour per run
 
 
 def _validate_cross(cfg: Config) -> None:
@@ -514,6 +519,11 @@ def _validate_cross(cfg: Config) -> None:
         )
     if cfg.dt >= cfg.duration:
         raise ConfigError(f"dt = {cfg.dt}: must be smaller than duration = {cfg.duration}")
+    if cfg.duration / cfg.dt > MAX_STEPS:
+        raise ConfigError(
+            f"duration / dt = {cfg.duration / cfg.dt:.3g} steps (duration {cfg.duration} s, dt "
+            f"{cfg.dt} s): more than {MAX_STEPS:.0e}; give a larger dt or a shorter duration"
+        )
     _validate_radio_period(cfg)
     c = cfg.control
     if c.below_epsilon == "saturate" and not math.isfinite(c.gain_cap):
@@ -611,8 +621,7 @@ def _build(cls, data: Mapping[str, Any], prefix: str):
     known = {f.name: f for f in fields(cls)}
     for k in data:
         if k not in known:
-            allowed = ", ".join(sorted(known))
-            raise ConfigError(f"{prefix}{quote(k)[1:-1]}: unknown key (allowed: {allowed})")
+            raise ConfigError(_unknown(f"{prefix}{quote(k)[1:-1]}", str(k), known))
     kwargs = {}
     for name, value in data.items():
         f = known[name]
@@ -630,6 +639,14 @@ def from_dict(data: Mapping[str, Any]) -> Config:
     return _build(Config, data or {}, "")
 
 
+def _unknown(dotted: str, name: str, known) -> str:
+    """The message for an unknown key: the closest known one if it looks like a typo, and the
+    keys allowed there."""
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    hint = f"; did you mean {dotted[: len(dotted) - len(name)]}{close[0]}?" if close else ""
+    return f"{dotted}: unknown key{hint} (allowed: {', '.join(sorted(known))})"
+
+
 def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
     data = json.loads(json.dumps(data))  # deep copy of plain data
     for dotted, value in changes.items():
@@ -638,12 +655,13 @@ def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
         for i, part in enumerate(parts[:-1]):
             child = node.get(part) if isinstance(node, dict) else None
             if not isinstance(child, dict):
-                raise ConfigError(
-                    f"{dotted}: unknown key ({'.'.join(parts[: i + 1])} is not a group)"
-                )
+                group = ".".join(parts[: i + 1])
+                if isinstance(node, dict) and part not in node:
+                    raise ConfigError(_unknown(group, part, node) + f" (in {dotted})")
+                raise ConfigError(f"{dotted}: unknown key ({group} is not a group)")
             node = child
         if parts[-1] not in node:
-            raise ConfigError(f"{dotted}: unknown key")
+            raise ConfigError(_unknown(dotted, parts[-1], node))
         if isinstance(node[parts[-1]], dict):
             raise ConfigError(f"{dotted}: is a group, set one of its keys")
         node[parts[-1]] = value
@@ -653,7 +671,17 @@ def _set_dotted(data: dict, changes: Mapping[str, Any]) -> dict:
 class _Loader(yaml.SafeLoader):
     """YAML as PyYAML's safe loader reads it, plus exponents without a dot (1e12, 5E-4), which YAML
     1.1 leaves as strings but YAML 1.2 and every user read as numbers, and minus duplicate keys,
-    which it would silently resolve to the last one."""
+    which it would silently resolve to the last one, and minus aliases (``*name``): a scenario is
+    a few keys, and a few aliases of aliases are a document of gigabytes once anything walks it
+    (a 700-byte one grew past 2 GB while an error message was being made of it)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.events.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise yaml.composer.ComposerError(
+                None, None, "an alias (*name): not allowed in a scenario", mark
+            )
+        return super().compose_node(parent, index)
 
 
 def _mapping_without_duplicates(loader, node, deep=False):
@@ -681,7 +709,10 @@ _Loader.add_implicit_resolver(
 
 
 def _yaml(text: str):
-    return yaml.load(text, Loader=_Loader)
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply for a scenario") from None
 
 
 def parse_set(item: str) -> tuple[str, Any]:
@@ -706,13 +737,18 @@ SCENARIO_MAX_BYTES = 1 << 20  # a scenario is a few kB; anything this large is n
 
 
 def read_scenario_text(path: str | Path) -> str:
-    """The text of a scenario file: a regular file of at most SCENARIO_MAX_BYTES, in UTF-8."""
+    """The text of a scenario file: a regular file of at most SCENARIO_MAX_BYTES, in UTF-8. It is
+    opened without blocking (a FIFO with no writer would hold a plain open forever) and refused
+    unless it is a regular file before a byte is read."""
     where = f"scenario file {quote(str(path))}"
     try:
-        with open(path, "rb") as fh:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        with open(fd, "rb") as fh:
             if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                raise ConfigError(f"{where}: not a regular file")
+                raise ConfigError(f"{where}: not a regular file (a FIFO, device or directory)")
             data = fh.read(SCENARIO_MAX_BYTES + 1)
+    except IsADirectoryError:
+        raise ConfigError(f"{where}: not a regular file (a directory)") from None
     except OSError as exc:
         raise ConfigError(f"{where}: cannot be read ({exc.strerror or exc})") from None
     if len(data) > SCENARIO_MAX_BYTES:
