@@ -25,16 +25,16 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import ConnMaintError
+from .errors import BadInput
 
 PARTIAL_SUFFIX = ".partial"
 
 
-class InputFileError(ConnMaintError):
+class InputFileError(BadInput):
     """An input path cannot be read as the regular file it must be."""
 
 
-class OutputFileError(ConnMaintError):
+class OutputFileError(BadInput):
     """An output path that cannot be written without destroying what is there, or two outputs of
     one command that are the same file."""
 
@@ -109,6 +109,23 @@ def check_distinct(outputs: dict[str, str | Path]) -> None:
                 "the other; give each its own name"
             )
         seen[key] = f"{label} {_quote(path)}"
+
+
+def create_new(path: str | Path, what: str) -> IO[bytes]:
+    """A binary file at ``path`` made now, exclusively and without following a link
+    (O_CREAT | O_EXCL | O_NOFOLLOW); OutputFileError naming what is there otherwise: an earlier
+    run's partial record (kept: it may be the only record of that run), one a run is writing now,
+    or a link planted at the name."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags, _CREATE_MODE)
+    except FileExistsError:
+        kind = "a symbolic link" if os.path.islink(path) else "a file"
+        raise OutputFileError(
+            f"{_quote(path)} exists ({kind}): the record of a run that did not finish, or of one "
+            f"running now; it is kept: move it away or record elsewhere ({what} is made new)"
+        ) from None
+    return os.fdopen(fd, "wb")
 
 
 def partial_path(path: str | Path) -> Path:
@@ -226,10 +243,24 @@ def state_dir() -> Path:
     if given:
         d = Path(given)
     elif runtime and os.path.isdir(runtime):
+        _check_private(Path(runtime), "XDG_RUNTIME_DIR")
         d = Path(runtime) / "conn_maint"
     else:
         d = Path(tempfile.gettempdir()) / f"conn_maint-{os.getuid()}"
     return private_dir(d)
+
+
+def _check_private(d: Path, what: str) -> None:
+    """OutputFileError unless ``d`` is a real directory owned by this user and closed to others
+    (what the XDG base directory specification asks of XDG_RUNTIME_DIR: one open to others, or
+    another user's, would let them replace what we keep in it)."""
+    st = os.lstat(d)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        raise OutputFileError(
+            f"{what} {_quote(d)}: not a private directory of this user's (mode "
+            f"{stat.S_IMODE(st.st_mode):o}, owner uid {st.st_uid}); fix or unset it, or set "
+            f"{STATE_DIR_ENV} to a directory of your own"
+        )
 
 
 def private_dir(d: str | Path) -> Path:
@@ -245,6 +276,81 @@ def private_dir(d: str | Path) -> Path:
             f"another owner, or open to others); remove it or set {STATE_DIR_ENV} to one"
         )
     return d
+
+
+def shared_dir(d: str | Path) -> Path:
+    """``d``, a directory every user may create files in but nobody may remove or replace another's
+    (mode 1777, as /tmp), created so if missing; OutputFileError unless it is a real directory (not
+    a link) with the sticky bit, owned by root or this user."""
+    d = Path(d)
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(d)
+        os.chmod(d, 0o1777)
+    st = os.lstat(d)
+    sticky = stat.S_ISDIR(st.st_mode) and st.st_mode & stat.S_ISVTX
+    if not sticky or st.st_uid not in (0, os.getuid()):
+        raise OutputFileError(
+            f"shared lock directory {_quote(d)}: not a sticky directory of root's or this user's "
+            "(a link, or another user's, who could remove the locks in it)"
+        )
+    return d
+
+
+class OutputLock:
+    """An output's exclusive lock for the life of a command: one per file, whatever the path it is
+    named by (a link's target, and for an existing file its inode, so two hard-linked names are
+    one file). ``add`` locks a file made later by the same holder too."""
+
+    def __init__(self, path: str | Path, what: str):
+        self.what, self._fds, self._held = what, [], set()
+        self.add(path)
+
+    @staticmethod
+    def keys(path: str | Path) -> list[str]:
+        """What names the file: its directory entry (the real directory's device and inode, and
+        the name) and, if it exists, its own device and inode."""
+        final = final_path(path)
+        d = os.stat(final.parent)
+        keys = [f"entry-{d.st_dev}-{d.st_ino}-{final.name}"]
+        with contextlib.suppress(FileNotFoundError):
+            st = os.stat(final)
+            if stat.S_ISREG(st.st_mode):
+                keys.append(f"inode-{st.st_dev}-{st.st_ino}")
+        return keys
+
+    def add(self, path: str | Path) -> None:
+        import fcntl
+        import hashlib
+
+        locks = private_dir(state_dir() / "output_locks")
+        for key in self.keys(path):
+            if key in self._held:  # (a second descriptor of this process would not get it)
+                continue
+            name = hashlib.sha256(key.encode()).hexdigest()[:24]
+            fd = open_private(locks / f"{name}.lock")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                self.release()
+                raise OutputFileError(
+                    f"{self.what} {_quote(path)}: another conn-maint command is writing this file "
+                    "now; wait for it or write elsewhere"
+                ) from None
+            self._fds.append(fd)
+            self._held.add(key)
+
+    def release(self) -> None:
+        for fd in self._fds:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._fds, self._held = [], set()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
 
 
 def open_private(path: str | Path, flags: int = os.O_RDWR) -> int:

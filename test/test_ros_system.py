@@ -7,6 +7,7 @@ twice at once on one machine.
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -42,6 +43,16 @@ def test_three_robot_mission(tmp_path):
     s = json.loads(proc.stdout)
     steps = 100
     assert s["steps_recorded"] == s["steps_expected"] == steps + 1
+    # the summary's radio counts are the relay's own last tally (its last diagnostics come after
+    # the last tick's inboxes)
+    tally = re.search(r"\[core\] relay: \{'delivered': (\d+), 'lost': (\d+)\}", proc.stderr)
+    assert (s["radio"]["delivered"], s["radio"]["lost"]) == tuple(map(int, tally.groups()))
+    # the disk the run asked for up front is a little above what its record took
+    from conn_maint.recording import topics
+
+    cfg3 = config.load(None, {"robots": 3, "duration": 0.1})
+    body = topics.run_bytes(cfg3) - topics.RUN_BYTES_FIXED
+    assert out.stat().st_size <= body < 2 * out.stat().st_size
 
     counts = {}
     by_topic = {}

@@ -405,3 +405,36 @@ def test_a_billion_steps_are_announced_up_front_with_their_estimate(reliability)
         "steps",
         f"first line: `{first.strip()}`; memory estimate {needed / 2**20:.0f} MiB",
     )
+
+
+def test_two_sweeps_on_one_file_under_two_hard_linked_names_the_second_is_refused(
+    tmp_path, reliability
+):
+    import os
+    import time
+
+    out = tmp_path / "a.csv"
+    assert sweep_cli(out).returncode == 0  # the file exists, with one finished sweep
+    other = tmp_path / "b.csv"
+    os.link(out, other)  # one file, two names
+    first = subprocess.Popen(
+        [sys.executable, "-m", "conn_maint.cli.main", "sweep", "--grid"]
+        + ["channel.p_fail=0.1,0.2,0.4,0.5", "--seeds", "100", "--duration", "60"]
+        + ["--out", str(out), "--workers", "1"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(8)  # it holds the file's lock (and computes for minutes)
+        r = sweep_cli(other)
+        assert r.returncode == 2 and "another sweep is writing it" in r.stderr, r.stderr
+    finally:
+        first.kill()
+        first.wait()
+    lines = out.read_text().splitlines()
+    assert len(lines) == len(set(lines))  # no row written twice
+    reliability(
+        "two sweeps on one results file under two hard-linked names",
+        "the second is refused (the lock is on the file, not the path)",
+        f"exit 2: `{r.stderr.strip().splitlines()[-1][:100]}`; no row written twice",
+    )

@@ -11,13 +11,13 @@ from pathlib import Path
 
 from .. import files
 from ..core import config, scenario
-from ..errors import ConnMaintError
+from ..errors import BadInput
 from ..studies import presets
 
 EXIT_USAGE = 2
 
 
-class UsageError(ConnMaintError):
+class UsageError(BadInput):
     """Bad input: reported on one line, exit code 2."""
 
 
@@ -120,6 +120,35 @@ def check_writable(path: str, file_needed: str | None = None) -> Path:
     return p
 
 
+def check_no_partial(path) -> None:
+    """Fail before the work starts if a recording at ``path`` would grow where an earlier one was
+    cut (``<path>.partial``): that file may be the only record of its run, and is never
+    overwritten."""
+    partial = files.partial_path(files.final_path(path))
+    if os.path.lexists(partial):
+        raise UsageError(
+            f"{partial} exists: the record of a run that did not finish, or of one running now; "
+            "it is kept: move it away or record elsewhere"
+        )
+
+
+def lock_outputs(outputs: dict[str, str | Path | None]):
+    """Every file output (flag -> path) locked for the command's life, each on the file it names
+    (``files.OutputLock``): another command writing one of them now is refused. Returns the
+    context (an ExitStack) that holds them."""
+    import contextlib
+
+    stack = contextlib.ExitStack()
+    try:
+        for what, path in outputs.items():
+            if path is not None and files.output_kind(path) == files.FILE:
+                stack.enter_context(files.OutputLock(path, what))
+    except files.OutputFileError as exc:
+        stack.close()
+        raise UsageError(str(exc)) from None
+    return stack
+
+
 def check_distinct(outputs: dict[str, str | Path | None]) -> None:
     """Fail before the work starts if two outputs of the command (flag -> path) are one file."""
     try:
@@ -183,22 +212,50 @@ def check_memory(
         )
 
 
-def announce_work(verb: str, robot_steps: float) -> None:
-    """One stderr line up front when the work is estimated to take long (ESTIMATE_RATE)."""
-    seconds = robot_steps / ESTIMATE_RATE
-    if seconds > LONG_S:
-        print(
-            f"{verb}: {robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~"
-            f"{ESTIMATE_RATE / 1e6:g} M robot-steps/s; progress follows on stderr",
-            file=sys.stderr,
-            flush=True,
+# [s] the batch's spectrum of u^c per (run, step, robot, axis, low DFT bin), on two cores: the bins
+# below 10 Hz grow with the mission's length, so this term grows with its square (measured:
+# docs/BENCHMARKS.md, "Work estimates")
+DFT_COST = 6e-10
+HUGE_S = 24 * 3600.0  # work estimated longer than this needs --allow-large
+
+
+def work_seconds(runs_and_configs) -> tuple[float, float]:
+    """(robot-steps, estimated seconds) of ``[(runs, cfg), ...]``: the law at ESTIMATE_RATE and
+    the spectrum's bins at DFT_COST."""
+    from ..core import metrics
+
+    robot_steps = seconds = 0.0
+    for runs, cfg in runs_and_configs:
+        steps = float(runs) * cfg.robots * cfg.steps
+        bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
+        robot_steps += steps
+        seconds += steps / ESTIMATE_RATE + steps * 2 * bins * DFT_COST
+    return robot_steps, seconds
+
+
+def check_work(verb: str, runs_and_configs, allow_large: bool = False) -> None:
+    """Refuse work estimated at over HUGE_S unless ``allow_large``; announce on stderr any over
+    LONG_S (``work_seconds``)."""
+    robot_steps, seconds = work_seconds(runs_and_configs)
+    what = (
+        f"{robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~{ESTIMATE_RATE / 1e6:g} M "
+        "robot-steps/s (with the spectrum of u^c)"
+    )
+    if seconds > HUGE_S and not allow_large:
+        raise UsageError(
+            f"{verb}: {what}: pass --allow-large to run it anyway, or give fewer seeds or trials, "
+            "a larger --dt or a shorter --duration"
         )
+    if seconds > LONG_S:
+        print(f"{verb}: {what}; progress follows on stderr", file=sys.stderr, flush=True)
 
 
 def _duration(seconds: float) -> str:
     if seconds < 3600:
         return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
+    if seconds < 10 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.3g} days"
 
 
 def non_negative_int(text: str) -> int:

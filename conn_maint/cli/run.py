@@ -105,6 +105,9 @@ def _with_mode(cfg, args):
 
 
 def main(args) -> int:
+    from ..processes import environment
+
+    environment.check(localhost=not args.network)  # before rcl is loaded (it exits on a wrong RMW)
     from ..ros import supervisor
 
     namespace, sets, ros_args = ros_arguments(getattr(args, "ros_args", []), args.namespace)
@@ -115,32 +118,62 @@ def main(args) -> int:
     part = _part(args, cfg)
     out = _check_outputs(cfg, args) if part.core else None
     progress = supervisor.progress_line if sys.stderr.isatty() else None
-    code = supervisor.supervise(
-        cfg,
-        str(out) if out else "",
-        domain_id=args.domain_id,
-        localhost=not args.network,
-        show_progress=progress,
-        allow_robot_failures=args.allow_robot_failures,
-        robots_per_process=args.robots_per_process,
-        part=part,
-        run_id=args.run_id,
-        namespace=namespace,
-        ros_args=ros_args,
-    ).code
-    if code not in (0, supervisor.EXIT_ROBOT_FAILED) or not part.core:
-        return code
-    # a mission that lost robots still has a complete record
-    summary = supervisor.summary_json(str(out))
-    summary["config"] = cfg.to_dict()
-    summary["record"] = str(out)
-    if args.summary_out:
-        files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
+    with common.lock_outputs({"--out": out, "--summary-out": args.summary_out}):
+        result = supervisor.supervise(
+            cfg,
+            str(out) if out else "",
+            domain_id=args.domain_id,
+            localhost=not args.network,
+            show_progress=progress,
+            allow_robot_failures=args.allow_robot_failures,
+            robots_per_process=args.robots_per_process,
+            part=part,
+            run_id=args.run_id,
+            namespace=namespace,
+            ros_args=ros_args,
+        )
+        if not part.core:
+            return result.code
+        summary = mission_summary(cfg, out, result)
+        if args.summary_out:
+            files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary))
-    else:
-        _print_summary(summary, out, args.summary_out)
-    return code
+    elif summary.get("runs"):
+        _print_summary(summary, summary["record"], args.summary_out)
+    if result.code in (0, supervisor.EXIT_ROBOT_FAILED) and not summary["record_complete"]:
+        return EXIT_RECORD_SHORT  # never 0 for a record that is not whole
+    return result.code
+
+
+EXIT_RECORD_SHORT = 1
+
+
+def mission_summary(cfg, out, result) -> dict:
+    """The summary of this run, from this run's record only: the finished one at ``out`` when the
+    mission ran to its end, else what it left under ``<out>.partial``; ``complete`` false, the
+    cause and the record's name when it did not, and a record of another run (its run id) is
+    never summarised as this one."""
+    from ..recording import bag
+    from ..recording import summary as summaries
+    from ..ros import supervisor
+
+    ran = result.code in (0, supervisor.EXIT_ROBOT_FAILED)
+    record = out if ran else files.partial_path(out)
+    base = {"config": cfg.to_dict(), "run_id": result.run_id, "exit_code": result.code}
+    cause = "" if ran else result.cause or f"the mission stopped with exit {result.code}"
+    try:
+        found = bag.read_run_info(record)["metadata"].get("run_id")
+        if found != result.run_id:
+            raise ValueError(f"{record} is the record of run {found!r}, not of this run")
+        out_summary = summaries.from_bag(record)
+    except (OSError, ValueError) as exc:
+        what = f"no record of this run: {exc}" if ran else f"{cause}; no record: {exc}"
+        return {**base, "complete": False, "record_complete": False, "record": None, "cause": what}
+    out_summary.update(base, record=str(record))
+    if not ran:
+        out_summary.update(complete=False, record_complete=False, cause=cause)
+    return out_summary
 
 
 # rcl's options that take a value (rcl_arguments), and those that stand alone
@@ -262,7 +295,8 @@ def _check_outputs(cfg, args):
     if args.out == "":
         raise common.UsageError("--out '': give the recording a file name")
     out = common.check_writable(args.out, RECORDING)
-    common.check_space(out, topics.run_bytes(cfg.robots, cfg.steps))
+    common.check_no_partial(out)
+    common.check_space(out, topics.run_bytes(cfg))
     if args.summary_out:
         common.check_writable(args.summary_out)
     common.check_distinct(

@@ -52,7 +52,7 @@ def _out_paths(out: str, seeds) -> list[Path]:
 
 
 def main(args) -> int:
-    from ..recording import sim_record, topics
+    from ..recording import topics
     from ..sim import batch
 
     cfg, scenario_text = common.resolve_config(args)
@@ -68,6 +68,7 @@ def main(args) -> int:
         common.check_space(
             common.check_writable(str(p), RECORDING), topics.sim_record_bytes(cfg.robots, samples)
         )
+        common.check_no_partial(p)
     if args.summary_out:
         common.check_writable(args.summary_out)
     named = {}
@@ -78,7 +79,17 @@ def main(args) -> int:
     common.check_memory(
         cfg, len(seeds), recorded=len(outs), samples=samples, allow_large=args.allow_large
     )
-    common.announce_work("sim", float(len(seeds)) * cfg.robots * cfg.steps)
+    common.check_work("sim", [(len(seeds), cfg)], allow_large=args.allow_large)
+    with common.lock_outputs(
+        {**{f"--out {p}": p for p in outs}, "--summary-out": args.summary_out}
+    ):
+        return _simulate_and_write(args, cfg, scenario_text, seeds, outs, every)
+
+
+def _simulate_and_write(args, cfg, scenario_text, seeds, outs, every) -> int:
+    from ..recording import sim_record
+    from ..sim import batch
+
     result = batch.simulate(
         cfg,
         seeds,

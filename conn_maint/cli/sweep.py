@@ -129,9 +129,7 @@ def main(args) -> int:
     costliest = max(allcells, key=lambda c: batch.memory_bytes(c.cfg, 1)).cfg
     runs = max(args.seeds, sweep.TASK_RUNS // args.seeds * args.seeds)
     common.check_memory(costliest, runs, allow_large=args.allow_large)
-    common.announce_work(
-        "sweep", float(sum(c.seeds * c.cfg.robots * c.cfg.steps for c in allcells))
-    )
+    common.check_work("sweep", [(c.seeds, c.cfg) for c in allcells], allow_large=args.allow_large)
     keys = [k for k, _ in grid]
     t0 = time.monotonic()
     try:

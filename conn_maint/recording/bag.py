@@ -167,8 +167,9 @@ class BagWriter:
         # a link's target is what is replaced; a device or FIFO is never renamed over
         self.path = files.final_path(files.require_file(path, "a recording"))
         self.partial = files.partial_path(self.path)
-        files.require_file(self.partial, "a recording while it grows")
-        self._fh = open(self.partial, "wb")  # noqa: SIM115 - owned by the writer, closed in close()
+        # made here, or not at all: an earlier run's cut record is never overwritten, and no link
+        # planted at the name is followed
+        self._fh = files.create_new(self.partial, "a recording while it grows")
         self._closed = False
         self._committed = False
         self._w = _Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)

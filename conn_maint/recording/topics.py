@@ -15,10 +15,14 @@ from . import bag, interfaces
 QUEUE_DEPTH = (
     1000  # history depth of every run topic, batch recordings and distributed system alike
 )
-# The monitor's zstd-compressed bag takes about 350 bytes per robot and step (measured: N = 3 and
-# 4, 1 and 4 MB for 500 and 2000 steps); this estimate, with a margin, is what a mission must find
-# free on disk.
-RUN_BYTES_PER_ROBOT_STEP = 400
+# What a mission must find free on disk: the monitor's zstd-compressed record takes per robot and
+# radio tick about RUN_BYTES_PER_ROBOT_TICK plus its path's points, and per step its lambda2
+# (measured 2026-12-22: N = 5, 20 s at a 10 ms radio, 4.6 MB; N = 3, 0.1 s, one tick per step,
+# 0.1 MB); RUN_BYTES_MARGIN over that.
+RUN_BYTES_PER_ROBOT_TICK = 300
+RUN_BYTES_PER_PATH_POINT = 12
+RUN_BYTES_PER_STEP = 20
+RUN_BYTES_MARGIN = 1.3
 RUN_BYTES_FIXED = 4 << 20  # chunk buffer, schemas, summary section
 CLOCK = "/clock"
 POSES = "world/poses"
@@ -36,9 +40,12 @@ def sim_record_bytes(robots: int, samples: int) -> int:
     return RUN_BYTES_FIXED + SIM_BYTES_PER_ROBOT_SAMPLE * robots * samples
 
 
-def run_bytes(robots: int, steps: int) -> int:
-    """Expected size of a distributed run's recording."""
-    return RUN_BYTES_FIXED + RUN_BYTES_PER_ROBOT_STEP * robots * (steps + 1)
+def run_bytes(cfg) -> int:
+    """Expected size of a distributed run's recording (a little above what it takes)."""
+    ticks = cfg.steps // cfg.radio_steps + 1
+    per_tick = RUN_BYTES_PER_ROBOT_TICK + RUN_BYTES_PER_PATH_POINT * (cfg.radio_steps + 1)
+    body = ticks * cfg.robots * per_tick + (cfg.steps + 1) * RUN_BYTES_PER_STEP
+    return RUN_BYTES_FIXED + int(RUN_BYTES_MARGIN * body)
 
 
 def robot_topic(i: int, name: str) -> str:

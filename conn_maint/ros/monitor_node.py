@@ -47,7 +47,7 @@ from ..core import graph, scenario
 from ..recording import bag, cdr, health, wire
 from . import graph_topics as gt
 from . import markers, messages, qos
-from .node_base import ALONE_HELP, LockstepNode, help_requested, run
+from .node_base import ALONE_HELP, EXIT_FAILED, LockstepNode, help_requested, run
 
 NEVER = np.iinfo(np.int64).max
 MAX_CANDIDATES = 8  # world/poses of one tick kept until one is told apart from the others
@@ -511,6 +511,7 @@ class MonitorNode(LockstepNode):
         short = {n: (self.writer.counts[n], want) for n, want in self.expected.items()}
         short = {n: gw for n, gw in short.items() if gw[0] < gw[1]}
         if self.write_error is not None:
+            self.exit_code = EXIT_FAILED
             self.writer.abandon()
             print(
                 f"monitor: {self.writer.partial} cut short by a write error "
@@ -548,6 +549,7 @@ class MonitorNode(LockstepNode):
                 f"monitor: cannot finalise {self.writer.partial}: {exc.strerror or exc}",
                 flush=True,
             )
+            self.exit_code = EXIT_FAILED  # the mission has no record of its own: it failed
             return
         if short:
             print(

@@ -266,8 +266,8 @@ def run_nodes(factories, args=None, roles=None) -> int:
             name = nodes[0].get_fully_qualified_name().strip("/").replace("/", "_")
             profiler.dump_stats(os.path.join(os.environ["CONN_MAINT_PROFILE"], f"{name}.prof"))
         for node in nodes:
+            node.finish()  # may fail the node too (a record it cannot finalise)
             code = code or node.exit_code
-            node.finish()
         if nodes:
             _exit_if_teardown_hangs()
         for node in nodes:

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import fcntl
-import hashlib
 import io
 import math
 import os
@@ -46,24 +44,16 @@ def header(grid_keys: list[str]) -> list[str]:
     return ["config_hash", *grid_keys, "seed", *METRICS]
 
 
-def lock_path(path: Path) -> Path:
-    """The lock of a results file: in the user's private state directory, one per real path."""
-    real = os.path.realpath(path)
-    name = hashlib.sha1(real.encode()).hexdigest()[:16]
-    return files.private_dir(files.state_dir() / "results_locks") / f"{name}.lock"
-
-
-def _lock(path: Path) -> int:
-    fd = files.open_private(lock_path(path))
+def _lock(path: Path) -> files.OutputLock:
+    """The results file's lock for the sweep's life, on the file itself (its directory entry,
+    and its inode once it exists: two hard-linked names are one file)."""
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        os.close(fd)
+        return files.OutputLock(path, "results file")
+    except files.OutputFileError:
         raise ResultsError(
             f"{path}: another sweep is writing it (its lock is held); wait for it or use another "
             "--out"
         ) from None
-    return fd
 
 
 def torn_tail(path: str | Path) -> bool:
@@ -129,12 +119,23 @@ class ResultsFile:
             self.finished = self._resume({c.hash: c for c in cells}, grid_keys)
             new = not self.path.exists() or self.path.stat().st_size == 0
             self.fh = open(self.path, "a", newline="")  # noqa: SIM115 - closed in close()
+            self._lock_inode()
             if new:
                 self.fh.write(_csv_line(self.fields))
                 self._sync()
         except BaseException:
-            os.close(self._lock)
+            self._lock.release()
             raise
+
+    def _lock_inode(self) -> None:
+        """Also lock the file as it is now (made by this sweep, or rewritten by a repair)."""
+        try:
+            self._lock.add(self.path)
+        except files.OutputFileError:
+            raise ResultsError(
+                f"{self.path}: another sweep is writing it under another name (a hard link); "
+                "wait for it or use another --out"
+            ) from None
 
     def _resume(self, cells: dict, grid_keys: list[str]) -> set[str]:
         """The hashes of this sweep's cells that the file holds complete; repairs what it must."""
@@ -175,6 +176,7 @@ class ResultsFile:
             for _, row in rows(self.path, self.fields):
                 if row["config_hash"] not in drop:
                     out.write(_csv_line([row[f] for f in self.fields]))
+        self._lock_inode()  # the file is another inode now
 
     def add(self, cell, results: list[dict]) -> None:
         """All rows of a cell in one write, synced (resume validates and repairs a torn one)."""
@@ -194,7 +196,7 @@ class ResultsFile:
         with contextlib.suppress(AttributeError):
             self.fh.close()
         if self._lock is not None:
-            os.close(self._lock)
+            self._lock.release()
             self._lock = None
 
 
