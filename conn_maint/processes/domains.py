@@ -1,8 +1,11 @@
 """ROS_DOMAIN_ID leases: the domain a mission uses on this machine, held for its duration.
 
-Each domain has lock files in a private directory of the user's (``files.state_dir``, or
-``CONN_MAINT_DOMAIN_LOCK_DIR``, which emulated hosts sharing one file system set apart), opened
-without following links. Every part of the run that holds a domain holds ``<d>.lock`` shared, and
+A domain is the host's, not a user's: two users' missions in one domain would hear each other. So
+each domain has lock files in one directory of the host's, ``<tmp>/conn_maint-domains`` (sticky and
+open to all, like /tmp itself: nobody can remove or replace another's files there), or in
+``CONN_MAINT_DOMAIN_LOCK_DIR`` (private: emulated hosts sharing one file system set theirs apart),
+opened without following links and readable and writable by every user, so that anyone's lease
+excludes everyone else's. Every part of the run that holds a domain holds ``<d>.lock`` shared, and
 ``<d>.run`` names that run, so the parts of one mission (``--part core`` and ``--part robots:..``
 with one run id) share a domain on one host while another run is refused; ``<d>.core`` is held by
 the run's one core part. ``<d>.guard`` serialises the taking of a lease.
@@ -19,6 +22,7 @@ import contextlib
 import fcntl
 import os
 import random
+import tempfile
 from pathlib import Path
 
 from .. import files
@@ -32,19 +36,30 @@ class DomainError(ConnMaintError, RuntimeError):
     """No domain can be leased: in use by another run, or a second core part of this run."""
 
 
+HOST_LOCK_DIR = "conn_maint-domains"  # in the temporary directory: one for every user
+
+
 def lock_dir() -> Path:
     given = os.environ.get(LOCK_DIR_ENV)
-    return files.private_dir(given) if given else files.private_dir(files.state_dir() / "domains")
+    if given:
+        return files.private_dir(given)
+    return files.shared_dir(Path(tempfile.gettempdir()) / HOST_LOCK_DIR)
 
 
 def _open(path: Path) -> int:
+    """The lock file at ``path``, read-write for every user (a lease must exclude anyone's), never
+    through a link."""
     try:
-        return files.open_private(path)
-    except OSError as exc:  # ELOOP: a link planted where a lock file should be
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    except OSError as exc:  # ELOOP: a link planted there; EACCES: a file another user locked down
         raise DomainError(
             f"lock file {path}: cannot be opened ({exc.strerror}); a symbolic link is never "
-            "followed there"
+            "followed there, and a lock file must be open to every user"
         ) from None
+    with contextlib.suppress(OSError):
+        if os.fstat(fd).st_uid == os.getuid():
+            os.fchmod(fd, 0o666)  # whatever the umask: another user's lease must take it too
+    return fd
 
 
 def _read(path: Path) -> str:

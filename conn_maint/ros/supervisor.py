@@ -196,6 +196,7 @@ class MissionResult:
     # health.Failure, as the world declared them
     robot_failures: list = field(default_factory=list)
     world_counters: dict = field(default_factory=dict)  # its last /diagnostics
+    cause: str = ""  # why the mission stopped before its end (the supervisor's error line)
 
 
 class _Interrupted(Exception):
@@ -311,16 +312,18 @@ class Mission:
             else:
                 code = self._run_until_the_core_ends()
         except _Interrupted as exc:
-            self.log(
-                f"supervisor: {signal.Signals(exc.signum).name} received: stopping every node"
-            )
+            self.result.cause = f"{signal.Signals(exc.signum).name} received"
+            self.log(f"supervisor: {self.result.cause}: stopping every node")
             code = 130 if exc.signum == signal.SIGINT else 143
         except SupervisorError as exc:
+            self.result.cause = str(exc)
             self.log(f"supervisor: error: {exc}")
             code = 1
         finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+            # a second Ctrl-C while the nodes are being stopped is noted, not an abort of the
+            # shutdown: the children still end in order and the summary is still written
+            for s in old:
+                signal.signal(s, self._already_stopping)
             self._announce_end(code)
             code = self._shut_down(code)
             if self.node is not None:
@@ -328,8 +331,13 @@ class Mission:
             lease.release()
             shutil.rmtree(rundir, ignore_errors=True)
             env.restore()
+            for s, h in old.items():
+                signal.signal(s, h)
         self.result.code = code
         return self.result
+
+    def _already_stopping(self, signum, _frame) -> None:
+        self.log(f"supervisor: {signal.Signals(signum).name} received: already stopping")
 
     def _start_children(self, rundir: str) -> None:
         remove_stale_rundirs()
@@ -678,12 +686,6 @@ def _exit_report(group, what: str) -> str:
         for c in dead
     ]
     return f"{what}: " + "; ".join(parts)
-
-
-def summary_json(path: str) -> dict:
-    from ..recording import summary
-
-    return summary.from_bag(path)
 
 
 def progress_line(step, steps, dt, rate, l2, final=False):

@@ -193,7 +193,8 @@ class WorldNode(LockstepNode):
             return
         fresh = [i for i in robots if self.alive[i]]
         if fresh and self.k < self.cfg.steps:
-            self.declare_failed(fresh, why)
+            # (anyone in the domain can announce it: README, "what a domain id does not protect")
+            self.declare_failed(fresh, f"{why} (announced on {gt.GONE}; only SROS 2 can tell who)")
             self.trigger.on_failure()
 
     def _watchdog(self) -> None:
