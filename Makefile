@@ -51,6 +51,9 @@ reliability: $(STAMP)
 	CONN_MAINT_RELIABILITY_OUT=$(CURDIR)/docs/RELIABILITY.md $(VENV)/bin/python -m pytest -q test/test_faults.py \
 	    test/test_faults_hangs.py test/test_isolation.py test/test_sweep.py test/test_lockstep_stalls.py \
 	    test/test_outputs.py test/test_domains.py test/test_replay.py \
+	    test/test_owned_records.py test/test_environment.py test/test_config.py test/test_namespaces.py \
+	    test/test_reproduce.py::test_calibrate_with_an_absurd_budget_is_refused_up_front \
+	    test/test_reproduce.py::test_calibrate_interrupted_ends_its_workers_at_once \
 	    test/test_ros_system.py::test_monitor_killed_leaves_a_readable_record
 
 # Build the package with colcon in a throw-away workspace, as on a Jazzy machine, and check that the

@@ -1,5 +1,6 @@
 """conn-maint reproduce --quick: the whole study end to end (CI keeps the command working)."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -84,3 +85,47 @@ def test_paired_statistics_against_hand_counts():
         (0.3, stats.Proportion(0, 100, 0)),
     ]
     assert stats.tolerated(curve) == 0.1  # 9/100 exceeds the bound of 0/100 (0.037): stop
+
+
+def test_calibrate_with_an_absurd_budget_is_refused_up_front(tmp_path, reliability):
+    cmd = [sys.executable, "-m", "conn_maint.cli.main", "calibrate", "--trials", "1000000000"]
+    cmd += ["--seeds", "1000000", "--preset", str(REPO / "config" / "paper.yaml")]
+    cmd += ["--study", str(tmp_path / "s.journal"), "--out-config", str(tmp_path / "c.yaml")]
+    cmd += ["--out-doc", str(tmp_path / "c.md")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--allow-large" in r.stderr, r.stderr
+    assert not (tmp_path / "s.journal").exists()
+    reliability(
+        "calibrate --trials 1e9 --seeds 1e6",
+        "refused up front with its estimate (memory per evaluation, or the work in all), exit 2",
+        f"exit 2: `{r.stderr.strip()[:120]}`",
+    )
+
+
+def test_calibrate_interrupted_ends_its_workers_at_once(tmp_path, reliability):
+    """One Ctrl-C: the evaluations in flight end, the study is kept, no second Ctrl-C needed."""
+    import signal
+    import time
+
+    cmd = [sys.executable, "-m", "conn_maint.cli.main", "calibrate", "--trials", "50"]
+    cmd += ["--seeds", "64", "--workers", "2", "--preset", str(REPO / "config" / "paper.yaml")]
+    cmd += ["--study", str(tmp_path / "s.journal"), "--out-config", str(tmp_path / "c.yaml")]
+    cmd += ["--out-doc", str(tmp_path / "c.md")]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(20)  # the workers are evaluating (64 seeds of the paper's dt take minutes)
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal sends Ctrl-C: to the whole group
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    took = time.monotonic() - t0
+    assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
+    group_left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True)
+    assert group_left.stdout.strip() == "", group_left.stdout
+    reliability(
+        "one Ctrl-C to calibrate while 2 workers evaluate",
+        "the evaluations in flight are ended, the study kept, exit 130; no second Ctrl-C",
+        f"exit 130 after {took:.1f} s; no process of its group left",
+    )

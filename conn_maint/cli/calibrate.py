@@ -67,6 +67,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--executor", choices=["local", "dask"], default="local")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (--executor dask)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampler")
+    common.add_allow_large(parser)
 
 
 def main(args) -> int:
@@ -81,8 +82,10 @@ def main(args) -> int:
     )
     t0 = time.monotonic()
     before = len([t for t in study.trials if t.state.is_finished()])
+    interrupted = True
     try:
         best, final = _fit(args, study, base, executor)
+        interrupted = False
     except KeyboardInterrupt:
         print(
             f"\ncalibrate: interrupted; the study is in {args.study} (rerun to resume)",
@@ -90,7 +93,7 @@ def main(args) -> int:
         )
         return 130
     finally:
-        executor.close()
+        executor.close(now=interrupted)  # an interrupt ends the evaluations in flight at once
     elapsed = time.monotonic() - t0
     _write(args, study, preset_text, best, final, elapsed)
     print(
@@ -119,6 +122,7 @@ def _check(args):
         base = config.load(args.preset)
     except (config.ConfigError, files.InputFileError) as exc:
         raise common.UsageError(str(exc)) from None
+    _check_budget(args, base)
     common.check_writable(args.out_config)
     common.check_writable(args.out_doc)
     common.check_writable(args.study, "the optuna study (a journal it appends to)")
@@ -130,6 +134,20 @@ def _check(args):
         }
     )
     return preset_text, base
+
+
+def _check_budget(args, base) -> None:
+    """The study's memory per evaluation and its work in all, before any work (common's bounds):
+    trials x seeds of every scenario, then the final evaluation."""
+    from ..studies import calibrate
+
+    cfgs = [base.replace(**sets) for sets in calibrate.SCENARIOS.values()]
+    seeds = max(args.seeds, args.eval_seeds)
+    for cfg in cfgs:  # an evaluation records every run it makes
+        samples = cfg.steps // calibrate.RECORD_EVERY + 1
+        common.check_memory(cfg, seeds, seeds, samples, allow_large=args.allow_large)
+    runs = args.trials * args.seeds + args.eval_seeds
+    common.check_work("calibrate", [(runs, c) for c in cfgs], allow_large=args.allow_large)
 
 
 def _fit(args, study, base, executor):

@@ -306,8 +306,11 @@ class LocalExecutor:
     def __call__(self, cfg_dict, seeds):
         return self.pool.submit(evaluate, cfg_dict, seeds)
 
-    def close(self):
-        self.pool.shutdown(wait=False, cancel_futures=True)
+    def close(self, now: bool = False):
+        """``now`` (interrupted): the evaluations in flight are ended, not waited for."""
+        from .sweep import end_pool
+
+        end_pool(self.pool, now)
 
 
 class DaskExecutor:
@@ -322,7 +325,9 @@ class DaskExecutor:
     def __call__(self, cfg_dict, seeds):
         return self.client.submit(evaluate, cfg_dict, seeds, pure=False)
 
-    def close(self):
+    def close(self, now: bool = False):
+        if now:
+            self.client.cancel(list(self.client.futures.values()), force=True)
         self.client.close()
 
 

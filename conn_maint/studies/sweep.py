@@ -173,12 +173,17 @@ def execute(
             yield futures[fut], fut.result()
         completed = True
     finally:
-        if (
-            not completed
-        ):  # interrupted: the batches in flight are lost anyway, so end their workers now
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        # interrupted: the batches in flight are lost anyway, so end their workers now
+        end_pool(pool, now=not completed)
+
+
+def end_pool(pool, now: bool) -> None:
+    """Shut a process pool down; ``now``: its workers are terminated first (what they compute is
+    lost anyway), so neither the shutdown nor the interpreter's exit waits for them."""
+    if now:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run(
