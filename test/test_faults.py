@@ -7,6 +7,7 @@ process it started is left.
 import errno
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -264,13 +265,17 @@ def test_disk_filling_up_mid_mission_stops_it_and_keeps_the_synced_record(tmp_pa
         assert rep.returncode == 0 and "was cut short" in rep.stderr, rep.stderr
         summ = json.loads((tmp_path / "rep" / "summary.json").read_text())
         assert summ["complete"] is False and summ["steps_recorded"] >= 1000
+        # what the message promises is there: every step up to its "written whole" time
+        written = float(re.search(r"up to t = ([0-9.]+) s written whole", err).group(1))
+        assert written > 0 and summ["steps_recorded"] >= round(written / 1e-3), (written, summ)
         assert not out.exists()  # nothing truncated under the final name
     finally:
         subprocess.run(["umount", str(mnt)])
     reliability(
         "the disk fills up mid-mission",
         "the mission stops with a clear error; the record keeps what was synced",
-        f"exit {proc.returncode}, the monitor says `No space left on device`; `report` recovers "
+        f"exit {proc.returncode}, the monitor says `No space left on device` and that sim time "
+        f"up to t = {written:.3f} s was written whole; `report` recovers "
         f"{summ['steps_recorded']} steps and says it was cut short; no process left",
     )
 

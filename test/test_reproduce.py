@@ -93,12 +93,17 @@ def test_calibrate_with_an_absurd_budget_is_refused_up_front(tmp_path, reliabili
     cmd += ["--study", str(tmp_path / "s.journal"), "--out-config", str(tmp_path / "c.yaml")]
     cmd += ["--out-doc", str(tmp_path / "c.md")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "--allow-large" in r.stderr, r.stderr
+    # the memory of one evaluation (1e6 seeds at once) is the first bound it meets
+    assert r.returncode == 2 and "fewer --seeds / --eval-seeds" in r.stderr, r.stderr
     assert not (tmp_path / "s.journal").exists()
+    cmd[cmd.index("1000000")] = "16"
+    r_work = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r_work.returncode == 2 and "--allow-large" in r_work.stderr, r_work.stderr
     reliability(
         "calibrate --trials 1e9 --seeds 1e6",
         "refused up front with its estimate (memory per evaluation, or the work in all), exit 2",
-        f"exit 2: `{r.stderr.strip()[:120]}`",
+        f"exit 2: `{r.stderr.strip()[:120]}`; with 16 seeds, exit 2: "
+        f"`{r_work.stderr.strip()[:120]}`",
     )
 
 

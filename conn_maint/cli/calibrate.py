@@ -145,7 +145,9 @@ def _check_budget(args, base) -> None:
     seeds = max(args.seeds, args.eval_seeds)
     for cfg in cfgs:  # an evaluation records every run it makes
         samples = cfg.steps // calibrate.RECORD_EVERY + 1
-        common.check_memory(cfg, seeds, seeds, samples, allow_large=args.allow_large)
+        common.check_memory(
+            cfg, seeds, seeds, samples, args.allow_large, "--seeds / --eval-seeds (one evaluation)"
+        )
     runs = args.trials * args.seeds + args.eval_seeds
     common.check_work("calibrate", [(runs, c) for c in cfgs], allow_large=args.allow_large)
 

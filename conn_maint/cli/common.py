@@ -188,10 +188,15 @@ def add_allow_large(parser) -> None:
 
 
 def check_memory(
-    cfg, runs: int, recorded: int = 0, samples: int = 0, allow_large: bool = False
+    cfg,
+    runs: int,
+    recorded: int = 0,
+    samples: int = 0,
+    allow_large: bool = False,
+    fewer: str = "--seeds (a sweep batches them)",
 ) -> None:
     """Fail before the work starts if a batch of ``runs`` would not fit in the memory available,
-    or needs more than LARGE_BYTES without ``allow_large``."""
+    or needs more than LARGE_BYTES without ``allow_large``; ``fewer`` names what to lower."""
     from ..sim import batch
 
     needed = batch.memory_bytes(cfg, runs, recorded, samples)
@@ -202,13 +207,13 @@ def check_memory(
     )
     if needed > 0.8 * available:
         raise UsageError(
-            f"{what} and {available / 2**30:.1f} GiB are available: give fewer --seeds (a sweep "
-            "batches them), a larger --dt or a shorter --duration"
+            f"{what} and {available / 2**30:.1f} GiB are available: give fewer {fewer}, a larger "
+            "--dt or a shorter --duration"
         )
     if needed > LARGE_BYTES and not allow_large:
         raise UsageError(
             f"{what} (more than {LARGE_BYTES >> 30} GiB): pass --allow-large to run it anyway, or "
-            "give fewer --seeds, a larger --dt or a shorter --duration"
+            f"give fewer {fewer}, a larger --dt or a shorter --duration"
         )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 
@@ -83,9 +84,10 @@ def _add_deployment_arguments(parser) -> None:
     parser.add_argument(
         "--robots-per-process",
         type=int,
-        default=1,
+        default=None,
         metavar="K",
-        help="run K robot nodes in one process on one executor (1: one process per robot)",
+        help="run K robot nodes in one process on one executor (default: 1 up to 10 robots, "
+        "then as many as keep the robots in 10 processes; 1: one process per robot)",
     )
     parser.add_argument(
         "--allow-robot-failures",
@@ -258,7 +260,18 @@ def normal_namespace(text: str) -> str:
     return ns
 
 
+def default_robots_per_process(robots: int) -> int:
+    """One robot per process up to 10 robots, then at most 10 robot processes: each process
+    holds ~200 MB of rclpy and DDS, and more processes than cores only add scheduling."""
+    return max(1, math.ceil(robots / ROBOT_PROCESSES))
+
+
+ROBOT_PROCESSES = 10
+
+
 def _check_run_arguments(cfg, args) -> None:
+    if args.robots_per_process is None:
+        args.robots_per_process = default_robots_per_process(cfg.robots)
     if args.robots_per_process < 1:
         raise common.UsageError(f"--robots-per-process {args.robots_per_process}: must be >= 1")
     if cfg.steps % cfg.radio_steps:

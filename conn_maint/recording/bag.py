@@ -131,11 +131,10 @@ class _Syncer:
                 self._thread.start()
             self._cond.notify()
 
-    def wait(self) -> None:
-        """Until every requested sync is done."""
+    def wait(self, timeout: float | None = None) -> None:
+        """Until every requested sync is done (or ``timeout`` seconds have passed)."""
         with self._cond:
-            while self._want is not None or self._busy:
-                self._cond.wait()
+            self._cond.wait_for(lambda: self._want is None and not self._busy, timeout)
 
     def _run(self) -> None:
         while True:
@@ -175,6 +174,7 @@ class BagWriter:
         self._w = _Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="ros2", library="conn_maint")
         self._syncer = _Syncer()
+        self.written_ns = 0
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._seq: dict[str, int] = {}
@@ -231,12 +231,22 @@ class BagWriter:
         self._raise_sync_error()
         self._w.flush()
         self._fh.flush()
+        if t_ns is not None:
+            self.written_ns = t_ns  # the file holds it whole, whatever the fsync says next
         self._syncer.sync(self._fh.fileno(), t_ns)
 
     @property
     def synced_ns(self) -> int:
         """The sim time of the last flush that reached the disk."""
         return self._syncer.synced
+
+    def kept_text(self) -> str:
+        """What a cut-short file holds, for a message: what was written whole, and synced."""
+        self._syncer.wait(timeout=5.0)  # a sync in flight may still land
+        return (
+            f"sim time up to t = {self.written_ns * 1e-9:.3f} s written whole, up to "
+            f"t = {self.synced_ns * 1e-9:.3f} s synced to disk"
+        )
 
     def _raise_sync_error(self) -> None:
         if self._syncer.error is not None:

@@ -158,9 +158,8 @@ class MonitorNode(LockstepNode):
         except OSError as exc:
             self.write_error = exc
             self.fail(
-                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps what was "
-                f"synced (sim time up to t = {self.writer.synced_ns * 1e-9:.3f} s); stopping the "
-                "run"
+                f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps "
+                f"{self.writer.kept_text()}; stopping the run"
             )
 
     def _count(self, topic: str) -> int:
@@ -515,8 +514,8 @@ class MonitorNode(LockstepNode):
             self.writer.abandon()
             print(
                 f"monitor: {self.writer.partial} cut short by a write error "
-                f"({self.write_error.strerror or self.write_error}); it holds what was synced, up "
-                f"to t = {self.writer.synced_ns * 1e-9:.3f} s",
+                f"({self.write_error.strerror or self.write_error}); it holds "
+                f"{self.writer.kept_text()}",
                 flush=True,
             )
             return

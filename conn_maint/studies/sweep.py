@@ -184,6 +184,17 @@ def end_pool(pool, now: bool) -> None:
         for proc in list(getattr(pool, "_processes", {}).values()):
             proc.terminate()
     pool.shutdown(wait=True, cancel_futures=True)
+    _reap_resource_tracker()
+
+
+def _reap_resource_tracker() -> None:
+    """End multiprocessing's resource tracker (the spawned pool started it) and wait for it: left
+    to exit with us, it stays a zombie wherever PID 1 does not reap orphans, as in containers."""
+    from multiprocessing import resource_tracker
+
+    stop = getattr(resource_tracker._resource_tracker, "_stop", None)  # CPython 3.8+
+    if stop is not None:
+        stop()
 
 
 def run(
