@@ -95,11 +95,11 @@ def test_a_killed_process_of_several_robots_fails_them_all_and_the_others_go_on(
         "--set",
         "radio.period=0.01",
         robots="5",
-        duration="4",
+        duration="40",  # ~2000 steps/s: the kill lands well before the end on any machine
     )
     lines, pids = read_until(proc, "starting")
     assert "robots_2-3" in pids, "".join(lines)
-    time.sleep(2.0)
+    time.sleep(1.0)
     os.kill(pids["robots_2-3"], signal.SIGKILL)
     stdout, rest = proc.communicate(timeout=300)
     err = "".join(lines) + rest
