@@ -7,7 +7,7 @@ IFACE_STAMP := $(VENV)/.interfaces-built
 IFACE_SOURCES := $(wildcard conn_maint_interfaces/msg/*.msg) conn_maint_interfaces/CMakeLists.txt conn_maint_interfaces/package.xml
 OUT ?= out
 
-.PHONY: setup run sim test lint reliability colcon-check bench bench-memory clean
+.PHONY: setup run sim test lint reliability colcon-check bench bench-memory clean ros2
 
 setup: $(STAMP)
 
@@ -37,6 +37,17 @@ run: $(STAMP)
 sim: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/conn-maint sim --scenario config/default.yaml --out $(OUT)/sim.mcap --summary-out $(OUT)/sim_summary.json
+
+# The real ros2cli and ros2 launch in .venv (.venv/bin/ros2 works in a plain shell): wheels from
+# ROS_WHEELS (tools/build_ros_wheels.sh builds them from the Jazzy sources), plus the interface
+# packages of ros_interfaces/ and conn_maint in the venv's ament index (tools/install_ros2.py).
+ROS_WHEELS ?= wheels/ros
+ROS2_STAMP := $(VENV)/.ros2-installed
+ros2: $(ROS2_STAMP)
+
+$(ROS2_STAMP): $(STAMP) tools/install_ros2.py requirements-ros2.txt $(wildcard ros_interfaces/*/*/*)
+	$(VENV)/bin/python tools/install_ros2.py --venv $(VENV) --wheels $(ROS_WHEELS)
+	touch $(ROS2_STAMP)
 
 # The style gate: ruff lint and format check (ruff.toml; also test/test_style.py).
 lint: $(STAMP)

@@ -15,6 +15,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/launch", glob("launch_scripts/*.launch.py")),
     ],
     package_data={PACKAGE: ["py.typed"]},
     install_requires=["setuptools"],
@@ -33,6 +34,7 @@ setup(
             "robot_node = conn_maint.ros.robot_node:main",
             "monitor_node = conn_maint.ros.monitor_node:main",
             "supervisor = conn_maint.cli.run:standalone_main",
+            "mission_start = conn_maint.ros.mission_start:main",
         ],
     },
 )

@@ -10,7 +10,7 @@ ws="$(mktemp -d)"
 trap 'rm -rf "$ws"' EXIT
 python="${PYTHON:-$(command -v python3.11 || command -v python3)}"
 "$python" -m venv "$ws/venv"
-pins=$(grep -E '^(ros-rclpy|ros-common-interfaces|numpy)' "$repo/requirements.txt")
+pins=$(grep -E '^(ros-jazzy-rclpy|ros-jazzy-common-interfaces|numpy)' "$repo/requirements.txt")
 # shellcheck disable=SC2086
 "$ws/venv/bin/pip" install --quiet $pins -r "$repo/requirements-build.txt" \
     -r "$repo/requirements-colcon.txt" setuptools
@@ -33,7 +33,7 @@ for exe in $expected; do
   if [ -x "$ws/install/conn_maint/lib/conn_maint/$exe" ]; then echo "colcon: ok   lib/conn_maint/$exe"
   else echo "colcon: MISSING lib/conn_maint/$exe"; missing=1; fi
 done
-for f in share/conn_maint/package.xml share/ament_index/resource_index/packages/conn_maint share/conn_maint/config/default.yaml; do
+for f in share/conn_maint/package.xml share/ament_index/resource_index/packages/conn_maint share/conn_maint/config/default.yaml share/conn_maint/launch/mission.launch.py; do
   [ -e "$ws/install/conn_maint/$f" ] && echo "colcon: ok   $f" || { echo "colcon: MISSING $f"; missing=1; }
 done
 iface="$ws/install/conn_maint_interfaces"

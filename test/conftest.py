@@ -1,5 +1,7 @@
 import os
+import subprocess
 import sys
+from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # shared oracles
@@ -64,3 +66,41 @@ def pytest_runtest_makereport(item, call):
     rep = outcome.get_result()
     if rep.when == "call":
         item.rep_call_passed = rep.passed
+
+
+ROS2 = Path(sys.prefix) / "bin" / "ros2"
+
+
+@pytest.fixture(scope="session")
+def ros2():
+    """``ros2(args, domain)`` -> CompletedProcess: `.venv/bin/ros2` as `make ros2` installs it, run
+    with only the domain and localhost discovery set (no AMENT_PREFIX_PATH, no library path: the
+    wrapper must provide them). ``ros2.popen`` starts one in the background. Skips without `make
+    ros2`, except under CI=true, where it must run."""
+    if not ROS2.exists() or "AMENT_PREFIX_PATH" not in ROS2.read_text(errors="replace"):
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but {ROS2} is not the wrapper `make ros2` writes")
+        pytest.skip(f"no {ROS2}: `make ros2` installs the real ros2cli into the venv")
+
+    def env(domain):
+        drop = ("AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE")
+        keep = {k: v for k, v in os.environ.items() if k not in drop}
+        return dict(keep, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+    def run(args, domain, timeout=60):
+        return subprocess.run(
+            [str(ROS2), *args], env=env(domain), capture_output=True, text=True, timeout=timeout
+        )
+
+    def popen(args, domain):
+        return subprocess.Popen(
+            [str(ROS2), *args],
+            env=env(domain),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+
+    run.popen = popen
+    run.env = env
+    return run

@@ -1,18 +1,12 @@
-"""The real ROS 2 Jazzy command line (ros2cli 0.32.2, from ../shared/ros2cli-wheels) against a live
-mission and against a replay, as a ROS user inspects them.
+"""The real ROS 2 Jazzy command line (ros2cli 0.32.2) against a live mission and against a replay,
+as a ROS user inspects them: `.venv/bin/ros2` as `make ros2` installs it, in a plain environment
+(the ``ros2`` fixture of conftest.py; it skips without `make ros2`, except under CI=true)."""
 
-The wheels go into a throw-away venv that sees the project's packages (a .pth file), so nothing is
-added to the project's own environment. Without the wheels the test skips, except under CI=true,
-where it must run.
-"""
-
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from missions import alive, read_until, start_mission
@@ -21,10 +15,6 @@ from conn_maint.processes.domains import DomainLease
 
 pytestmark = pytest.mark.timeout(900)
 
-REPO = Path(__file__).resolve().parents[1]
-WHEELS = Path(
-    os.environ.get("CONN_MAINT_ROS2CLI_WHEELS", REPO.parent / "shared" / "ros2cli-wheels")
-)
 # what a user needs to watch a mission: every topic of a 2-robot run (one robot's stand for both)
 ROBOT_TOPICS = ("perception", "packet", "inbox", "telemetry")
 REQUIRED = [
@@ -39,49 +29,6 @@ REQUIRED = [
     "/conn_maint/start",
     *[f"/robot_0/{k}" for k in ROBOT_TOPICS],
 ]
-
-
-@pytest.fixture(scope="module")
-def ros2(tmp_path_factory):
-    """``ros2(args, domain)`` -> CompletedProcess, from a venv holding the ros2cli wheels."""
-    if not sorted(WHEELS.glob("ros2cli-*.whl")):
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true but the ros2cli wheels are not in {WHEELS}")
-        pytest.skip(f"no ros2cli wheels in {WHEELS} (set CONN_MAINT_ROS2CLI_WHEELS)")
-    venv = tmp_path_factory.mktemp("ros2cli") / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    site = next((venv / "lib").glob("python3*/site-packages"))
-    project_site = next(p for p in sys.path if p.endswith("site-packages") and sys.prefix in p)
-    (site / "conn_maint_project.pth").write_text(project_site + "\n")
-    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet"]
-    subprocess.run(pip + ["argcomplete", "packaging", "psutil"], check=True)
-    subprocess.run(pip + ["--no-deps", *map(str, sorted(WHEELS.glob("*.whl")))], check=True)
-    exe = str(venv / "bin" / "ros2")
-
-    def env(domain):
-        return dict(
-            os.environ,
-            ROS_DOMAIN_ID=str(domain),
-            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-            AMENT_PREFIX_PATH=sys.prefix,  # the ros-* wheels' share/ and ament index
-        )
-
-    def run(args, domain, timeout=60):
-        return subprocess.run(
-            [exe, *args], env=env(domain), capture_output=True, text=True, timeout=timeout
-        )
-
-    def popen(args, domain):
-        return subprocess.Popen(
-            [exe, *args],
-            env=env(domain),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-
-    run.popen = popen
-    return run
 
 
 DISCOVER = ["--no-daemon", "--spin-time", "5"]

@@ -23,3 +23,29 @@ def test_ruff_lint_is_clean():
 def test_ruff_format_is_applied():
     r = ruff("format", "--check", ".")
     assert r.returncode == 0, r.stdout[-3000:]
+
+
+def test_package_xml_declares_every_ros_package_the_code_imports():
+    """A colcon/rosdep user installs what package.xml names: every ROS package imported under
+    conn_maint/ (a top-level module that is in the ament index) must be an exec_depend."""
+    import ast
+    import re
+
+    index = Path(sys.prefix) / "share" / "ament_index" / "resource_index" / "packages"
+    ros_packages = {p.name for p in index.iterdir()}
+    imported = set()
+    for path in (ROOT / "conn_maint").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                imported.add(node.module.split(".")[0])
+    declared = set(
+        re.findall(r"<exec_depend>([\w-]+)</exec_depend>", (ROOT / "package.xml").read_text())
+    )
+    assert "rclpy" in imported and "conn_maint_interfaces" in imported
+    assert sorted((imported & ros_packages) - declared) == []
+    # and the Python libraries rosdep knows under python3-<name> (-pip where only PyPI has them)
+    for lib in ("numpy", "numba", "yaml", "scipy", "mcap", "rosbags", "optuna", "matplotlib"):
+        assert lib in imported, lib
+        assert any(d.startswith(f"python3-{lib}") for d in declared), lib

@@ -83,7 +83,7 @@ def test_the_async_comparison_on_runs_whose_answer_is_known():
     assert result["min_lambda2"]["paired_t_p"] < 1e-6
     assert result["message_ages"]["inbox_age_max_s"] == 0.02 and result["ticks"] == 4000
     assert 0 <= result["p_disconnect"]["fisher_p"] <= 1
-    from conn_maint.studies import presets
+    from conn_maint.core import presets
 
     text = bench_async.report(presets.load("stress", **bench_async.SETTING), 40, result)
     assert "P(disconnect)" in text and "Fisher" in text

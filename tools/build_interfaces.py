@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""Build the conn_maint_interfaces package (rosidl: C, C++ and Python type support, Fast DDS)
-into a venv that holds the ROS 2 Jazzy wheels, as ``make setup`` does on a fresh machine.
+"""Build an interface package (rosidl: C, C++ and Python type support, Fast DDS) into a venv that
+holds the ROS 2 Jazzy wheels: conn_maint_interfaces, as ``make setup`` does on a fresh machine, and
+the Jazzy packages of ros_interfaces/ that ``make ros2`` needs.
 
-    .venv/bin/python tools/build_interfaces.py --venv .venv
+    .venv/bin/python tools/build_interfaces.py --venv .venv [--source ros_interfaces/tf2_msgs]
 
 The package installs into the venv's own prefix: its libraries into ``<venv>/lib``, which the
 rclpy wheels' start-up hook (ros_wheels_bootstrapper) already puts on the library path of every
@@ -25,7 +26,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-PACKAGE = "conn_maint_interfaces"
+PACKAGE = "conn_maint_interfaces"  # the default --source
 REPO = Path(__file__).resolve().parent.parent
 # The exported CMake targets of the message wheels name two paths of the machine that built them;
 # CMake refuses a target whose include directory does not exist (../shared/ros-interfaces).
@@ -37,7 +38,15 @@ class MissingTool(Exception):
     pass
 
 
-def require_tools(venv: Path) -> dict[str, str]:
+def package_name(source: Path) -> str:
+    """The <name> of the package.xml in ``source``."""
+    m = re.search(r"<name>\s*([\w-]+)\s*</name>", (source / "package.xml").read_text())
+    if not m:
+        raise RuntimeError(f"{source / 'package.xml'} names no package")
+    return m.group(1)
+
+
+def require_tools(venv: Path, package: str = PACKAGE) -> dict[str, str]:
     """The compilers, make and CMake the build runs, or MissingTool naming the one absent."""
     found = {
         "C compiler": shutil.which(os.environ.get("CC", "")) or shutil.which("cc"),
@@ -53,7 +62,7 @@ def require_tools(venv: Path) -> dict[str, str]:
     }
     for tool, path in found.items():
         if not path:
-            raise MissingTool(f"building {PACKAGE} needs {advice[tool]}")
+            raise MissingTool(f"building {package} needs {advice[tool]}")
     return found
 
 
@@ -76,7 +85,7 @@ def fix_exported_paths(venv: Path) -> int:
     return rewritten
 
 
-def build(venv: Path, source: Path, build_dir: Path, tools: dict[str, str]) -> None:
+def build(venv: Path, source: Path, build_dir: Path, tools: dict[str, str], package: str) -> None:
     """Configure, build and install the package into the venv's prefix (the log is in the build
     folder; its tail is shown on failure)."""
     build_dir.mkdir(parents=True, exist_ok=True)
@@ -105,7 +114,7 @@ def build(venv: Path, source: Path, build_dir: Path, tools: dict[str, str]) -> N
             if done.returncode:
                 tail = log.read_text().splitlines()[-25:]
                 raise RuntimeError(
-                    f"building {PACKAGE} failed ({Path(argv[0]).name} exit {done.returncode}); "
+                    f"building {package} failed ({Path(argv[0]).name} exit {done.returncode}); "
                     f"the last lines of {log}:\n" + "\n".join(tail)
                 )
 
@@ -116,7 +125,7 @@ def main(argv=None) -> int:
         "--venv", type=Path, default=Path(sys.prefix), help="the venv to build into"
     )
     parser.add_argument("--source", type=Path, default=REPO / PACKAGE, help="the package's folder")
-    parser.add_argument("--build-dir", type=Path, help="default: <venv>/build/" + PACKAGE)
+    parser.add_argument("--build-dir", type=Path, help="default: <venv>/build/<package>")
     parser.add_argument(
         "--fix-paths-only",
         action="store_true",
@@ -128,18 +137,21 @@ def main(argv=None) -> int:
     if args.fix_paths_only:
         print(f"{PACKAGE}: {fix_exported_paths(venv)} exported CMake files pointed at {venv}")
         return 0
+    source = args.source.resolve()
+    package = package_name(source)
     try:
-        tools = require_tools(venv)
+        tools = require_tools(venv, package)
     except MissingTool as exc:
-        print(f"make setup: {exc}", file=sys.stderr)
+        target = "make setup" if package == PACKAGE else "make ros2"
+        print(f"{target}: {exc}", file=sys.stderr)
         return 2
     fix_exported_paths(venv)
     try:
-        build(venv, args.source.resolve(), args.build_dir or venv / "build" / PACKAGE, tools)
+        build(venv, source, args.build_dir or venv / "build" / package, tools, package)
     except RuntimeError as exc:
         print(exc, file=sys.stderr)
         return 1
-    print(f"{PACKAGE}: built into {venv}")
+    print(f"{package}: built into {venv}")
     return 0
 
 

@@ -161,8 +161,8 @@ def report(cfg, seeds: int, result: dict) -> str:
 def main(args) -> int:
     import sys
 
+    from ..core import presets
     from ..sim import batch
-    from ..studies import presets
 
     cfg = presets.load(PRESET, **SETTING, **{"ros.mode": "async"})
     seeds = range(args.async_seeds)

@@ -10,9 +10,8 @@ import time
 from pathlib import Path
 
 from .. import files
-from ..core import config, scenario
+from ..core import config, presets, scenario
 from ..errors import BadInput
-from ..studies import presets
 
 EXIT_USAGE = 2
 

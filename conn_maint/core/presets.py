@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..core import config
+from . import config
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 FILES = {"reference": "default.yaml", "paper": "paper.yaml", "calibrated": "paper_calibrated.yaml"}

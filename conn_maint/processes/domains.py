@@ -162,3 +162,9 @@ class DomainLease:
             with contextlib.suppress(OSError):
                 os.close(fd)  # the flocks go with the descriptors
         self._fds = []
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

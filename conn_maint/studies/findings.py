@@ -7,7 +7,8 @@ beside it, never written by hand.
 
 from __future__ import annotations
 
-from . import plan, presets
+from ..core import presets
+from . import plan
 from .stats import (
     Runs,
     estimation_error,

@@ -1,6 +1,6 @@
 """What ``conn-maint reproduce`` runs: every table is a resumable sweep of one preset.
 
-Each ``Table`` is a grid over config keys on a preset (``studies.presets``), with the same seeds in
+Each ``Table`` is a grid over config keys on a preset (``core.presets``), with the same seeds in
 every cell, so cells can be compared seed by seed. ``FULL`` and ``QUICK`` set the seeds and the
 grids; QUICK also shortens the missions so that CI runs the whole study in a few minutes.
 """

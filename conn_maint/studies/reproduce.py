@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import files
-from ..core import metrics
+from ..core import metrics, presets
 from ..sim import batch
-from . import findings, plan, presets, sweep
+from . import findings, plan, sweep
 from .stats import Runs
 
 

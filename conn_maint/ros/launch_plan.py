@@ -1,0 +1,159 @@
+"""What ``ros2 launch conn_maint mission.launch.py`` starts, without launch itself (testable).
+
+The launch file hands its arguments to ``plan``, which resolves them as ``conn-maint run`` does
+(scenario or preset, then ``robots``, ``duration``, ``seed`` and ``set`` on top, then the mode),
+checks the recording's path as the supervisor does, writes the resolved scenario and the Fast DDS
+profile into a private run folder, and returns every process: the nodes ``node_commands`` gives
+the supervisor, and ``mission_start``, the supervisor's start handshake as a node. The launch
+file turns each into a ``launch_ros.actions.Node`` and ends the launch when the core exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ..core import config
+from . import dds
+from .supervisor import (
+    MONITOR_PROCESSES,
+    RUNDIR_PREFIX,
+    Launch,
+    new_run_id,
+    node_commands,
+    remove_stale_rundirs,
+    rundir_root,
+)
+
+MODES = ("lockstep", "realtime", "async")
+# launch argument -> (default, description); every one is a string, as launch passes them
+ARGUMENTS = {
+    "scenario": ("", "a scenario YAML file (empty: the preset)"),
+    "preset": ("reference", "reference, paper, calibrated or stress (when no scenario is given)"),
+    "robots": ("", "team size N (empty: the scenario's)"),
+    "duration": ("", "mission length in s of sim time (empty: the scenario's)"),
+    "seed": ("", "the run's seed (empty: the scenario's)"),
+    "set": ("", "more settings, 'key=value' separated by spaces (as conn-maint run --set)"),
+    "mode": ("lockstep", "lockstep, realtime or async (ros.mode)"),
+    "out": ("mission.mcap", "the recording (grows under <out>.partial until the mission ends)"),
+    "namespace": ("", "the team's namespace, e.g. team1 (empty: none)"),
+    "run_id": ("", "the run's id (empty: a new one)"),
+    "robots_per_process": ("", "robots sharing one process (empty: as conn-maint run)"),
+    "localhost": ("true", "discovery on this machine only (false: the network)"),
+}
+
+
+class PlanError(ValueError):
+    """A launch argument that cannot make a mission; the message names it."""
+
+
+@dataclass
+class Process:
+    name: str  # as the supervisor names its children: core, robot_3, robots_0-1, mission_start
+    executable: str  # a console script of conn_maint (``ros2 run conn_maint <executable>``)
+    arguments: list[str]
+    ros_arguments: list[str]
+
+
+@dataclass
+class Plan:
+    cfg: config.Config
+    run_id: str
+    out: Path
+    rundir: Path
+    env: dict[str, str]
+    processes: list[Process] = field(default_factory=list)
+
+    @property
+    def core(self) -> str:
+        """The process whose exit ends the mission (it holds the monitor)."""
+        return next(p.name for p in self.processes if p.name in MONITOR_PROCESSES)
+
+
+def resolve(args: dict[str, str]) -> config.Config:
+    """The configuration the arguments name, as ``conn-maint run`` resolves it."""
+    from ..cli import common
+
+    ns = argparse.Namespace(
+        sets=args["set"].split(),
+        preset=None if args["scenario"] else args["preset"],
+        scenario=args["scenario"] or None,
+        ideal=False,
+        **dict.fromkeys(common._FLAGS),
+    )
+    for key, cast in (("robots", int), ("duration", float), ("seed", int)):
+        if args[key]:
+            try:
+                setattr(ns, key, cast(args[key]))
+            except ValueError:
+                raise PlanError(f"{key}:={args[key]!r}: not a number") from None
+    if args["mode"] not in MODES:
+        raise PlanError(f"mode:={args['mode']!r}: expected one of {', '.join(MODES)}")
+    try:
+        cfg, _ = common.resolve_config(ns)
+    except common.UsageError as exc:
+        raise PlanError(str(exc)) from None
+    return cfg.replace(**{"ros.mode": args["mode"]})
+
+
+def check_out(cfg, out: str) -> Path:
+    """The recording's path, refused as ``conn-maint run`` refuses it."""
+    from ..cli import common
+    from ..recording import topics
+
+    if not out:
+        raise PlanError("out:='': give the recording a file name")
+    try:
+        path = common.check_writable(out, "a recording")
+        common.check_no_partial(path)
+        common.check_space(path, topics.run_bytes(cfg))
+    except common.UsageError as exc:
+        raise PlanError(str(exc)) from None
+    return path.resolve()
+
+
+def _process(name: str, argv: list[str]) -> Process:
+    """A supervisor child's argv (python -m conn_maint.ros.<node> ARGS --ros-args ROS_ARGS)."""
+    module = argv[argv.index("-m") + 1]
+    rest = argv[argv.index("-m") + 2 :]
+    cut = rest.index("--ros-args")
+    return Process(name, module.rsplit(".", 1)[-1], rest[:cut], rest[cut + 1 :])
+
+
+def _default_robots_per_process(robots: int) -> int:
+    from ..cli.run import default_robots_per_process
+
+    return default_robots_per_process(robots)
+
+
+def plan(args: dict[str, str]) -> Plan:
+    """Every process of the mission the launch arguments describe (``ARGUMENTS``)."""
+    args = {k: str(args.get(k, default)).strip() for k, (default, _) in ARGUMENTS.items()}
+    cfg = resolve(args)
+    out = check_out(cfg, args["out"])
+    namespace = "/" + args["namespace"].strip("/") if args["namespace"].strip("/") else ""
+    run_id = args["run_id"] or new_run_id()
+    k = int(args["robots_per_process"]) if args["robots_per_process"] else 0
+    per_process = k or _default_robots_per_process(cfg.robots)
+    remove_stale_rundirs()
+    rundir = Path(tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root()))
+    scenario_file = rundir / "scenario.yaml"
+    scenario_file.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    localhost = args["localhost"].lower() not in ("false", "0", "no")
+    env = (
+        {}
+        if os.environ.get(dds.PROFILE_ENV)
+        else dds.write_profile(rundir, cfg.robots, cfg.radio_steps, localhost)
+    )
+    launch = Launch(str(scenario_file), str(out), run_id, namespace, per_process)
+    processes = [_process(name, argv) for name, argv in node_commands(cfg, launch)]
+    common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
+    if namespace:
+        common = ["-r", f"__ns:={namespace}", *common]
+    processes.append(Process("mission_start", "mission_start", [], common))
+    return Plan(cfg, run_id, out, rundir, env, processes)
