@@ -4,12 +4,13 @@
 
 Arguments (`ros2 launch conn_maint mission.launch.py --show-args` lists them): scenario or preset,
 robots, duration, seed, set, mode (lockstep, realtime, async), out, namespace, run_id,
-robots_per_process, localhost. The core (world, relay and monitor in one process), one process per
-robot (or per group of robots) and mission_start, which sends the start once every node is ready,
-run as launch_ros Nodes; the launch ends when the core exits: with the recording committed to
-`out` when the mission completed, else left under `<out>.partial`. The ROS domain is the
-environment's ROS_DOMAIN_ID. What the supervisor adds beyond this (a private domain lease, a
-summary, graded shutdown, robot failures reported): `conn-maint run`.
+robots_per_process, localhost, rosbag2. The core (world, relay and monitor in one process), one
+process per robot (or per group of robots) and mission_start, which sends the start once every
+node is ready, run as launch_ros Nodes; the launch ends when the core exits: with the recording
+committed to `out` when the mission completed (and, with rosbag2:=true, metadata.yaml beside it),
+else left under `<out>.partial`. The ROS domain is the environment's ROS_DOMAIN_ID. What the
+supervisor adds beyond this (a private domain lease, a summary, graded shutdown, robot failures
+reported): `conn-maint run`.
 """
 
 import shutil
@@ -49,7 +50,7 @@ def _mission(context):
 
     def _core_exited(event, _context):
         verdict = "complete" if event.returncode == 0 else f"ended with exit {event.returncode}"
-        where = plan.out if event.returncode == 0 else f"{plan.out}.partial"
+        where = plan.finish(event.returncode)
         return [
             LogInfo(msg=f"conn_maint: run {plan.run_id} {verdict}; record {where}"),
             EmitEvent(event=Shutdown(reason=f"the core exited ({event.returncode})")),

@@ -135,7 +135,10 @@ def _launch(ros2, tmp_path, domain, *args):
 
 
 def test_ros2_launch_runs_a_namespaced_mission_equal_to_the_batch(ros2, tmp_path):
-    out = tmp_path / "team1.mcap"
+    """... recorded as a rosbag2 folder (rosbag2:=true) that rosbags' rosbag2 Reader opens."""
+    from rosbags.rosbag2 import Reader
+
+    out = tmp_path / "team1" / "team1_0.mcap"
     with DomainLease() as lease:
         done = _launch(
             ros2,
@@ -145,7 +148,8 @@ def test_ros2_launch_runs_a_namespaced_mission_equal_to_the_batch(ros2, tmp_path
             "duration:=0.5",
             "namespace:=team1",
             "set:=radio.period=0.005 channel.p_fail=0.2",
-            f"out:={out}",
+            f"out:={tmp_path / 'team1'}",
+            "rosbag2:=true",
         )
     log = done.stdout + done.stderr
     assert done.returncode == 0, log[-4000:]
@@ -163,6 +167,9 @@ def test_ros2_launch_runs_a_namespaced_mission_equal_to_the_batch(ros2, tmp_path
         np.testing.assert_allclose(rec[key], ref[key][:, 0], rtol=0, atol=1e-9, err_msg=key)
     ticks = slice(None, None, cfg.radio_steps)
     np.testing.assert_allclose(rec["estimates"], ref["estimates"][ticks, 0], rtol=0, atol=1e-9)
+    with Reader(out.parent) as r:
+        assert "/team1/monitor/lambda2" in {c.topic for c in r.connections}
+        assert r.message_count == sum(1 for _ in r.messages())
 
 
 def test_ros2_launch_of_an_impossible_mission_fails_and_says_why(ros2, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import sys
@@ -175,6 +176,36 @@ LONG_S = 600.0  # work estimated longer than this is announced up front
 # [robot-steps/s] a conservative rate of the compiled kernel on this kind of machine (2 cores),
 # for up-front estimates only (docs/BENCHMARKS.md has the measured figures)
 ESTIMATE_RATE = 2e6
+
+
+def add_rosbag2(parser) -> None:
+    parser.add_argument(
+        "--rosbag2",
+        action="store_true",
+        help="write the recording as a rosbag2 folder, as `ros2 bag record -s mcap -o OUT` lays "
+        "it out: OUT/OUT_0.mcap and OUT/metadata.yaml (OUT: --out without .mcap; a new folder)",
+    )
+
+
+def make_bag_folder(out: str) -> tuple[Path, Path]:
+    """--rosbag2: (the new bag folder, the MCAP inside it) for ``--out``; the folder must not
+    exist (UsageError), its parent must be writable."""
+    from ..recording import rosbag2
+
+    folder, inner = rosbag2.layout(out)
+    try:
+        rosbag2.make_folder(folder)
+    except files.OutputFileError as exc:
+        raise UsageError(str(exc)) from None
+    check_writable(str(inner))  # in the new folder
+    return folder, inner
+
+
+def remove_if_empty(folder: Path | None) -> None:
+    """Undo ``make_bag_folder`` when a later check refuses the run (nothing was written)."""
+    if folder is not None:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def add_allow_large(parser) -> None:

@@ -72,6 +72,7 @@ def _check_recording(args) -> int:
 
 def main(args) -> int:
     from .. import files
+    from ..recording import rosbag2
 
     if not math.isfinite(args.rate) or args.rate < 0:
         raise common.UsageError(f"--rate {args.rate}: must be a finite number >= 0")
@@ -79,7 +80,7 @@ def main(args) -> int:
         if value is not None and not math.isfinite(value):
             raise common.UsageError(f"{flag} {value}: must be a finite time [s]")
     try:
-        files.check_regular(args.bag, "recording")
+        args.bag = str(rosbag2.record_file(args.bag))  # a rosbag2 folder: the MCAP it lists
     except files.InputFileError as exc:
         raise common.UsageError(str(exc)) from None
     domain = args.domain_id if args.domain_id is not None else common.env_domain_id()

@@ -23,10 +23,11 @@ def add_arguments(parser) -> None:
 
 def main(args) -> int:
     from .. import files
+    from ..recording import rosbag2
     from ..studies import report
 
     try:
-        summ = report.build(files.check_regular(args.bag, "recording"), args.out, instants=args.at)
+        summ = report.build(rosbag2.record_file(args.bag), args.out, instants=args.at)
     except OSError as exc:
         raise common.UsageError(f"{args.bag}: cannot be read ({exc.strerror or exc})") from None
     except (ValueError, files.InputFileError) as exc:

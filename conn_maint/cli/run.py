@@ -6,6 +6,7 @@ import json
 import math
 import re
 import sys
+from pathlib import Path
 
 from .. import files
 from . import common
@@ -43,6 +44,7 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the summary to a file"
     )
+    common.add_rosbag2(parser)
     _add_deployment_arguments(parser)
 
 
@@ -118,7 +120,15 @@ def main(args) -> int:
     cfg = _with_mode(cfg, args)
     _check_run_arguments(cfg, args)
     part = _part(args, cfg)
-    out = _check_outputs(cfg, args) if part.core else None
+    bag_folder = None
+    if args.rosbag2 and part.core:
+        bag_folder, inner = common.make_bag_folder(args.out)
+        args.out = str(inner)
+    try:
+        out = _check_outputs(cfg, args) if part.core else None
+    except common.UsageError:
+        common.remove_if_empty(bag_folder)
+        raise
     progress = supervisor.progress_line if sys.stderr.isatty() else None
     with common.lock_outputs({"--out": out, "--summary-out": args.summary_out}):
         result = supervisor.supervise(
@@ -137,6 +147,8 @@ def main(args) -> int:
         if not part.core:
             return result.code
         summary = mission_summary(cfg, out, result)
+        if bag_folder is not None:
+            _finish_bag(summary, bag_folder, out)
         if args.summary_out:
             files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")
     if args.json:
@@ -149,6 +161,21 @@ def main(args) -> int:
 
 
 EXIT_RECORD_SHORT = 1
+
+
+def _finish_bag(summary: dict, folder: Path, record: Path) -> None:
+    """--rosbag2: metadata.yaml beside a complete record (a cut one stays a folder without it)."""
+    from ..recording import rosbag2
+
+    if summary.get("record_complete") and record.exists():
+        rosbag2.write_metadata(record)
+        summary["bag"] = str(folder)
+    else:
+        summary["bag"] = None
+        print(
+            f"conn-maint run: {folder} has no {rosbag2.METADATA}: the record did not finish",
+            file=sys.stderr,
+        )
 
 
 def mission_summary(cfg, out, result) -> dict:

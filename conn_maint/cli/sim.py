@@ -38,6 +38,7 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--summary-out", metavar="FILE.json", help="also write the JSON summary to a file"
     )
+    common.add_rosbag2(parser)
     common.add_allow_large(parser)
 
 
@@ -52,8 +53,6 @@ def _out_paths(out: str, seeds) -> list[Path]:
 
 
 def main(args) -> int:
-    from ..recording import topics
-    from ..sim import batch
 
     cfg, scenario_text = common.resolve_config(args)
     seeds = [cfg.seed + i for i in range(args.seeds)]
@@ -62,6 +61,23 @@ def main(args) -> int:
             "--out '': give a file name (or leave --out out to record nothing)"
         )
     outs = _out_paths(args.out, seeds) if args.out else []
+    folders = []
+    try:
+        if args.rosbag2:
+            for i, p in enumerate(outs):
+                folder, outs[i] = common.make_bag_folder(str(p))
+                folders.append(folder)
+        return _check_and_run(args, cfg, scenario_text, seeds, outs)
+    except common.UsageError:
+        for folder in folders:
+            common.remove_if_empty(folder)
+        raise
+
+
+def _check_and_run(args, cfg, scenario_text, seeds, outs) -> int:
+    from ..recording import topics
+    from ..sim import batch
+
     every = args.record_every or max(1, int(round(0.01 / cfg.dt)))
     samples = len(batch.record_steps(cfg.steps, every))
     for p in outs:
@@ -87,7 +103,7 @@ def main(args) -> int:
 
 
 def _simulate_and_write(args, cfg, scenario_text, seeds, outs, every) -> int:
-    from ..recording import sim_record
+    from ..recording import rosbag2, sim_record
     from ..sim import batch
 
     result = batch.simulate(
@@ -103,9 +119,10 @@ def _simulate_and_write(args, cfg, scenario_text, seeds, outs, every) -> int:
     try:
         for i, p in enumerate(outs):
             counts = sim_record.write_run(p, result, i, scenario_text)
-            summary.setdefault("records", []).append(
-                dict(seed=seeds[i], path=str(p), messages=sum(counts.values()))
-            )
+            record = dict(seed=seeds[i], path=str(p), messages=sum(counts.values()))
+            if args.rosbag2:
+                record["bag"] = str(rosbag2.write_metadata(p))
+            summary.setdefault("records", []).append(record)
         text = json.dumps(summary, indent=None if args.json else 2)
         if args.summary_out:
             files.write_text(args.summary_out, json.dumps(summary, indent=2) + "\n")

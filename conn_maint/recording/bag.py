@@ -29,7 +29,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from .. import files
-from . import interfaces
+from . import interfaces, rosbag2
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 interfaces.register(TYPESTORE)  # the mission's own types, from conn_maint_interfaces' .msg files
@@ -366,6 +366,7 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
     ``("message", schema_name, topic, log_time, data)``, ``("metadata", name, dict)`` and
     ``("attachment", name, bytes)``. A truncated file is read up to the cut; ``status`` says so."""
     status = BagStatus() if status is None else status
+    path = rosbag2.record_file(path)  # a rosbag2 folder: the MCAP it lists
     footer = is_complete(path)
     status.update(
         complete=footer,
@@ -380,7 +381,7 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
         status.update(complete=False, corrupt=True, error="summary section fails its CRC")
     schemas, channels = {}, {}
     want = None if topics is None else set(topics)
-    with open(files.check_regular(path, "recording"), "rb") as fh:
+    with open(path, "rb") as fh:
         try:
             for rec in StreamReader(
                 fh, validate_crcs=True, record_size_limit=RECORD_LIMIT
@@ -443,7 +444,7 @@ def channel_info(path: str | Path) -> dict[str, ChannelInfo]:
     """topic -> ChannelInfo of every channel defined in the file, read by streaming (so a cut
     file's channels are found too)."""
     schemas, out = {}, {}
-    with open(files.check_regular(path, "recording"), "rb") as fh:
+    with open(rosbag2.record_file(path), "rb") as fh:
         try:
             for rec in StreamReader(
                 fh, validate_crcs=True, record_size_limit=RECORD_LIMIT
@@ -477,7 +478,7 @@ def read_messages(path: str | Path, topics=None) -> Iterator[tuple[str, int, Any
     """(topic, log_time ns, decoded message) in log-time order, decoded with mcap-ros2-support."""
     from mcap_ros2.decoder import DecoderFactory
 
-    with open(path, "rb") as fh:
+    with open(rosbag2.record_file(path), "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             yield channel.topic, message.log_time, decoded

@@ -45,6 +45,10 @@ ARGUMENTS = {
     "run_id": ("", "the run's id (empty: a new one)"),
     "robots_per_process": ("", "robots sharing one process (empty: as conn-maint run)"),
     "localhost": ("true", "discovery on this machine only (false: the network)"),
+    "rosbag2": (
+        "false",
+        "true: the recording as a rosbag2 folder (out/metadata.yaml beside the MCAP)",
+    ),
 }
 
 
@@ -68,6 +72,18 @@ class Plan:
     rundir: Path
     env: dict[str, str]
     processes: list[Process] = field(default_factory=list)
+    bag_folder: Path | None = None  # rosbag2:=true: metadata.yaml goes here once out is complete
+
+    def finish(self, core_exit: int) -> Path:
+        """Where the record is once the core exited: ``out`` after a complete mission (with its
+        metadata.yaml, for a bag folder), else ``<out>.partial``."""
+        if core_exit != 0 or not self.out.exists():
+            return Path(f"{self.out}.partial")
+        if self.bag_folder is not None:
+            from ..recording import rosbag2
+
+            return rosbag2.write_metadata(self.out)
+        return self.out
 
     @property
     def core(self) -> str:
@@ -101,20 +117,25 @@ def resolve(args: dict[str, str]) -> config.Config:
     return cfg.replace(**{"ros.mode": args["mode"]})
 
 
-def check_out(cfg, out: str) -> Path:
-    """The recording's path, refused as ``conn-maint run`` refuses it."""
+def check_out(cfg, out: str, rosbag2: bool) -> tuple[Path, Path | None]:
+    """The recording's path (and, with rosbag2, the new bag folder it is in), refused as
+    ``conn-maint run`` refuses it."""
     from ..cli import common
     from ..recording import topics
 
     if not out:
         raise PlanError("out:='': give the recording a file name")
+    folder = None
     try:
-        path = common.check_writable(out, "a recording")
+        if rosbag2:
+            folder, out = common.make_bag_folder(out)
+        path = common.check_writable(str(out), "a recording")
         common.check_no_partial(path)
         common.check_space(path, topics.run_bytes(cfg))
     except common.UsageError as exc:
+        common.remove_if_empty(folder)
         raise PlanError(str(exc)) from None
-    return path.resolve()
+    return path.resolve(), folder and folder.resolve()
 
 
 def _process(name: str, argv: list[str]) -> Process:
@@ -135,7 +156,7 @@ def plan(args: dict[str, str]) -> Plan:
     """Every process of the mission the launch arguments describe (``ARGUMENTS``)."""
     args = {k: str(args.get(k, default)).strip() for k, (default, _) in ARGUMENTS.items()}
     cfg = resolve(args)
-    out = check_out(cfg, args["out"])
+    out, bag_folder = check_out(cfg, args["out"], _true(args["rosbag2"]))
     namespace = "/" + args["namespace"].strip("/") if args["namespace"].strip("/") else ""
     run_id = args["run_id"] or new_run_id()
     k = int(args["robots_per_process"]) if args["robots_per_process"] else 0
@@ -144,7 +165,7 @@ def plan(args: dict[str, str]) -> Plan:
     rundir = Path(tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root()))
     scenario_file = rundir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    localhost = args["localhost"].lower() not in ("false", "0", "no")
+    localhost = _true(args["localhost"])
     env = (
         {}
         if os.environ.get(dds.PROFILE_ENV)
@@ -156,4 +177,10 @@ def plan(args: dict[str, str]) -> Plan:
     if namespace:
         common = ["-r", f"__ns:={namespace}", *common]
     processes.append(Process("mission_start", "mission_start", [], common))
-    return Plan(cfg, run_id, out, rundir, env, processes)
+    return Plan(cfg, run_id, out, rundir, env, processes, bag_folder)
+
+
+def _true(text: str) -> bool:
+    if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+        raise PlanError(f"{text!r}: expected true or false")
+    return text.lower() in ("true", "1", "yes")
