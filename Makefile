@@ -4,7 +4,7 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 PIP_STAMP := $(VENV)/.pip-installed
 IFACE_STAMP := $(VENV)/.interfaces-built
-IFACE_SOURCES := $(wildcard conn_maint_interfaces/msg/*.msg) conn_maint_interfaces/CMakeLists.txt conn_maint_interfaces/package.xml
+IFACE_SOURCES := $(wildcard conn_maint_interfaces/msg/*.msg) conn_maint_interfaces/CMakeLists.txt conn_maint_interfaces/package.xml $(wildcard ros_interfaces/tf2_msgs/*/*)
 OUT ?= out
 
 .PHONY: setup run sim test lint reliability colcon-check bench bench-memory clean ros2
@@ -19,9 +19,11 @@ $(PIP_STAMP): requirements.txt requirements-build.txt setup.py setup.cfg package
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
 	touch $(PIP_STAMP)
 
-# The mission's messages (conn_maint_interfaces, rosidl), built into the venv's own prefix.
+# The mission's messages (conn_maint_interfaces, rosidl) and tf2_msgs (for /tf; no registry
+# publishes it: ros_interfaces/), built into the venv's own prefix.
 $(IFACE_STAMP): $(PIP_STAMP) tools/build_interfaces.py $(IFACE_SOURCES)
 	$(VENV)/bin/python tools/build_interfaces.py --venv $(VENV)
+	$(VENV)/bin/python tools/build_interfaces.py --venv $(VENV) --source ros_interfaces/tf2_msgs
 	touch $(IFACE_STAMP)
 
 $(STAMP): $(PIP_STAMP) $(IFACE_STAMP)

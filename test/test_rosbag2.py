@@ -129,15 +129,35 @@ def test_a_folder_of_a_record_that_did_not_finish_reads_as_cut(tmp_path, sim_bag
         rosbag2.record_file(tmp_path / "empty")
 
 
-def test_a_mission_records_a_bag_folder(tmp_path):
+def test_a_mission_records_a_bag_folder_with_tf_and_trails(tmp_path):
     done = conn_maint(
         "run", "--robots", "2", "--duration", "0.5", "--out", "m", "--rosbag2", "--json",
-        cwd=tmp_path,
+        "--namespace", "team1", "--set", "ros.trail_points=4", cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]
     s = json.loads(done.stdout)
     assert s["bag"] == "m" and s["record"].endswith("m/m_0.mcap") and s["complete"]
     with Reader(tmp_path / "m") as r:
         topics = {c.topic for c in r.connections}
-        assert {"/monitor/lambda2", "/robot_0/inbox", "/world/poses"} <= topics
+        assert {"/team1/monitor/lambda2", "/team1/robot_0/inbox", "/team1/tf"} <= topics
         assert r.message_count == sum(1 for _ in r.messages())
+    # tf: map -> team1/robot_i where the world had the robot; trails: its last 4 of those
+    poses = summary.series(tmp_path / "m", 2, namespace="/team1")["positions"]
+    every = s["config"]["ros"]["viz_every"]
+    seen = {"tf": [], 0: [], 1: []}
+    for topic, t_ns, m in bag.read_messages(tmp_path / "m"):
+        if topic == "/team1/tf":
+            seen["tf"].append((t_ns, m))
+        elif topic.endswith("/trail"):
+            seen[int(topic.split("/")[2].split("_")[1])].append(m)
+    assert len(seen["tf"]) == len(seen[0]) == 500 // every + 1
+    for n, (t_ns, m) in enumerate(seen["tf"]):
+        k = round(t_ns / 1e6)  # dt = 1 ms
+        assert k == n * every
+        assert [t.child_frame_id for t in m.transforms] == ["team1/robot_0", "team1/robot_1"]
+        assert all(t.header.frame_id == "map" for t in m.transforms)
+        for i, t in enumerate(m.transforms):
+            assert (t.transform.translation.x, t.transform.translation.y) == tuple(poses[k, i])
+            trail = seen[i][n].poses
+            assert len(trail) == min(n + 1, 4)
+            assert (trail[-1].pose.position.x, trail[-1].pose.position.y) == tuple(poses[k, i])

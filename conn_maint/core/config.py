@@ -326,7 +326,14 @@ class RosConfig:
         lo_open=True,
         unit="s",
     )
-    viz_every: int = _f(50, "publish /viz/markers every this many steps", lo=1)
+    viz_every: int = _f(
+        50, "publish viz/markers, tf and the robots' trails every this many steps", lo=1
+    )
+    trail_points: int = _f(
+        200,
+        "points of each robot's trail (robot_<i>/trail, nav_msgs/Path), one per viz tick",
+        lo=1,
+    )
     mode: str = _f(
         "lockstep",
         "what releases a radio tick: lockstep (as fast as the slowest node, equal to the batch "

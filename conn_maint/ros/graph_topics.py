@@ -20,8 +20,10 @@ from typing import NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from conn_maint_interfaces.msg import Inbox, Packet, Perception, Progress, Telemetry
@@ -34,6 +36,7 @@ CLOCK, POSES, LAMBDA2 = topics.CLOCK, topics.POSES, topics.LAMBDA2
 ROBOT_STATUS, DIAGNOSTICS = health.ROBOT_STATUS, health.DIAGNOSTICS
 PROGRESS = "monitor/progress"
 MARKERS = topics.MARKERS
+TF = "tf"  # relative, as namespaced robots' tf is: /team1/tf (remap to /tf for one team)
 READY = "conn_maint/ready"
 START = "conn_maint/start"
 END = "conn_maint/end"
@@ -83,16 +86,22 @@ def run_topics(n: int) -> list[Topic]:
     return out
 
 
-MONITOR_TOPICS = [
-    Topic(LAMBDA2, Float64, qos.CONTROL, "monitor", ()),
-    Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", ()),
-]
+def monitor_topics(n: int) -> list[Topic]:
+    """What the monitor publishes for people and tools (and records)."""
+    return [
+        Topic(LAMBDA2, Float64, qos.CONTROL, "monitor", ()),
+        Topic(MARKERS, MarkerArray, qos.CONTROL, "monitor", ()),
+        Topic(TF, TFMessage, qos.CONTROL, "monitor", ()),
+        *[Topic(robot(i, "trail"), Path, qos.CONTROL, "monitor", ()) for i in range(n)],
+    ]
+
+
 RADIO = ("inbox", "packet")  # read best effort by relay and robots in ros.mode = async
 
 
 @cache
 def by_name(n: int) -> dict[str, Topic]:
-    return {t.name: t for t in run_topics(n) + MONITOR_TOPICS}
+    return {t.name: t for t in run_topics(n) + monitor_topics(n)}
 
 
 def reader_qos(topic: Topic, role: str, mode: str):

@@ -45,8 +45,8 @@ from std_msgs.msg import Header
 from .. import warmup
 from ..core import graph, scenario
 from ..recording import bag, cdr, health, wire
+from . import frames, markers, messages, qos
 from . import graph_topics as gt
-from . import markers, messages, qos
 from .node_base import ALONE_HELP, EXIT_FAILED, LockstepNode, help_requested, run
 
 NEVER = np.iinfo(np.int64).max
@@ -103,6 +103,9 @@ class MonitorNode(LockstepNode):
         self.failures: dict[int, health.Failure] = {}
         self.lambda2_pub = self.publisher(self.topic(gt.LAMBDA2))
         self.marker_pub = self.publisher(self.topic(gt.MARKERS))
+        self.frames = frames.Frames(self.n, cfg.ros.trail_points, self.get_namespace())
+        self.tf_pub = self.publisher(self.topic(gt.TF))
+        self.trail_pubs = [self.publisher(self.topic(gt.robot(i, "trail"))) for i in range(self.n)]
         self.progress_pub = self.publisher(self.topic(gt.PROGRESS))
         self.subscribe(self.topic(gt.POSES), self._on_poses)
         self.subscribe(self.topic(gt.ROBOT_STATUS), self._on_status)
@@ -132,7 +135,8 @@ class MonitorNode(LockstepNode):
             run_id=self.run_id,
             namespace=self.get_namespace(),
         )
-        recorded = [t for t in gt.run_topics(cfg.robots) + gt.MONITOR_TOPICS if t.recorded]
+        every = gt.run_topics(cfg.robots) + gt.monitor_topics(cfg.robots)
+        recorded = [t for t in every if t.recorded]
         self.names = {t.name: self.resolve_topic_name(t.name) for t in recorded}
         for t in recorded:
             self.writer.add_topic(
@@ -465,6 +469,7 @@ class MonitorNode(LockstepNode):
             arr = serialize_message(self.scene.markers(header, p, k < self.left_graph_at))
             self.marker_pub.publish(arr)
             self._write(gt.MARKERS, arr, t_ns)
+            self._publish_frames(header, p, t_ns)
         if self.diagnostics_due(k):
             data = self.publish_diagnostics(k)
             if self.ticks.due(k, self.steps_per_second):
@@ -472,6 +477,16 @@ class MonitorNode(LockstepNode):
                 self._write(health.DIAGNOSTICS, data, t_ns, flush=True)
         if self.ticks.due(k, qos.PROGRESS_EVERY):
             self._publish_progress(k)
+
+    def _publish_frames(self, header, p: np.ndarray, t_ns: int) -> None:
+        """tf (map -> each robot) and each robot's trail, at the markers' cadence."""
+        data = serialize_message(self.frames.tf(header, p))
+        self.tf_pub.publish(data)
+        self._write(gt.TF, data, t_ns)
+        for i, pub in enumerate(self.trail_pubs):
+            data = serialize_message(self.frames.trail(header, i))
+            pub.publish(data)
+            self._write(gt.robot(i, "trail"), data, t_ns)
 
     def _publish_progress(self, k: int) -> None:
         """Progress as the world's backpressure: tick k judged, and no further than the oldest
