@@ -16,6 +16,7 @@ setup(
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
         ("share/" + PACKAGE + "/launch", glob("launch_scripts/*.launch.py")),
+        ("share/" + PACKAGE + "/foxglove", glob("foxglove/*.json")),
     ],
     package_data={PACKAGE: ["py.typed"]},
     install_requires=["setuptools"],

@@ -98,7 +98,11 @@ def register_package(venv: Path) -> None:
     marker.write_text("")
     link(REPO / "package.xml", share / "conn_maint" / "package.xml")
     # each file linked (ros2 launch walks the share folder without following linked folders)
-    for folder, pattern in (("launch_scripts", "*.launch.py"), ("config", "*.yaml")):
+    for folder, pattern in (
+        ("launch_scripts", "*.launch.py"),
+        ("config", "*.yaml"),
+        ("foxglove", "*.json"),
+    ):
         into = share / "conn_maint" / ("launch" if folder == "launch_scripts" else folder)
         if into.is_symlink():
             into.unlink()

@@ -44,9 +44,13 @@ WARM_UP_ROBOT = (
 def add_arguments(parser) -> None:
     parser.add_argument(
         "target",
-        choices=["sim", "ros", "memory", "async"],
+        choices=["sim", "ros", "memory", "async", "live"],
         help="what to benchmark: the batch simulator, the distributed system's speed, its "
-        "memory over a long lockstep run, or its asynchronous mode's statistics against the model",
+        "memory over a long lockstep run, its asynchronous mode's statistics against the model, "
+        "or what the Foxglove live view (run --foxglove) costs a lockstep mission",
+    )
+    parser.add_argument(
+        "--live-rounds", type=int, default=3, help="bench live: interleaved rounds of the 3 modes"
     )
     parser.add_argument(
         "--async-seeds", type=int, default=40, help="async missions (seeds) of bench async"
@@ -217,6 +221,10 @@ def main(args) -> int:
         from . import bench_memory
 
         return bench_memory.main(args)
+    if args.target == "live":
+        from . import bench_live
+
+        return bench_live.main(args)
     out = _sim_figures(args)
     if args.json:
         print(json.dumps(out))

@@ -208,6 +208,30 @@ def remove_if_empty(folder: Path | None) -> None:
             folder.rmdir()
 
 
+def add_foxglove(parser, who: str) -> None:
+    parser.add_argument(
+        "--foxglove",
+        type=port_number,
+        nargs="?",
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help=f"a live view for the Foxglove app: {who} over the Foxglove WebSocket protocol on "
+        "ws://127.0.0.1:PORT (default 8765; 0: a free port, printed; every interface with "
+        "--network)",
+    )
+
+
+def port_number(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not a port number") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port}: a port is 0..65535")
+    return port
+
+
 def add_allow_large(parser) -> None:
     parser.add_argument(
         "--allow-large",

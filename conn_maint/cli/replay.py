@@ -14,7 +14,9 @@ HELP = "republish a recording onto its original topics with its timing and QoS"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("bag", help="an MCAP recorded by conn-maint run or sim --out")
+    parser.add_argument(
+        "bag", help="a recording of conn-maint run or sim --out (an MCAP or a rosbag2 folder)"
+    )
     parser.add_argument(
         "--rate", type=float, default=1.0, help="speed factor of sim time (0: as fast as possible)"
     )
@@ -47,6 +49,7 @@ def add_arguments(parser) -> None:
         help="replay a corrupt recording as far as it reads (default: refuse; a recording cut "
         "short is replayed up to the cut, as report reads it)",
     )
+    common.add_foxglove(parser, "the replay serves what it publishes")
 
 
 EXIT_DAMAGED = 1  # the recording is corrupt and --damaged-ok was not given
@@ -103,6 +106,7 @@ def _play(args, domain, tmp: str) -> int:
     else:
         rclpy.init(domain_id=domain)
     node = rclpy.create_node("replay")
+    live = _live_view(args)
     try:
         n = replay.replay(
             node,
@@ -116,6 +120,7 @@ def _play(args, domain, tmp: str) -> int:
             delay=args.delay,
             spin=lambda: rclpy.spin_once(node, timeout_sec=0),
             log=lambda line: print(line, file=sys.stderr),
+            live=live,
         )
         print(f"replay: published {n} messages from {args.bag}", file=sys.stderr)
         return 0
@@ -124,5 +129,18 @@ def _play(args, domain, tmp: str) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
     finally:
+        if live is not None:
+            live.close()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _live_view(args):
+    """--foxglove: a Foxglove server over the recording's channels (localhost)."""
+    if args.foxglove is None:
+        return None
+    from ..recording import bag
+    from ..ros import live_view
+
+    topics = {t: bag.full_typename(c.schema) for t, c in bag.channel_info(args.bag).items()}
+    return live_view.start(topics, args.foxglove, "127.0.0.1", "replay")

@@ -45,6 +45,7 @@ def add_arguments(parser) -> None:
         "--summary-out", metavar="FILE.json", help="also write the summary to a file"
     )
     common.add_rosbag2(parser)
+    common.add_foxglove(parser, "the monitor serves the recorded topics")
     _add_deployment_arguments(parser)
 
 
@@ -143,6 +144,7 @@ def main(args) -> int:
             run_id=args.run_id,
             namespace=namespace,
             ros_args=ros_args,
+            foxglove_port=args.foxglove,
         )
         if not part.core:
             return result.code

@@ -45,7 +45,7 @@ from std_msgs.msg import Header
 from .. import warmup
 from ..core import graph, scenario
 from ..recording import bag, cdr, health, wire
-from . import frames, markers, messages, qos
+from . import frames, live_view, markers, messages, qos
 from . import graph_topics as gt
 from .node_base import ALONE_HELP, EXIT_FAILED, LockstepNode, help_requested, run
 
@@ -83,6 +83,23 @@ class MonitorNode(LockstepNode):
             "out", "run.mcap", ParameterDescriptor(description="the recording this monitor writes")
         )
         path = self.get_parameter("out").value
+        self.declare_parameter(
+            "foxglove_port",
+            -1,
+            ParameterDescriptor(
+                description="serve the recorded topics over the Foxglove WebSocket protocol on "
+                "this port (0: any free port; -1: no live view)",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "foxglove_host",
+            "127.0.0.1",
+            ParameterDescriptor(
+                description="where the live view listens (0.0.0.0: every interface)",
+                read_only=True,
+            ),
+        )
         cfg = self.cfg
         self.n = cfg.robots
         self.steps = cfg.steps
@@ -150,11 +167,22 @@ class MonitorNode(LockstepNode):
         # reliable, and so is this reader, see qos.RADIO_OUT), and lambda2 at every step.
         self.expected = {self.names[t.name]: self.ticks.count() for t in recorded if t.per_tick}
         self.expected[self.names[gt.CLOCK]] = self.ticks.count()
+        self.live = self._live_view({self.names[t.name]: t.typename for t in recorded})
+
+    def _live_view(self, topics: dict[str, str]):
+        """The Foxglove server, when asked for (foxglove_port >= 0)."""
+        port = self.get_parameter("foxglove_port").value
+        if port < 0:
+            return None
+        host = self.get_parameter("foxglove_host").value
+        return live_view.start(topics, port, host, "monitor")
         self.expected[self.names[gt.LAMBDA2]] = self.steps + 1
 
     def _write(self, topic: str, data: bytes, t_ns: int, flush: bool = False) -> None:
         """Record ``data`` on ``topic`` (a name as in graph_topics) at sim time ``t_ns``."""
         self.recorded_at = time.monotonic()
+        if self.live is not None:
+            self.live.log(self.names[topic], data, t_ns)
         try:
             self.writer.write_raw(self.names[topic], data, t_ns)
             if flush:
@@ -522,6 +550,8 @@ class MonitorNode(LockstepNode):
         if self.closed:
             return
         self.closed = True
+        if self.live is not None:
+            self.live.close()
         short = {n: (self.writer.counts[n], want) for n, want in self.expected.items()}
         short = {n: gw for n, gw in short.items() if gw[0] < gw[1]}
         if self.write_error is not None:

@@ -88,10 +88,12 @@ def replay(
     delay: float = 0.5,
     spin=None,
     log=print,
+    live=None,
 ) -> int:
     """Publish the bag's messages; returns how many were published. ``rate`` <= 0 means no
     pacing. Topics that cannot be published here (``channels``) are left out, each named once by
-    ``log``; a recording with none that can is a ValueError."""
+    ``log``; a recording with none that can is a ValueError. ``live`` (a live_view.LiveView) is
+    handed every message published."""
     chans, skipped = channels(path)
     for topic, why in sorted(skipped.items()):
         if topics is None or topic in topics:
@@ -137,6 +139,8 @@ def replay(
                 if wait > 0:
                     time.sleep(wait)
             pubs[topic].publish(bytes(data))
+            if live is not None:
+                live.log(topic, data, t_ns)
             sent += 1
         if not loop:
             return sent

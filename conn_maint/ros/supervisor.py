@@ -112,6 +112,7 @@ class Launch:
     namespace: str = ""  # "" or "/team1"
     robots_per_process: int = 1
     ros_args: tuple[str, ...] = ()
+    monitor_args: tuple[str, ...] = ()  # the monitor's own, e.g. its Foxglove live view
 
 
 def node_commands(cfg, launch: Launch, part: Part = Part()) -> list[tuple[str, list[str]]]:
@@ -128,7 +129,7 @@ def node_commands(cfg, launch: Launch, part: Part = Part()) -> list[tuple[str, l
     def node(module: str, *extra: str) -> list[str]:
         return py + [f"conn_maint.ros.{module}", "--ros-args", *common, *extra]
 
-    out = ("-p", f"out:={launch.out}")
+    out = ("-p", f"out:={launch.out}", *launch.monitor_args)
     cmds = []
     if part.core and cfg.ros.compose_core:
         cmds.append(("core", node("core_node", *out)))
@@ -218,6 +219,7 @@ def supervise(
     run_id: str | None = None,
     namespace: str = "",
     ros_args: tuple[str, ...] = (),
+    foxglove_port: int | None = None,
 ) -> MissionResult:
     """Run one mission through the distributed system; ``result.code`` is the supervisor's exit
     code.
@@ -228,7 +230,9 @@ def supervise(
     the mission. ``watch(children, step)``, if given, is called between spins during the mission
     (benchmarks sample the children's memory with it). ``part`` and ``run_id``: this machine's
     share of a mission over several machines (see Part). ``namespace`` ("" or "/team1"): the
-    team's; ``ros_args``: ROS arguments every node gets besides its own."""
+    team's; ``ros_args``: ROS arguments every node gets besides its own; ``foxglove_port``: the
+    monitor serves the recorded topics over the Foxglove WebSocket protocol there (0: a free
+    port; on localhost unless not ``localhost``)."""
     options = Options(
         log or (lambda s: print(s, file=sys.stderr, flush=True)),
         show_progress,
@@ -239,6 +243,7 @@ def supervise(
         run_id or new_run_id(),
         namespace,
         tuple(ros_args),
+        _live_view_args(foxglove_port, localhost),
     )
     lease = DomainLease(domain_id, options.run_id, core=part.core, namespace=namespace)
     return Mission(cfg, out, options).run(lease, localhost)
@@ -255,6 +260,14 @@ class Options:
     run_id: str
     namespace: str = ""
     ros_args: tuple[str, ...] = ()
+    monitor_args: tuple[str, ...] = ()
+
+
+def _live_view_args(port: int | None, localhost: bool) -> tuple[str, ...]:
+    if port is None:
+        return ()
+    host = "127.0.0.1" if localhost else "0.0.0.0"
+    return ("-p", f"foxglove_port:={port}", "-p", f"foxglove_host:={host}")
 
 
 class Mission:
@@ -345,7 +358,13 @@ class Mission:
         Path(scenario_file).write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
         o = self.options
         launch = Launch(
-            scenario_file, self.out, o.run_id, o.namespace, o.robots_per_process, o.ros_args
+            scenario_file,
+            self.out,
+            o.run_id,
+            o.namespace,
+            o.robots_per_process,
+            o.ros_args,
+            o.monitor_args,
         )
         for name, argv in node_commands(self.cfg, launch, self.part):
             child = self.group.start(name, argv)
