@@ -46,8 +46,21 @@ def test_the_launch_plan_starts_what_the_supervisor_starts(tmp_path):
         assert robot.ros_arguments[:2] == ["-r", "__ns:=/team1"]
         assert "robot_id:=1" in robot.ros_arguments and "__node:=robot_1" in robot.ros_arguments
         assert p.cfg == presets.load("reference", robots=3, seed=4)  # the preset, then the args
+        assert "foxglove_port:=0" not in " ".join(p.processes[0].ros_arguments)
         scenario = next(a for a in robot.ros_arguments if a.startswith("scenario_file:="))
         assert Path(scenario.split(":=", 1)[1]).parent == p.rundir
+    finally:
+        import shutil
+
+        shutil.rmtree(p.rundir)
+
+
+def test_the_launch_asks_the_monitor_for_a_live_view(tmp_path):
+    p = launch_plan.plan({"out": str(tmp_path / "m.mcap"), "foxglove": "0"})
+    try:
+        core = " ".join(p.processes[0].ros_arguments)
+        assert "foxglove_port:=0" in core and "foxglove_host:=127.0.0.1" in core
+        assert all("foxglove" not in " ".join(x.ros_arguments) for x in p.processes[1:])
     finally:
         import shutil
 
@@ -62,6 +75,8 @@ def test_the_launch_plan_starts_what_the_supervisor_starts(tmp_path):
         ({"preset": "nope"}, "nope"),
         ({"set": "channel.p_fial=0.1"}, "p_fial"),
         ({"out": ""}, "out:=''"),
+        ({"foxglove": "http"}, "foxglove:='http'"),
+        ({"rosbag2": "maybe"}, "'maybe': expected true or false"),
     ],
 )
 def test_a_bad_launch_argument_is_named(tmp_path, args, says):

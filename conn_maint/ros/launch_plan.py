@@ -24,6 +24,7 @@ from .supervisor import (
     MONITOR_PROCESSES,
     RUNDIR_PREFIX,
     Launch,
+    live_view_args,
     new_run_id,
     node_commands,
     remove_stale_rundirs,
@@ -45,6 +46,7 @@ ARGUMENTS = {
     "run_id": ("", "the run's id (empty: a new one)"),
     "robots_per_process": ("", "robots sharing one process (empty: as conn-maint run)"),
     "localhost": ("true", "discovery on this machine only (false: the network)"),
+    "foxglove": ("", "a port: the monitor serves a Foxglove live view there (0: a free one)"),
     "rosbag2": (
         "false",
         "true: the recording as a rosbag2 folder (out/metadata.yaml beside the MCAP)",
@@ -171,13 +173,23 @@ def plan(args: dict[str, str]) -> Plan:
         if os.environ.get(dds.PROFILE_ENV)
         else dds.write_profile(rundir, cfg.robots, cfg.radio_steps, localhost)
     )
-    launch = Launch(str(scenario_file), str(out), run_id, namespace, per_process)
+    port = _port(args["foxglove"])
+    monitor_args = live_view_args(port, localhost)
+    launch = Launch(str(scenario_file), str(out), run_id, namespace, per_process, (), monitor_args)
     processes = [_process(name, argv) for name, argv in node_commands(cfg, launch)]
     common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
     if namespace:
         common = ["-r", f"__ns:={namespace}", *common]
     processes.append(Process("mission_start", "mission_start", [], common))
     return Plan(cfg, run_id, out, rundir, env, processes, bag_folder)
+
+
+def _port(text: str) -> int | None:
+    if not text:
+        return None
+    if not text.isdigit() or int(text) > 65535:
+        raise PlanError(f"foxglove:={text!r}: a port is 0..65535")
+    return int(text)
 
 
 def _true(text: str) -> bool:

@@ -243,7 +243,7 @@ def supervise(
         run_id or new_run_id(),
         namespace,
         tuple(ros_args),
-        _live_view_args(foxglove_port, localhost),
+        live_view_args(foxglove_port, localhost),
     )
     lease = DomainLease(domain_id, options.run_id, core=part.core, namespace=namespace)
     return Mission(cfg, out, options).run(lease, localhost)
@@ -263,7 +263,7 @@ class Options:
     monitor_args: tuple[str, ...] = ()
 
 
-def _live_view_args(port: int | None, localhost: bool) -> tuple[str, ...]:
+def live_view_args(port: int | None, localhost: bool) -> tuple[str, ...]:
     if port is None:
         return ()
     host = "127.0.0.1" if localhost else "0.0.0.0"
