@@ -49,3 +49,17 @@ def test_package_xml_declares_every_ros_package_the_code_imports():
     for lib in ("numpy", "numba", "yaml", "scipy", "mcap", "rosbags", "optuna", "matplotlib"):
         assert lib in imported, lib
         assert any(d.startswith(f"python3-{lib}") for d in declared), lib
+
+
+def test_every_flag_of_every_verb_says_what_it_does():
+    """`conn-maint VERB --help` documents each option (a flag without help text is a bug)."""
+    import argparse
+
+    from conn_maint.cli import main
+
+    parser = main.build_parser()
+    verbs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in verbs.choices.items():
+        for action in sub._actions:
+            if action.option_strings and action.help in (None, ""):
+                raise AssertionError(f"conn-maint {name} {action.option_strings[0]}: no help")

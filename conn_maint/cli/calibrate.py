@@ -64,7 +64,12 @@ def add_arguments(parser) -> None:
         default=1,
         help="candidates evaluated at once (each uses its share of the cores)",
     )
-    parser.add_argument("--executor", choices=["local", "dask"], default="local")
+    parser.add_argument(
+        "--executor",
+        choices=["local", "dask"],
+        default="local",
+        help="where the candidates run: local processes, or a Dask cluster (--scheduler)",
+    )
     parser.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (--executor dask)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampler")
     common.add_allow_large(parser)

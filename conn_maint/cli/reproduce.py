@@ -14,7 +14,12 @@ HELP = (
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--out", default="reproduction", metavar="DIR")
+    parser.add_argument(
+        "--out",
+        default="reproduction",
+        metavar="DIR",
+        help="the folder of the study: results files, tables, figures and REPRODUCTION.md",
+    )
     parser.add_argument(
         "--quick", action="store_true", help="a reduced study (few seeds, a small grid): minutes"
     )

@@ -39,7 +39,12 @@ def add_arguments(parser) -> None:
         default=1,
         help="local worker processes (1: this process, the kernel's threads on every core)",
     )
-    parser.add_argument("--executor", choices=["local", "dask"], default="local")
+    parser.add_argument(
+        "--executor",
+        choices=["local", "dask"],
+        default="local",
+        help="where the batches run: local processes, or an existing Dask cluster (--scheduler)",
+    )
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --executor dask)"
     )
