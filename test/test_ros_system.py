@@ -152,6 +152,19 @@ EQUALITY_CASES = {
         "radio.period": 0.01,
         "channel.p_fail": 0.3,
     },
+    # the readings of the failure model: the estimator on clean values; the agent's own corrupted
+    # nu in its consensus inputs (each robot draws it as the relay draws its packet's)
+    "reading clean,p_fail=0.3,eta=0.2": {
+        "receiver.estimator_input": "clean",
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.2,
+    },
+    "reading own,period=5dt,p_fail=0.2,eta=0.1": {
+        "receiver.estimator_input": "own",
+        "radio.period": 0.005,
+        "channel.p_fail": 0.2,
+        "channel.noise_var": 0.1,
+    },
     "period=25dt,p_fail=0.3,eta=0.5,delay,hold": {
         "radio.period": 0.025,
         "channel.p_fail": 0.3,

@@ -84,10 +84,26 @@ CASES = [
         "receiver.policy": "drop",
         "channel.p_fail": 0.3,
     },
+    # eq. 17's "estimate made by agent i": the agent's own corrupted nu in its consensus inputs
+    {"receiver.estimator_input": "own", "channel.p_fail": 0.3, "channel.noise_var": 0.5},
+    {
+        "receiver.estimator_input": "own",
+        "radio.period": 0.004,
+        "receiver.policy": "lqe",
+        "channel.p_fail": 0.4,
+        "channel.noise_var": 0.1,
+    },
     # a radio that ticks every 7 steps: neighbours' values held in between
     {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
     {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},
 ]
+
+
+def _rtol(overrides, key) -> float:
+    """Reading own drives estimates below epsilon within 0.1 s, where u^c's saturated csch^2 gain
+    turns rounding of the estimate into ~100 ulps of u^c (|u^c| ~ 50: 1.3e-12 absolute): there
+    u^c is compared to 1e-13 relative; everything else, and every other case, to 1e-12 alone."""
+    return 1e-13 if key == "u_c" and overrides.get("receiver.estimator_input") == "own" else 0.0
 
 
 @pytest.mark.parametrize("overrides", CASES)
@@ -101,7 +117,9 @@ def test_batch_equals_reference(overrides):
         ref_metrics, ref = reference.simulate(cfg, seed)
         assert len(tr["t"]) == len(ref["lambda2"]) + 1  # the batch also records the final state
         for key in ("positions", "lambda2", "estimates", "u_c", "u_c_filtered"):
-            np.testing.assert_allclose(tr[key][:-1, r], ref[key], rtol=0, atol=1e-12, err_msg=key)
+            np.testing.assert_allclose(
+                tr[key][:-1, r], ref[key], rtol=_rtol(overrides, key), atol=1e-12, err_msg=key
+            )
         for key in (
             "min_lambda2",
             "lambda2_final",
@@ -113,6 +131,23 @@ def test_batch_equals_reference(overrides):
             assert summary[r][key] == pytest.approx(ref_metrics[key], abs=1e-12), key
         assert summary[r]["diverged"] is ref_metrics["diverged"] is False
         assert summary[r]["connected"] == ref_metrics["connected"]
+
+
+def test_reading_own_without_disturbance_is_reading_received_exactly():
+    base = {"duration": 0.2, "robots": 4}
+    a = batch.simulate(config.load(None, base), [3], record_runs=[0], record_every=1)
+    own = config.load(None, {**base, "receiver.estimator_input": "own"})
+    b = batch.simulate(own, [3], record_runs=[0], record_every=1)
+    for key in ("positions", "estimates", "u_c"):
+        np.testing.assert_array_equal(a.trace.arrays()[key], b.trace.arrays()[key], err_msg=key)
+
+
+@pytest.mark.parametrize(
+    "channel", [{"channel.scope": "link"}, {"channel.loss": "burst"}, {"channel.delay": 1}]
+)
+def test_reading_own_needs_one_corrupted_nu_per_agent(channel):
+    with pytest.raises(config.ConfigError, match="estimator_input = 'own'"):
+        config.load(None, {"receiver.estimator_input": "own", **channel})
 
 
 def test_same_seed_same_result_whatever_the_batch():

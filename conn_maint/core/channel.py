@@ -361,6 +361,15 @@ def link_noise(key0, key1, step, sender, rx_word, noise_sd):
 
 
 @jit
+def own_corruption(key0, key1, step, sender, p_fail, noise_sd):
+    """(lost, noise) of the nu ``sender`` sends at ``step`` as the paper's failure model corrupts
+    it (eq. 17: one nu^{i'} per agent and step, sender scope, Bernoulli loss): the draws every
+    receiver's copy of that packet is given, so it is the value its neighbours get."""
+    u, g, _ = link_draws(key0, key1, step, sender, SENDER_SCOPE)
+    return (1.0 if u < p_fail else 0.0), (noise_sd * g if noise_sd > 0.0 else 0.0)
+
+
+@jit
 def _draws_flat(key0, key1, step, sender, receiver, u_out, g_out):
     for q in range(step.size):
         u_out[q], g_out[q], _ = link_draws(key0, key1, step[q], sender[q], receiver[q])

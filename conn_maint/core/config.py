@@ -147,9 +147,12 @@ class ReceiverConfig:
     )
     estimator_input: str = _f(
         "received",
-        "what the estimator's exchange of nu uses: received = the values the policy made (ours); "
-        "clean = the values as sent (the paper's block diagram corrupts only u^c's gradient)",
-        choices=("received", "clean"),
+        "where the corrupted nu enters (the reading of the failure model): received = the "
+        "neighbours' values as the policy made them, in the estimator, u^c's gradient and a_bar "
+        "(ours); clean = only in u^c's gradient and a_bar (the paper's block diagram); own = as "
+        "received, and each agent's own consensus inputs take its nu as corrupted (eq. 17's "
+        "'estimate made by agent i')",
+        choices=("received", "clean", "own"),
     )
     lqe_model: str = _f(
         "random_walk",
@@ -538,11 +541,25 @@ def _validate_cross(cfg: Config) -> None:
             "control.below_epsilon = 'saturate': holds the capped gain, so control.gain_cap must "
             "be finite (it is none)"
         )
+    _validate_reading(cfg)
     ob = cfg.obstacles
     if ob.count > 0 and (ob.x_max <= ob.x_min or ob.y_max <= ob.y_min):
         raise ConfigError(
             f"obstacles region [{ob.x_min}, {ob.x_max}] x [{ob.y_min}, {ob.y_max}]: "
             "x_max must exceed x_min and y_max exceed y_min"
+        )
+
+
+def _validate_reading(cfg: Config) -> None:
+    """Reading own needs one corrupted nu per agent and tick: the paper's channel."""
+    ch = cfg.channel
+    if cfg.receiver.estimator_input == "own" and (
+        ch.scope != "sender" or ch.loss != "bernoulli" or ch.delay != 0
+    ):
+        raise ConfigError(
+            "receiver.estimator_input = 'own' takes one corrupted nu per agent and tick (eq. 17): "
+            f"it needs channel.scope = sender, loss = bernoulli and delay = 0 (got {ch.scope}, "
+            f"{ch.loss}, {ch.delay})"
         )
 
 

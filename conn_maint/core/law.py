@@ -74,6 +74,8 @@ class LawParams(NamedTuple):
     alpha: float  # low-pass coefficient 1 - exp(-b dt); 1.0 for ideal agents (no filter)
     dt: float
     clean_estimator: float  # 1.0: the estimator exchanges clean nu (the paper's block diagram)
+    own_input: float  # 1.0: the PI consensus inputs take the agent's own nu as corrupted (eq. 17)
+    default_value: float  # upsilon*, what a lost nu becomes
 
     @classmethod
     def from_config(cls, cfg) -> LawParams:
@@ -106,6 +108,8 @@ class LawParams(NamedTuple):
             alpha,
             cfg.dt,
             1.0 if cfg.receiver.estimator_input == "clean" else 0.0,
+            1.0 if cfg.receiver.estimator_input == "own" else 0.0,
+            cfg.receiver.default_value,
         )
 
     @property
@@ -307,8 +311,9 @@ def robot_law(prm, i, own, nb, src, sensed, out):
         uf_x, uf_y = uc_x, uc_y
     out[i, LAM] = lam
     out[i, NU_DOT] = -prm.k1 * z1 - prm.k2 * lap_nu - prm.k3 * (z2 - 1.0) * nu_i
-    out[i, Z1_DOT] = prm.gamma * (nu_i - z1) - prm.kp * lap_z1 + prm.ki * lap_w1
-    out[i, Z2_DOT] = prm.gamma * (nu_i * nu_i - z2) - prm.kp * lap_z2 + prm.ki * lap_w2
+    s1 = consensus_input(prm, own, i)
+    out[i, Z1_DOT] = prm.gamma * (s1 - z1) - prm.kp * lap_z1 + prm.ki * lap_w1
+    out[i, Z2_DOT] = prm.gamma * (s1 * s1 - z2) - prm.kp * lap_z2 + prm.ki * lap_w2
     out[i, W1_DOT] = -prm.ki * lap_z1
     out[i, W2_DOT] = -prm.ki * lap_z2
     out[i, UC_X] = uc_x
@@ -369,6 +374,19 @@ class Row(NamedTuple):
     w: np.ndarray  # (1, 2)
     uf: np.ndarray  # (1, 2)
     off: np.ndarray  # (1, 2)
+    # reading "own": this tick's corruption of the robot's own nu (1.0: lost) and its noise
+    nu_lost: np.ndarray  # (1,)
+    nu_noise: np.ndarray  # (1,)
+
+
+@inline_jit
+def consensus_input(prm, own, i):
+    """s_i^1 of the PI consensus: nu_i, or (reading own) nu_i as the failure model corrupts it,
+    upsilon* where lost, plus its packet's noise."""
+    nu_i = own.nu[i]
+    if prm.own_input > 0.0:
+        return (prm.default_value if own.nu_lost[i] > 0.0 else nu_i) + own.nu_noise[i]
+    return nu_i
 
 
 class Neighbours(NamedTuple):
@@ -500,7 +518,7 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
     obst = np.zeros((0, 2)) if obstacles is None else np.ascontiguousarray(obstacles, dtype=float)
     cand = np.broadcast_to(np.arange(max(len(obst), 1), dtype=np.int64), (n, max(len(obst), 1)))
     out = np.zeros((n, OUT_LEN))
-    own = Row(p=p, nu=nu, z=z, w=w, uf=uf, off=off)
+    own = Row(p=p, nu=nu, z=z, w=w, uf=uf, off=off, nu_lost=np.zeros(n), nu_noise=np.zeros(n))
     nb = Neighbours(count=nbrs, sender=sender, src=sender, a=nb_a, nu=nb_nu, usable=nb_use)
     src = Sources(p=p, z=z, w=w, nu=nu, off=off)
     counts = np.full(n, len(obst), np.int64)

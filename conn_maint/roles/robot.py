@@ -42,6 +42,8 @@ class RobotController:
             w,
             np.zeros((1, 2)),
             sc.offsets[i : i + 1].copy(),
+            np.zeros(1),
+            np.zeros(1),
         )
         self.links = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
         receivers.reset_all(self.rp, self.links)
@@ -57,6 +59,17 @@ class RobotController:
         )
         self.reach = cfg.ros.sense_margin if cfg.radio_steps > 1 else np.inf
         self.sense_horizon = sense_horizon(cfg)  # the world's obstacles lie within this
+
+    def corrupt_own(self, k: int, compile_only: bool = False) -> None:
+        """Reading own (receiver.estimator_input): its own nu of tick k as the failure model
+        corrupts it, the draws its neighbours' copies get (sender scope). ``compile_only``: the
+        warm-up's call, which compiles the draw for any reading and changes nothing."""
+        if self.prm.own_input > 0.0 or compile_only:
+            lost, noise = channel.own_corruption(
+                *self.key, int(k), int(self.i), float(self.cfg.channel.p_fail), self.noise_sd
+            )
+            if not compile_only:
+                self.row.nu_lost[0], self.row.nu_noise[0] = lost, noise
 
     @property
     def counts(self) -> dict[str, int]:

@@ -96,6 +96,7 @@ class RobotNode(LockstepNode):
         tick."""
         k = self.k
         substeps = self.ticks.substeps(k)
+        self.brain.corrupt_own(k)
         out, path = tick(substeps)
         t_ns = k * self.dt_ns
         self.telemetry_pub.publish(

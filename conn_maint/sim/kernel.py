@@ -168,6 +168,8 @@ def _advance_run(
             _radio_tick(
                 k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
             )
+        if prm.own_input > 0.0 and (tick or k == k0):  # a call may start between two ticks
+            _corrupt_own(k - k % radio.period, radio_run, own)
         for i in range(n):
             _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
             _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
@@ -199,6 +201,16 @@ def _advance_run(
             acc[3] = (k + 1) * prm.dt
     _spectrum_bins(u_c, taken, stats, r, tw)
     _store_acc(stats, r, acc)
+
+
+@jit
+def _corrupt_own(tick_step, radio_run, own):
+    """Reading own: each robot's own nu of this tick as the failure model corrupts it."""
+    key0, key1, p_fail, noise_sd = radio_run[0], radio_run[1], radio_run[2], radio_run[3]
+    for i in range(own.nu.shape[0]):
+        own.nu_lost[i], own.nu_noise[i] = channel.own_corruption(
+            key0, key1, tick_step, i, p_fail, noise_sd
+        )
 
 
 @jit
@@ -241,8 +253,8 @@ def _law_views(r, direct, team, links, radio, sensing):
     own where a packet is used the step it is sent, else the per-link packets the radio holds
     (rows i N + j)."""
     p, nu, z, w = team.p[r], team.nu[r], team.z[r], team.w[r]
-    own = law.Row(p, nu, z, w, team.uf[r], team.off[r])
     n = nu.shape[0]
+    own = law.Row(p, nu, z, w, team.uf[r], team.off[r], np.zeros(n), np.zeros(n))
     nb = law.Neighbours(
         links.count[r],
         links.sender[r],

@@ -296,7 +296,13 @@ def simulate(cfg, seed):
             )
             ufn = [uf[i][q] + alpha * (uc[q] - uf[i][q]) for q in range(2)] if alpha < 1.0 else uc
             nu_dot = -e.k1 * z[i][0] - e.k2 * lap_nu - e.k3 * (z[i][1] - 1.0) * nu[i]
-            s = [nu[i], nu[i] * nu[i]]
+            s1 = nu[i]
+            if rc.estimator_input == "own":  # eq. 17's nu^{i'}, the draws its packet got
+                u, g = draw(key, k - k % period, i, 0xFFFFFFFF)
+                s1 = (rc.default_value if u < ch.p_fail else nu[i]) + (
+                    math.sqrt(ch.noise_var) * g if ch.noise_var > 0 else 0.0
+                )
+            s = [s1, s1 * s1]
             z_dot = [
                 e.gamma * (s[q] - z[i][q]) - e.kp * lap_z[q] + e.ki * lap_w[q] for q in range(2)
             ]
