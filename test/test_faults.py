@@ -411,3 +411,32 @@ def test_node_with_parameters_contradicting_the_scenario_refuses_to_start(tmp_pa
         "refuses to start with a clear message",
         f"exit 2: `{line.split(': ', 2)[-1].replace(str(tmp_path), '<tmp>')}`",
     )
+
+
+def test_the_relay_delivers_a_tick_whose_poses_hold_a_robot_declared_failed_still():
+    """A robot killed after it sent tick k's packet, but declared failed by the world at an
+    earlier tick: the world's poses of tick k hold it where it was declared (it stands still),
+    its packet says where it went. The tick is delivered (the poses agree with every robot that
+    is awaited), not dropped as another run's poses (which stalled the mission once in CI)."""
+    from types import SimpleNamespace
+
+    from conn_maint.core import channel
+    from conn_maint.ros.relay_node import LockstepDelivery
+
+    delivered, rejected = [], []
+    relay = SimpleNamespace(
+        declared_failed={2},
+        in_graph=lambda k: [0, 1, 2],
+        reject=rejected.append,
+        deliver=lambda k, p, got: delivered.append((k, p)),
+        ticks=SimpleNamespace(period=10),
+    )
+    d = LockstepDelivery(relay)
+    d.next = 1940
+    poses = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 5.0]])  # robot 2 held where it was declared
+    for i, xy in enumerate([[0.0, 0.0], [1.0, 0.0], [5.5, 5.0]]):  # robot 2 moved on, then died
+        packet = np.zeros(channel.PACKET)
+        packet[channel.X :] = xy
+        d.on_packet(i, 1940, packet)
+    d.on_poses(1940, poses)
+    assert rejected == [] and [k for k, _ in delivered] == [1940] and d.next == 1950

@@ -147,7 +147,9 @@ class LockstepDelivery:
         awaited = [j for j in relay.in_graph(k) if j not in relay.declared_failed]
         if not self.poses or any(j not in got for j in awaited):
             return
-        agree = [p for p in self.poses if self._agrees(p, got)]
+        # only the robots awaited: one the world declared failed stands still in the poses from
+        # the step it was declared at, while a packet it sent before dying says where it went
+        agree = [p for p in self.poses if self._agrees(p, got, awaited)]
         for _ in range(len(self.poses) - len(agree)):
             relay.reject(messages.BadMessage("foreign_run", f"poses of step {k}"))
         if not agree:
@@ -158,10 +160,10 @@ class LockstepDelivery:
         relay.deliver(k, agree[0], got)
 
     @staticmethod
-    def _agrees(p: np.ndarray, got: dict[int, np.ndarray]) -> bool:
-        """Every robot is where its packet says it is (the same doubles: the world moved it to
-        the end of its path, the robot sent that)."""
-        return all(np.array_equal(p[j], vals[channel.X :]) for j, vals in got.items())
+    def _agrees(p: np.ndarray, got: dict[int, np.ndarray], awaited) -> bool:
+        """Every awaited robot is where its packet says it is (the same doubles: the world moved
+        it to the end of its path, the robot sent that)."""
+        return all(np.array_equal(p[j], got[j][channel.X :]) for j in awaited)
 
 
 class TimerDelivery:
