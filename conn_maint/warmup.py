@@ -53,7 +53,7 @@ def warm_up_robot(cfg) -> None:
     robot = RobotController(cfg, 0)
     inboxes = [([], set()), ([1 % n], set()), ([1 % n, (2 % n) or 1], {1 % n})]
     obstacles = [np.zeros((0, 2)), np.ones((1, 2)), np.ones((3, 2)) * [[1.0], [2.0], [3.0]]]
-    robot.corrupt_own(0, compile_only=True)  # reading own's draw, whatever the reading
+    robot.draw_reading(0, compile_only=True)  # the readings' draws, whatever the reading
     for (senders, lost), sensed in zip(inboxes, obstacles, strict=True):
         entries = _inbox(senders, lost)
         inbox = robot.receive(entries)

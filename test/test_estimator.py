@@ -19,9 +19,7 @@ def rates(a, nu, z, w, prm=GAINS, a_nu=None):
     use = np.ones((n, n), bool) if a_nu is None else a_nu > 0
     nb_nu = np.broadcast_to(nu[None, :], (n, n)).copy()
     zeros, out = np.zeros((n, 2)), np.zeros((n, law.OUT_LEN))
-    own = law.Row(
-        p=zeros, nu=nu, z=z, w=w, uf=zeros, off=zeros, nu_lost=np.zeros(n), nu_noise=np.zeros(n)
-    )
+    own = law.Row(p=zeros, nu=nu, z=z, w=w, uf=zeros, off=zeros, draws=np.zeros((n, law.DRAWS)))
     count = np.full(n, n)
     nb = law.Neighbours(count=count, sender=sender, src=sender, a=nb_a, nu=nb_nu, usable=use)
     src = law.Sources(p=zeros, z=z, w=w, nu=nu, off=zeros)

@@ -122,8 +122,7 @@ def repulsion(prm, p, obstacles):
             np.zeros((1, 2)),
             np.zeros((1, 2)),
             np.zeros((1, 2)),
-            np.zeros(1),
-            np.zeros(1),
+            np.zeros((1, law.DRAWS)),
         ),
         law.Inbox(
             np.zeros((0, 2)),
@@ -193,8 +192,7 @@ def test_a_robot_nodes_call_equals_the_team_call(seed, n, lowpass):
             w[i : i + 1].copy(),
             uf[i : i + 1].copy(),
             off[i : i + 1].copy(),
-            np.zeros(1),
-            np.zeros(1),
+            np.zeros((1, law.DRAWS)),
         )
         inbox = law.Inbox(p[nb], z[nb], w[nb], off[nb], nu[nb], recv[i, nb], usable[i, nb])
         np.testing.assert_array_equal(law.row_law(prm, row, inbox, obstacles), full[i])
@@ -265,8 +263,7 @@ def test_the_batch_kernels_rows_equal_the_robot_nodes_call(seed, n, policy):
             w[i : i + 1],
             np.zeros((1, 2)),
             sc.offsets[i : i + 1],
-            np.zeros(1),
-            np.zeros(1),
+            np.zeros((1, law.DRAWS)),
         )
         out = law.row_law(prm, row, inbox, sc.obstacles)
         assert res.trace.u_c[0, 0, i] == pytest.approx(out[[law.UC_X, law.UC_Y]], abs=0)

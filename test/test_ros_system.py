@@ -165,6 +165,12 @@ EQUALITY_CASES = {
         "channel.p_fail": 0.2,
         "channel.noise_var": 0.1,
     },
+    "reading gradient_noise,period=5dt,p_fail=0.3,eta=0.5": {
+        "receiver.estimator_input": "gradient_noise",
+        "radio.period": 0.005,
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.5,
+    },
     "period=25dt,p_fail=0.3,eta=0.5,delay,hold": {
         "radio.period": 0.025,
         "channel.p_fail": 0.3,

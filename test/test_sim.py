@@ -1,6 +1,11 @@
 """Batch simulator: equal to the per-robot reference, deterministic per seed, streaming spectrum
 exact."""
 
+import json
+import subprocess
+import sys
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
@@ -93,6 +98,20 @@ CASES = [
         "channel.p_fail": 0.4,
         "channel.noise_var": 0.1,
     },
+    # Fig. 2 to the letter: upsilon* only in the gradient, the noise on the gradient's output
+    {
+        "receiver.estimator_input": "gradient_noise",
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.5,
+    },
+    {
+        "receiver.estimator_input": "gradient_noise",
+        "radio.period": 0.003,
+        "channel.loss": "burst",
+        "channel.p_fail": 0.3,
+        "channel.noise_var": 0.2,
+        "receiver.policy": "hold",
+    },
     # a radio that ticks every 7 steps: neighbours' values held in between
     {"radio.period": 0.007, "channel.p_fail": 0.3, "channel.noise_var": 0.2},
     {"radio.period": 0.005, "receiver.policy": "hold", "channel.p_fail": 0.4, "robots": 6},
@@ -103,7 +122,8 @@ def _rtol(overrides, key) -> float:
     """Reading own drives estimates below epsilon within 0.1 s, where u^c's saturated csch^2 gain
     turns rounding of the estimate into ~100 ulps of u^c (|u^c| ~ 50: 1.3e-12 absolute): there
     u^c is compared to 1e-13 relative; everything else, and every other case, to 1e-12 alone."""
-    return 1e-13 if key == "u_c" and overrides.get("receiver.estimator_input") == "own" else 0.0
+    ill = overrides.get("receiver.estimator_input") in ("own", "gradient_noise")
+    return 1e-13 if key == "u_c" and ill else 0.0
 
 
 @pytest.mark.parametrize("overrides", CASES)
@@ -262,3 +282,24 @@ def test_negative_before_split_matches_the_recorded_estimates():
         td = r.t_disconnect[i]
         window = (tr["t"] >= td - batch.NEGATIVE_WINDOW - 1e-12) & (tr["t"] <= td + 1e-12)
         assert r.negative_before_split[i] == bool(np.any(tr["estimates"][window, i] < 0.0))
+
+
+READINGS = next(
+    f.metadata["choices"] for f in fields(config.ReceiverConfig) if f.name == "estimator_input"
+)
+
+
+@pytest.mark.parametrize("reading", READINGS)
+def test_every_reading_runs_on_the_calibrated_preset(reading, tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-m", "conn_maint.cli.main", "sim", "--preset", "calibrated", "--json"]
+        + ["--set", f"receiver.estimator_input={reading}", "--p-fail", "0.3"]
+        + ["--noise-var", "0.5", "--seeds", "2", "--duration", "0.2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    s = json.loads(done.stdout)
+    assert s["config"]["receiver"]["estimator_input"] == reading and len(s["runs"]) == 2

@@ -119,6 +119,7 @@ LOSS_MODELS = {"bernoulli": BERNOULLI, "distance": DISTANCE, "burst": BURST}
 PACKET = 7  # what a robot broadcasts: nu, z1, z2, w1, w2 and (as the relay knows it) x, y
 NU, Z1, Z2, W1, W2, X, Y = range(PACKET)
 _BURST_STREAM = 1  # counter word 1 (the step's high word, 0 for any real step) of the burst draws
+_GRADIENT_STREAM = 2  # the same word for the draws of the noise on the gradient
 
 
 class ChannelParams(NamedTuple):
@@ -367,6 +368,21 @@ def own_corruption(key0, key1, step, sender, p_fail, noise_sd):
     receiver's copy of that packet is given, so it is the value its neighbours get."""
     u, g, _ = link_draws(key0, key1, step, sender, SENDER_SCOPE)
     return (1.0 if u < p_fail else 0.0), (noise_sd * g if noise_sd > 0.0 else 0.0)
+
+
+@jit
+def gradient_noise(key0, key1, step, sender, noise_sd):
+    """(x, y) noise on the gradient d lambda2 / dp of agent ``sender`` at ``step`` (reading
+    gradient_noise, Fig. 2): two independent normals of standard deviation ``noise_sd`` from one
+    block of their own counter stream (Box-Muller's cosine and sine)."""
+    if noise_sd <= 0.0:
+        return 0.0, 0.0
+    w0, w1, _, _ = philox4x32(
+        np.uint64(step) & _MASK, np.uint64(_GRADIENT_STREAM), sender, SENDER_SCOPE, key0, key1
+    )
+    r = noise_sd * math.sqrt(-2.0 * math.log((np.float64(w0) + 0.5) * _TWO_M32))
+    angle = 2.0 * math.pi * (np.float64(w1) * _TWO_M32)
+    return r * math.cos(angle), r * math.sin(angle)
 
 
 @jit

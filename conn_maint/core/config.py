@@ -151,8 +151,10 @@ class ReceiverConfig:
         "neighbours' values as the policy made them, in the estimator, u^c's gradient and a_bar "
         "(ours); clean = only in u^c's gradient and a_bar (the paper's block diagram); own = as "
         "received, and each agent's own consensus inputs take its nu as corrupted (eq. 17's "
-        "'estimate made by agent i')",
-        choices=("received", "clean", "own"),
+        "'estimate made by agent i'); gradient_noise = Fig. 2 to the letter: the failure's "
+        "upsilon* only in u^c's gradient and a_bar, the noise (eta) added to the gradient's "
+        "output, not to nu",
+        choices=("received", "clean", "own", "gradient_noise"),
     )
     lqe_model: str = _f(
         "random_walk",

@@ -75,6 +75,7 @@ class LawParams(NamedTuple):
     dt: float
     clean_estimator: float  # 1.0: the estimator exchanges clean nu (the paper's block diagram)
     own_input: float  # 1.0: the PI consensus inputs take the agent's own nu as corrupted (eq. 17)
+    gradient_noise: float  # 1.0: the noise is added to u^c's gradient, not to nu (Fig. 2)
     default_value: float  # upsilon*, what a lost nu becomes
 
     @classmethod
@@ -107,8 +108,9 @@ class LawParams(NamedTuple):
             cfg.obstacles.gain,
             alpha,
             cfg.dt,
-            1.0 if cfg.receiver.estimator_input == "clean" else 0.0,
+            1.0 if cfg.receiver.estimator_input in ("clean", "gradient_noise") else 0.0,
             1.0 if cfg.receiver.estimator_input == "own" else 0.0,
+            1.0 if cfg.receiver.estimator_input == "gradient_noise" else 0.0,
             cfg.receiver.default_value,
         )
 
@@ -298,8 +300,7 @@ def robot_law(prm, i, own, nb, src, sensed, out):
     sums = _neighbour_sums(prm, i, own, nb, src, g_bias)
     lap_nu, lap_z1, lap_z2, lap_w1, lap_w2 = sums[:5]
     pull_x, pull_y, cons_x, cons_y, bias_x, bias_y = sums[5:]
-    k_uc = -(prm.kappa / prm.s2) * g_conn
-    uc_x, uc_y = saturate(k_uc * pull_x, k_uc * pull_y, prm.uc_max)
+    uc_x, uc_y = connectivity_control(prm, own, i, g_conn, pull_x, pull_y)
     ob_x, ob_y = obstacle_repulsion(prm, px, py, sensed.obst, sensed.cand, i, sensed.count[i])
     ud_x = prm.formation_gain * (bias_x - cons_x) + prm.vx + ob_x
     ud_y = prm.formation_gain * (bias_y - cons_y) + prm.vy + ob_y
@@ -374,9 +375,13 @@ class Row(NamedTuple):
     w: np.ndarray  # (1, 2)
     uf: np.ndarray  # (1, 2)
     off: np.ndarray  # (1, 2)
-    # reading "own": this tick's corruption of the robot's own nu (1.0: lost) and its noise
-    nu_lost: np.ndarray  # (1,)
-    nu_noise: np.ndarray  # (1,)
+    draws: np.ndarray  # (1, DRAWS): this tick's draws of the readings own and gradient_noise
+
+
+# Columns of Row.draws: reading own, the robot's own nu lost (1.0) and its packet's noise;
+# reading gradient_noise, the noise on its gradient d lambda2 / dp_i (x, y).
+OWN_LOST, OWN_NOISE, GRAD_X, GRAD_Y = range(4)
+DRAWS = 4
 
 
 @inline_jit
@@ -385,8 +390,21 @@ def consensus_input(prm, own, i):
     upsilon* where lost, plus its packet's noise."""
     nu_i = own.nu[i]
     if prm.own_input > 0.0:
-        return (prm.default_value if own.nu_lost[i] > 0.0 else nu_i) + own.nu_noise[i]
+        lost = own.draws[i, OWN_LOST] > 0.0
+        return (prm.default_value if lost else nu_i) + own.draws[i, OWN_NOISE]
     return nu_i
+
+
+@inline_jit
+def connectivity_control(prm, own, i, g_conn, pull_x, pull_y):
+    """u^c_i = kappa g (d lambda2 / dp_i), the gradient -(1/sigma^2) sum a~ (nu_i - nu'_j)^2
+    (p_i - p_j), plus (reading gradient_noise) its noise; |u^c| capped at uc_max."""
+    k_uc = -(prm.kappa / prm.s2) * g_conn
+    ux, uy = k_uc * pull_x, k_uc * pull_y
+    if prm.gradient_noise > 0.0:
+        ux += prm.kappa * g_conn * own.draws[i, GRAD_X]
+        uy += prm.kappa * g_conn * own.draws[i, GRAD_Y]
+    return saturate(ux, uy, prm.uc_max)
 
 
 class Neighbours(NamedTuple):
@@ -518,7 +536,7 @@ def team_law(prm: LawParams, p, nu, z, w, uf, off, nu_recv=None, usable=None, ob
     obst = np.zeros((0, 2)) if obstacles is None else np.ascontiguousarray(obstacles, dtype=float)
     cand = np.broadcast_to(np.arange(max(len(obst), 1), dtype=np.int64), (n, max(len(obst), 1)))
     out = np.zeros((n, OUT_LEN))
-    own = Row(p=p, nu=nu, z=z, w=w, uf=uf, off=off, nu_lost=np.zeros(n), nu_noise=np.zeros(n))
+    own = Row(p=p, nu=nu, z=z, w=w, uf=uf, off=off, draws=np.zeros((n, DRAWS)))
     nb = Neighbours(count=nbrs, sender=sender, src=sender, a=nb_a, nu=nb_nu, usable=nb_use)
     src = Sources(p=p, z=z, w=w, nu=nu, off=off)
     counts = np.full(n, len(obst), np.int64)

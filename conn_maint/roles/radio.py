@@ -17,7 +17,9 @@ class Radio:
     def __init__(self, cfg):
         self.cfg, self.n = cfg, cfg.robots
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
-        self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
+        # reading gradient_noise: the noise goes to the robots' gradients, none to the nu sent
+        gradient = cfg.receiver.estimator_input == "gradient_noise"
+        self.noise_sd = 0.0 if gradient else float(np.sqrt(cfg.channel.noise_var))
         self.chp = channel.ChannelParams.from_config(cfg)
         self.state = channel.radio_state(self.n, self.chp)  # ring, last, bad, held
         self.lost = 0

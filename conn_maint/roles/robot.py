@@ -42,13 +42,15 @@ class RobotController:
             w,
             np.zeros((1, 2)),
             sc.offsets[i : i + 1].copy(),
-            np.zeros(1),
-            np.zeros(1),
+            np.zeros((1, law.DRAWS)),
         )
         self.links = np.zeros((1, cfg.robots, receivers.STATE_WIDTH))
         receivers.reset_all(self.rp, self.links)
         self.key = tuple(np.uint64(x) for x in channel.run_key(cfg.seed))
-        self.noise_sd = float(np.sqrt(cfg.channel.noise_var))
+        # reading gradient_noise: the noise goes to this robot's gradient, none to the nu it hears
+        eta_sd = float(np.sqrt(cfg.channel.noise_var))
+        self.grad_sd = eta_sd if self.prm.gradient_noise > 0.0 else 0.0
+        self.noise_sd = 0.0 if self.prm.gradient_noise > 0.0 else eta_sd
         self.radio_counts = np.zeros(node_tick.COUNTS, np.int64)  # lost, substituted, dropped
         self.sensing_exceeded = 0
         self.channel = node_tick.Channel(
@@ -60,16 +62,21 @@ class RobotController:
         self.reach = cfg.ros.sense_margin if cfg.radio_steps > 1 else np.inf
         self.sense_horizon = sense_horizon(cfg)  # the world's obstacles lie within this
 
-    def corrupt_own(self, k: int, compile_only: bool = False) -> None:
-        """Reading own (receiver.estimator_input): its own nu of tick k as the failure model
-        corrupts it, the draws its neighbours' copies get (sender scope). ``compile_only``: the
-        warm-up's call, which compiles the draw for any reading and changes nothing."""
-        if self.prm.own_input > 0.0 or compile_only:
-            lost, noise = channel.own_corruption(
-                *self.key, int(k), int(self.i), float(self.cfg.channel.p_fail), self.noise_sd
-            )
+    def draw_reading(self, k: int, compile_only: bool = False) -> None:
+        """The readings' draws of tick k (receiver.estimator_input): own, its own nu as the
+        failure model corrupts it (the draws its neighbours' copies get, sender scope);
+        gradient_noise, the noise on its gradient. ``compile_only``: the warm-up's call, which
+        compiles both draws whatever the reading and changes nothing."""
+        prm, d, k, i = self.prm, self.row.draws, int(k), int(self.i)
+        if prm.own_input > 0.0 or compile_only:
+            p_fail = float(self.cfg.channel.p_fail)
+            lost, noise = channel.own_corruption(*self.key, k, i, p_fail, self.noise_sd)
             if not compile_only:
-                self.row.nu_lost[0], self.row.nu_noise[0] = lost, noise
+                d[0, law.OWN_LOST], d[0, law.OWN_NOISE] = lost, noise
+        if prm.gradient_noise > 0.0 or compile_only:
+            gx, gy = channel.gradient_noise(*self.key, k, i, self.grad_sd)
+            if not compile_only:
+                d[0, law.GRAD_X], d[0, law.GRAD_Y] = gx, gy
 
     @property
     def counts(self) -> dict[str, int]:

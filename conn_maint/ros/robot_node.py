@@ -96,7 +96,7 @@ class RobotNode(LockstepNode):
         tick."""
         k = self.k
         substeps = self.ticks.substeps(k)
-        self.brain.corrupt_own(k)
+        self.brain.draw_reading(k)
         out, path = tick(substeps)
         t_ns = k * self.dt_ns
         self.telemetry_pub.publish(

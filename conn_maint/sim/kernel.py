@@ -145,7 +145,8 @@ def _advance_run(
     p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
     n = nu.shape[0]
     link_state = links.state[r]
-    radio_run = _radio_run(radio, r)
+    radio_run = _radio_run(radio, r, prm.gradient_noise > 0.0)
+    grad_sd = radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0
     p_ref = sensing.p_ref[r]
     x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
     solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
@@ -168,8 +169,9 @@ def _advance_run(
             _radio_tick(
                 k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
             )
-        if prm.own_input > 0.0 and (tick or k == k0):  # a call may start between two ticks
-            _corrupt_own(k - k % radio.period, radio_run, own)
+        if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
+            # (a call may start between two ticks: the draws are those of the tick it is in)
+            _reading_draws(prm, k - k % radio.period, radio_run, grad_sd, own)
         for i in range(n):
             _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
             _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
@@ -204,23 +206,28 @@ def _advance_run(
 
 
 @jit
-def _corrupt_own(tick_step, radio_run, own):
-    """Reading own: each robot's own nu of this tick as the failure model corrupts it."""
+def _reading_draws(prm, tick_step, radio_run, grad_sd, own):
+    """This tick's draws of the readings own (each robot's own nu as the failure model corrupts
+    it) and gradient_noise (the noise on each robot's gradient) into ``own.draws``."""
     key0, key1, p_fail, noise_sd = radio_run[0], radio_run[1], radio_run[2], radio_run[3]
     for i in range(own.nu.shape[0]):
-        own.nu_lost[i], own.nu_noise[i] = channel.own_corruption(
-            key0, key1, tick_step, i, p_fail, noise_sd
-        )
+        if prm.own_input > 0.0:
+            lost, noise = channel.own_corruption(key0, key1, tick_step, i, p_fail, noise_sd)
+            own.draws[i, law.OWN_LOST], own.draws[i, law.OWN_NOISE] = lost, noise
+        if prm.gradient_noise > 0.0:
+            gx, gy = channel.gradient_noise(key0, key1, tick_step, i, grad_sd)
+            own.draws[i, law.GRAD_X], own.draws[i, law.GRAD_Y] = gx, gy
 
 
 @jit
-def _radio_run(radio, r):
-    """Run r's radio: its keys, loss and noise, and the per-link state of its loss models."""
+def _radio_run(radio, r, noise_off_nu=False):
+    """Run r's radio: its keys, loss and noise, and the per-link state of its loss models
+    (``noise_off_nu``: reading gradient_noise, whose noise goes to the gradient, not to nu)."""
     return (
         radio.key0[r],
         radio.key1[r],
         radio.p_fail[r],
-        radio.noise_sd[r],
+        0.0 if noise_off_nu else radio.noise_sd[r],
         radio.noise_var[r],
         radio.ring[r],
         radio.last[r],
@@ -254,7 +261,7 @@ def _law_views(r, direct, team, links, radio, sensing):
     (rows i N + j)."""
     p, nu, z, w = team.p[r], team.nu[r], team.z[r], team.w[r]
     n = nu.shape[0]
-    own = law.Row(p, nu, z, w, team.uf[r], team.off[r], np.zeros(n), np.zeros(n))
+    own = law.Row(p, nu, z, w, team.uf[r], team.off[r], np.zeros((n, law.DRAWS)))
     nb = law.Neighbours(
         links.count[r],
         links.sender[r],

@@ -50,6 +50,16 @@ def draw_aux(key, step, sender, receiver, stream=0):
     return w0 * 2.0**-32, w3 * 2.0**-32
 
 
+def _gradient_noise(key, step, i, sd):
+    """Two normals of deviation sd from the block (step, 2, i, sender scope): Box-Muller."""
+    if sd <= 0.0:
+        return 0.0, 0.0
+    w0, w1, _, _ = philox4x32_scalar((step & _MASK, 2, i, 0xFFFFFFFF), key)
+    r = sd * math.sqrt(-2.0 * math.log((w0 + 0.5) * 2.0**-32))
+    angle = 2.0 * math.pi * (w1 * 2.0**-32)
+    return r * math.cos(angle), r * math.sin(angle)
+
+
 def _delay(key, sent, j, rx, ch):
     if ch.delay_mode == "fixed":
         return ch.delay
@@ -235,6 +245,8 @@ def simulate(cfg, seed):
                     packet = kept[i][j]
                     u, g = draw(key, last[i][j], j, rx)
                     noise = math.sqrt(ch.noise_var) * g if ch.noise_var > 0 else 0.0
+                    if rc.estimator_input == "gradient_noise":  # its noise is the gradient's
+                        noise = 0.0
                     value = packet[0] + noise
                     d2 = (pos[i][0] - pos[j][0]) ** 2 + (pos[i][1] - pos[j][1]) ** 2
                     lost = _lost(ch, u, d2, R, bad, i, j)
@@ -260,7 +272,7 @@ def simulate(cfg, seed):
                 dx, dy = pos[i][0] - pj[0], pos[i][1] - pj[1]
                 a_nu = a if usable else 0.0
                 dnu = nu[i] - nu_j
-                if rc.estimator_input == "clean":  # the paper's block diagram: only f gets nu'
+                if rc.estimator_input in ("clean", "gradient_noise"):  # only f gets nu'
                     lap_nu += a * (nu[i] - nu_clean)
                 else:
                     lap_nu += a_nu * dnu
@@ -279,9 +291,11 @@ def simulate(cfg, seed):
             gain = min(_csch2(xg), c.gain_cap)
             if c.below_epsilon == "saturate" and xg <= x_cap:
                 gain = c.gain_cap
-            uc = _cap(
-                [-(c.kappa / s2) * gain * pull[0], -(c.kappa / s2) * gain * pull[1]], c.uc_max
-            )
+            uc = [-(c.kappa / s2) * gain * pull[0], -(c.kappa / s2) * gain * pull[1]]
+            if rc.estimator_input == "gradient_noise":  # Fig. 2: noise on d lambda2 / dp_i
+                nx, ny = _gradient_noise(key, k - k % period, i, math.sqrt(ch.noise_var))
+                uc = [uc[0] + c.kappa * gain * nx, uc[1] + c.kappa * gain * ny]
+            uc = _cap(uc, c.uc_max)
             uobs = [0.0, 0.0]
             for o in obst:
                 dx, dy = pos[i][0] - o[0], pos[i][1] - o[1]
