@@ -134,3 +134,39 @@ def test_calibrate_interrupted_ends_its_workers_at_once(tmp_path, reliability):
         "the evaluations in flight are ended, the study kept, exit 130; no second Ctrl-C",
         f"exit 130 after {took:.1f} s; no process of its group left",
     )
+
+
+def test_calibration_round3_space_and_objective():
+    """k1 is searched as k1 / (k2 N) and the reading as a category; a preset maps to a point of
+    the space and back; the threshold terms vanish exactly when P(split) is 0 at p_fail 0.3 and
+    at least 0.5 at 0.4; the eta = 0.5 spread weighs SPREAD_WEIGHT times a plain number."""
+    from conn_maint.studies import calibrate
+
+    start = config.load(REPO / "config" / "paper_calibrated.yaml")
+    point = calibrate.params_of(start)
+    assert point["k1_over_k2n"] == pytest.approx(
+        start.estimator.k1 / (start.estimator.k2 * start.robots)
+    )
+    back = calibrate.candidate_config(config.load(REPO / "config" / "paper.yaml"), point)
+    for key in ("estimator.k1", "estimator.k3", "obstacles.x_max", "control.kappa"):
+        assert config.flatten(back)[key] == pytest.approx(config.flatten(start)[key], rel=1e-12)
+    assert config.flatten(back)[calibrate.READING] == "received"
+
+    def evaluation(split03, split04, spread=1.0):
+        ev = {name: {"values": {}, "split": 0.0} for name in calibrate.SCENARIOS}
+        for tg in calibrate.PUBLISHED:  # every published number met exactly
+            ev[tg.scenario]["values"][tg.name] = [tg.paper]
+        ev["eta0.5"]["values"]["est_final_max"] = [6.89 + spread * 6.89]  # residual `spread`
+        ev["pfail0.3"], ev["pfail0.4"] = {"split": split03}, {"split": split04}
+        return ev
+
+    t = calibrate.terms(evaluation(0.0, 0.5))
+    assert t["threshold"] == 0.0 and t["numbers"] == 0.0
+    assert t["spread"] == pytest.approx(calibrate.SPREAD_WEIGHT)
+    assert calibrate.terms(evaluation(0.0, 0.9))["threshold"] == 0.0
+    w = calibrate.THRESHOLD_WEIGHT
+    assert calibrate.terms(evaluation(0.1, 0.5))["threshold"] == pytest.approx(w * 0.01)
+    assert calibrate.terms(evaluation(0.0, 0.2))["threshold"] == pytest.approx(w * 0.09)
+    assert calibrate.loss(evaluation(0.1, 0.2)) == pytest.approx(
+        sum(calibrate.terms(evaluation(0.1, 0.2)).values())
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -56,6 +57,21 @@ def add_arguments(parser) -> None:
         help="where the fit's report is written (command, budget, objective terms, residuals)",
     )
     parser.add_argument(
+        "--warm-start",
+        default="config/paper_calibrated.yaml",
+        metavar="FILE",
+        help="a fitted preset a new study evaluates first, under every reading ('none': no warm "
+        "start; a resumed study has its own history)",
+    )
+    parser.add_argument(
+        "--readings",
+        type=_readings,
+        default=None,
+        metavar="R,R",
+        help="the readings of the failure model searched (receiver.estimator_input; default: "
+        "all of received, clean, own, gradient_noise)",
+    )
+    parser.add_argument(
         "--quick", action="store_true", help=f"a tiny budget ({QUICK}) to check that it runs"
     )
     parser.add_argument(
@@ -75,11 +91,31 @@ def add_arguments(parser) -> None:
     common.add_allow_large(parser)
 
 
+def _readings(text: str) -> tuple[str, ...]:
+    from ..studies import calibrate
+
+    got = tuple(r.strip() for r in text.split(",") if r.strip())
+    bad = [r for r in got if r not in calibrate.READINGS]
+    if bad or not got:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: readings are {', '.join(calibrate.READINGS)} (comma-separated)"
+        )
+    return got
+
+
 def main(args) -> int:
     from ..studies import calibrate
 
     preset_text, base = _check(args)
+    args.readings = args.readings or calibrate.READINGS
     study = calibrate.open_study(args.study, args.seed)
+    if args.start is not None:
+        queued = calibrate.warm_start(study, args.start, args.readings)
+        if queued:
+            print(
+                f"calibrate: warm start from {args.warm_start} ({queued} readings)",
+                file=sys.stderr,
+            )
     executor = (
         calibrate.DaskExecutor(args.scheduler, args.workers)
         if args.executor == "dask"
@@ -127,6 +163,7 @@ def _check(args):
         base = config.load(args.preset)
     except (config.ConfigError, files.InputFileError) as exc:
         raise common.UsageError(str(exc)) from None
+    args.start = _warm_start(args, base)
     _check_budget(args, base)
     common.check_writable(args.out_config)
     common.check_writable(args.out_doc)
@@ -141,6 +178,20 @@ def _check(args):
     return preset_text, base
 
 
+def _warm_start(args, base):
+    """The warm start's configuration (the preset's keys from the file over ``base``), or None."""
+    from .. import files
+    from ..core import config
+
+    if args.warm_start == "none":
+        return None
+    try:
+        text = config.read_scenario_text(files.check_regular(args.warm_start, "warm start"))
+        return config.from_dict(config.parse_scenario_text(text)).validate()
+    except (config.ConfigError, files.InputFileError) as exc:
+        raise common.UsageError(f"--warm-start: {exc}") from None
+
+
 def _check_budget(args, base) -> None:
     """The study's memory per evaluation and its work in all, before any work (common's bounds):
     trials x seeds of every scenario, then the final evaluation."""
@@ -148,11 +199,12 @@ def _check_budget(args, base) -> None:
 
     cfgs = [base.replace(**sets) for sets in calibrate.SCENARIOS.values()]
     seeds = max(args.seeds, args.eval_seeds)
-    for cfg in cfgs:  # an evaluation records every run it makes
+    for cfg in cfgs:  # an evaluation records every run of the fit's runs
         samples = cfg.steps // calibrate.RECORD_EVERY + 1
         common.check_memory(
             cfg, seeds, seeds, samples, args.allow_large, "--seeds / --eval-seeds (one evaluation)"
         )
+    cfgs += [base.replace(**{"channel.p_fail": th.p_fail}) for th in calibrate.THRESHOLD]
     runs = args.trials * args.seeds + args.eval_seeds
     common.check_work("calibrate", [(runs, c) for c in cfgs], allow_large=args.allow_large)
 
@@ -162,7 +214,13 @@ def _fit(args, study, base, executor):
     from ..studies import calibrate
 
     calibrate.run_study(
-        study, base, args.trials, list(range(args.seeds)), executor, calibrate.progress_line
+        study,
+        base,
+        args.trials,
+        list(range(args.seeds)),
+        executor,
+        calibrate.progress_line,
+        args.readings,
     )
     if sys.stderr.isatty():
         sys.stderr.write("\n")

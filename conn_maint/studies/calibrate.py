@@ -36,6 +36,26 @@ SCENARIOS = {"pfail0.2": {"channel.p_fail": 0.2}, "eta0.5": {"channel.noise_var"
 
 
 @dataclass(frozen=True)
+class Threshold:
+    """The paper's threshold as a constraint on P(split) (finding: connected at p_fail 0.3, lost
+    at 0.4): at most ``most`` or at least ``least`` of the teams split."""
+
+    scenario: str
+    p_fail: float
+    least: float = 0.0
+    most: float = 1.0
+
+    def shortfall(self, split: float) -> float:
+        return max(0.0, self.least - split) + max(0.0, split - self.most)
+
+
+THRESHOLD = [Threshold("pfail0.3", 0.3, most=0.0), Threshold("pfail0.4", 0.4, least=0.5)]
+THRESHOLD_WEIGHT = 50.0  # per squared shortfall of P(split): the paper's headline finding
+SPREAD_WEIGHT = 3.0  # the eta = 0.5 spread of the final estimates, the estimator's sensitivity
+SPREAD = ("est_final_min", "est_final_max")
+
+
+@dataclass(frozen=True)
 class Target:
     scenario: str
     name: str  # the feature (see ``features``)
@@ -75,7 +95,7 @@ PUBLISHED = [
     Target("eta0.5", "uc_late", 50.4, "local maximum of u^c near 4.98 s", "log"),
 ]
 TIME_SCALE = 0.25  # [s] a time off by this much weighs as a value off by 100 %
-SPLIT_PENALTY = 50.0  # per unit of P(disconnect): the paper's runs stayed connected
+SPLIT_PENALTY = 50.0  # per unit of P(disconnect) of the traced runs: the paper's stayed connected
 
 
 @dataclass(frozen=True)
@@ -93,7 +113,12 @@ SPACE = [
         "k3_over_k2", 14.9, 40.0, False, "estimates never exceed k3/k2; the paper's peak is 14.9"
     ),
     Param(
-        "estimator.k1", 5.0, 300.0, True, "mean-mode gain; k1 > k2 lambda2 is the decay condition"
+        "k1_over_k2n",
+        0.2,
+        20.0,
+        True,
+        "k1 / (k2 N): the mean-mode gain; failure sensitivity sets in near k1 = k2 N (measured "
+        "onset between 1.04 and 1.31 of it on the calibrated preset)",
     ),
     Param(
         "estimator.gamma",
@@ -131,17 +156,35 @@ SPACE = [
 ]
 
 
-DERIVED = ("k3_over_k2", "region_width")  # searched, but written as estimator.k3, obstacles.x_max
+READING = "receiver.estimator_input"  # the reading of the failure model: a categorical dimension
+READINGS = ("received", "clean", "own", "gradient_noise")
+# searched, but written as estimator.k3, estimator.k1 and obstacles.x_max
+DERIVED = ("k3_over_k2", "k1_over_k2n", "region_width")
 
 
 def candidate_config(base: config.Config, params: dict) -> config.Config:
-    """The preset with a candidate's values (k3 from its ratio to k2, the field's end from its
-    start and length)."""
+    """The preset with a candidate's values (k3 from its ratio to k2, k1 from its ratio to k2 N,
+    the field's end from its start and length, the reading as given)."""
     sets = {k: v for k, v in params.items() if k not in DERIVED}
     sets["estimator.k3"] = params["k3_over_k2"] * params["estimator.k2"]
+    if "k1_over_k2n" in params:
+        sets["estimator.k1"] = params["k1_over_k2n"] * params["estimator.k2"] * base.robots
     if "region_width" in params:
         sets["obstacles.x_max"] = params["obstacles.x_min"] + params["region_width"]
     return base.replace(**sets)
+
+
+def params_of(cfg: config.Config) -> dict:
+    """A configuration as a point of the search space (the warm start from a fitted preset)."""
+    flat = config.flatten(cfg)
+    out = {p.key: float(flat[p.key]) for p in SPACE if p.key not in DERIVED}
+    out["k3_over_k2"] = flat["estimator.k3"] / flat["estimator.k2"]
+    out["k1_over_k2n"] = flat["estimator.k1"] / (flat["estimator.k2"] * cfg.robots)
+    out["region_width"] = flat["obstacles.x_max"] - flat["obstacles.x_min"]
+    out[READING] = flat[READING]
+    for p in SPACE:  # a fitted value at the edge of a range that moved stays inside it
+        out[p.key] = min(max(out[p.key], p.lo), p.hi)
+    return out
 
 
 def _first(mask: np.ndarray, t: np.ndarray) -> float:
@@ -214,6 +257,9 @@ def evaluate(cfg_dict: dict, seeds: list[int]) -> dict:
         out[name] = dict(
             values={k: [f[k] for f in feats] for k in feats[0]}, split=float(np.mean(bad))
         )
+    for th in THRESHOLD:  # only whether teams split: no trace
+        res = batch.simulate(cfg.replace(**{"channel.p_fail": th.p_fail}), seeds)
+        out[th.scenario] = dict(split=float(np.mean(~res.connected | res.diverged)))
     return out
 
 
@@ -233,18 +279,47 @@ def median(values) -> float:
     return float(np.median(a)) if len(a) else math.nan
 
 
-def loss(evaluation: dict) -> float:
-    """Sum of squared residuals of the seeds' medians, plus SPLIT_PENALTY per unit of P(split)."""
-    total = 0.0
+def terms(evaluation: dict) -> dict[str, float]:
+    """The objective's parts: the published numbers (squared residuals of the seeds' medians,
+    the eta = 0.5 spread weighted SPREAD_WEIGHT), the traced runs' splits (SPLIT_PENALTY per unit
+    of P(split)) and the threshold (THRESHOLD_WEIGHT per squared shortfall)."""
+    numbers = spread = 0.0
     for tg in PUBLISHED:
-        total += residual(tg, median(evaluation[tg.scenario]["values"][tg.name])) ** 2
-    return total + SPLIT_PENALTY * sum(e["split"] for e in evaluation.values())
+        r2 = residual(tg, median(evaluation[tg.scenario]["values"][tg.name])) ** 2
+        if tg.scenario == "eta0.5" and tg.name in SPREAD:
+            spread += SPREAD_WEIGHT * r2
+        else:
+            numbers += r2
+    splits = SPLIT_PENALTY * sum(evaluation[name]["split"] for name in SCENARIOS)
+    threshold = 0.0
+    for th in THRESHOLD:
+        if th.scenario in evaluation:
+            threshold += THRESHOLD_WEIGHT * th.shortfall(evaluation[th.scenario]["split"]) ** 2
+    return dict(numbers=numbers, spread=spread, splits=splits, threshold=threshold)
 
 
-def _distributions():
-    from optuna.distributions import FloatDistribution
+def loss(evaluation: dict) -> float:
+    """The objective: the sum of ``terms``."""
+    return sum(terms(evaluation).values())
 
-    return {p.key: FloatDistribution(p.lo, p.hi, log=p.log) for p in SPACE}
+
+def _distributions(readings=READINGS):
+    from optuna.distributions import CategoricalDistribution, FloatDistribution
+
+    dists = {p.key: FloatDistribution(p.lo, p.hi, log=p.log) for p in SPACE}
+    dists[READING] = CategoricalDistribution(list(readings))
+    return dists
+
+
+def warm_start(study, start: config.Config, readings=READINGS) -> int:
+    """An empty study first evaluates ``start`` (today's fitted preset) under every reading;
+    returns how many trials were queued."""
+    if study.trials:
+        return 0
+    point = params_of(start)
+    for reading in readings:
+        study.enqueue_trial({**point, READING: reading})
+    return len(readings)
 
 
 def open_study(path: str | Path, seed: int = 0):
@@ -257,7 +332,7 @@ def open_study(path: str | Path, seed: int = 0):
     storage = JournalStorage(JournalFileBackend(str(path)))
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=20)
     return optuna.create_study(
-        study_name="paper_calibration",
+        study_name="paper_calibration_round3",  # a space of its own: round 2's journals apart
         storage=storage,
         sampler=sampler,
         direction="minimize",
@@ -265,10 +340,18 @@ def open_study(path: str | Path, seed: int = 0):
     )
 
 
-def run_study(study, base: config.Config, trials: int, seeds: list[int], submit, progress=None):
+def run_study(
+    study,
+    base: config.Config,
+    trials: int,
+    seeds: list[int],
+    submit,
+    progress=None,
+    readings=READINGS,
+):
     """Ask, evaluate (``submit(cfg_dict, seeds) -> future``) and tell until ``trials`` trials are
     complete; candidates in flight at once = the executor's workers."""
-    dists = _distributions()
+    dists = _distributions(readings)
     done = len([t for t in study.trials if t.state.is_finished()])
     t0 = time.monotonic()
     while done < trials:
@@ -278,6 +361,7 @@ def run_study(study, base: config.Config, trials: int, seeds: list[int], submit,
         for trial, fut in zip(asked, futures, strict=True):
             ev = fut.result()
             trial.set_user_attr("split", {k: v["split"] for k, v in ev.items()})
+            trial.set_user_attr("terms", terms(ev))
             study.tell(trial, loss(ev))
             done += 1
             if progress:
@@ -348,10 +432,11 @@ def write_config(path: str | Path, base_text: str, params: dict, header: str) ->
     data = yaml.safe_load(base_text) or {}
     cfg = candidate_config(config.from_dict(data).validate(), params)
     flat = config.flatten(cfg)
-    keys = [p.key for p in SPACE if p.key not in DERIVED] + ["estimator.k3", "obstacles.x_max"]
-    for key in keys:
+    keys = [p.key for p in SPACE if p.key not in DERIVED]
+    for key in [*keys, "estimator.k3", "estimator.k1", "obstacles.x_max"]:
         group, name = key.split(".")
         data.setdefault(group, {})[name] = round(float(flat[key]), 6)
+    data.setdefault("receiver", {})["estimator_input"] = flat[READING]
     text = header + yaml.safe_dump(data, sort_keys=False)
     config.from_dict(config.parse_scenario_text(text)).validate()  # what is written loads
     files.write_text(path, text)
@@ -379,10 +464,16 @@ def report(
         "common first estimate) with the fitted values; output `config/paper_calibrated.yaml`.",
         "",
         "Objective: the sum of squared residuals of the seeds' medians (values: relative to the "
-        f"published number; times: in units of {TIME_SCALE} s; u^c peaks: in decades), plus "
-        f"{SPLIT_PENALTY:g} per unit of the share of runs that split or diverged (the paper's "
-        "runs "
-        "stayed connected). Sampler: optuna TPE (multivariate, seed 0), resumable journal.",
+        f"published number; times: in units of {TIME_SCALE} s; u^c peaks: in decades; the "
+        f"eta = 0.5 spread of the final estimates weighted {SPREAD_WEIGHT:g}), plus "
+        f"{SPLIT_PENALTY:g} per unit of the share of the two traced runs' teams that split or "
+        "diverged (the paper's runs stayed connected), plus the threshold: "
+        f"{THRESHOLD_WEIGHT:g} per squared shortfall of P(split) at p_fail 0.3 from 0 and at "
+        "0.4 from at least 0.5 (the paper: connected at 0.3, lost at 0.4). The reading of the "
+        f"failure model ({READING}) is a categorical dimension; k1 is searched as k1 / (k2 N). "
+        "Held out of the fit: findings 5 and 7 and every other p_fail cell. Sampler: optuna TPE "
+        "(multivariate, seed 0), warm-started from the round-2 preset under each reading; "
+        "resumable journal.",
         "",
         "Features, as measured on a trace sampled every 1 ms: entering = the first robot reaches "
         "the obstacle region's x_min, leaving = the last robot passes its x_max; u^c = the "
@@ -393,6 +484,8 @@ def report(
         f"Best objective {study.best_value:.3f}; share of runs that split: "
         + ", ".join(f"{k} {v:.2f}" for k, v in splits.items())
         + ".",
+        "",
+        *reading_table(study),
         "",
         "| run | published number | paper | ours: median [5 %, 95 %] over seeds | residual |",
         "|---|---|---|---|---|",
@@ -414,8 +507,39 @@ def report(
             f"| {p.key} | {best[p.key]:.4g} | [{p.lo:g}, {p.hi:g}]{' (log)' if p.log else ''}"
             f" | {p.why} |"
         )
+    lines.append(
+        f"| {READING} | {best[READING]} | {', '.join(READINGS)} | the reading of the failure "
+        "model (docs/PARAMETERS.md) |"
+    )
     lines += ["", "## What does not match, and why", "", *mismatch_notes(rows), ""]
     return "\n".join(lines)
+
+
+def reading_table(study) -> list[str]:
+    """Per reading of the failure model: its evaluations and its best trial's objective, terms and
+    splits (over the search seeds)."""
+    lines = [
+        "The best point of each reading (over the search seeds):",
+        "",
+        "| reading | evaluations | objective | numbers | spread | splits | threshold | P(split) "
+        "p_fail 0.3 / 0.4 |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    done = [t for t in study.trials if t.value is not None]
+    for reading in READINGS:
+        mine = [t for t in done if t.params.get(READING) == reading]
+        if not mine:
+            lines.append(f"| {reading} | 0 | - | - | - | - | - | - |")
+            continue
+        best = min(mine, key=lambda t: t.value)
+        tm, sp = best.user_attrs.get("terms", {}), best.user_attrs.get("split", {})
+        parts = " | ".join(f"{tm.get(k, math.nan):.3g}" for k in TERMS)
+        at = " / ".join(f"{sp.get(th.scenario, math.nan):.2f}" for th in THRESHOLD)
+        lines.append(f"| {reading} | {len(mine)} | {best.value:.3f} | {parts} | {at} |")
+    return lines
+
+
+TERMS = ("numbers", "spread", "splits", "threshold")
 
 
 # Why a published number resists the fit: analysis of this study's evaluations (the residuals
