@@ -83,7 +83,8 @@ def main(args) -> int:
         if value is not None and not math.isfinite(value):
             raise common.UsageError(f"{flag} {value}: must be a finite time [s]")
     try:
-        args.bag = str(rosbag2.record_file(args.bag))  # a rosbag2 folder: the MCAP it lists
+        # a rosbag2 folder: the MCAP it lists
+        args.bag = str(files.check_regular(rosbag2.record_file(args.bag), "recording"))
     except files.InputFileError as exc:
         raise common.UsageError(str(exc)) from None
     domain = args.domain_id if args.domain_id is not None else common.env_domain_id()

@@ -27,7 +27,8 @@ def main(args) -> int:
     from ..studies import report
 
     try:
-        summ = report.build(rosbag2.record_file(args.bag), args.out, instants=args.at)
+        record = files.check_regular(rosbag2.record_file(args.bag), "recording")
+        summ = report.build(record, args.out, instants=args.at)
     except OSError as exc:
         raise common.UsageError(f"{args.bag}: cannot be read ({exc.strerror or exc})") from None
     except (ValueError, files.InputFileError) as exc:

@@ -381,7 +381,7 @@ def scan(path: str | Path, topics=None, status: BagStatus | None = None):
         status.update(complete=False, corrupt=True, error="summary section fails its CRC")
     schemas, channels = {}, {}
     want = None if topics is None else set(topics)
-    with open(path, "rb") as fh:
+    with open(files.check_regular(path, "recording"), "rb") as fh:
         try:
             for rec in StreamReader(
                 fh, validate_crcs=True, record_size_limit=RECORD_LIMIT
@@ -444,7 +444,7 @@ def channel_info(path: str | Path) -> dict[str, ChannelInfo]:
     """topic -> ChannelInfo of every channel defined in the file, read by streaming (so a cut
     file's channels are found too)."""
     schemas, out = {}, {}
-    with open(rosbag2.record_file(path), "rb") as fh:
+    with open(files.check_regular(rosbag2.record_file(path), "recording"), "rb") as fh:
         try:
             for rec in StreamReader(
                 fh, validate_crcs=True, record_size_limit=RECORD_LIMIT

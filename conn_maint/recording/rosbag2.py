@@ -117,10 +117,10 @@ def write_metadata(mcap_path: str | Path) -> Path:
 def record_file(path: str | Path) -> Path:
     """The MCAP a path names: itself, or the one a rosbag2 folder's ``metadata.yaml`` lists (a
     folder without one: its single ``.mcap`` or ``.mcap.partial``, a record that did not
-    finish). Raises files.InputFileError naming what is wrong."""
+    finish). For a folder, raises files.InputFileError naming what is wrong."""
     p = Path(path)
     if not p.is_dir():
-        return files.check_regular(p, "recording")
+        return p  # a file (or nothing): the caller's reading says what is wrong with it
     meta = p / METADATA
     if meta.is_file():
         try:
