@@ -14,6 +14,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 
 from conn_maint import files
+from conn_maint.processes.domains import DomainLease
 from conn_maint.recording import bag, rosbag2, summary
 
 pytestmark = pytest.mark.timeout(600)
@@ -94,6 +95,17 @@ def test_conn_maint_readers_take_the_folder(sim_bag, tmp_path):
     rep = conn_maint("report", str(folder), "--out", str(tmp_path / "rep"), cwd=tmp_path)
     assert rep.returncode == 0 and (tmp_path / "rep" / "index.html").exists(), rep.stderr
     assert bag.read_run_info(folder)["metadata"]["config_json"]
+    with DomainLease() as lease:
+        played = subprocess.run(
+            [sys.executable, "-m", "conn_maint.cli.main", "replay", str(folder), "--rate", "0"]
+            + ["--domain-id", str(lease.domain_id), "--delay", "0"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=tmp_path,
+            env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"),
+        )
+    assert played.returncode == 0 and "published 606 messages" in played.stderr, played.stderr
 
 
 def test_an_existing_folder_or_link_is_refused_and_left_as_it_was(tmp_path):
