@@ -22,7 +22,12 @@ Equations (docs/PARAMETERS.md has every symbol, its value and its source):
 
 nu'_j is the neighbour's nu as the receiver's policy made of what the radio delivered, and a~_ij is
 a_ij where that value is usable (0 where the policy drops the link); z, w and positions travel
-clean.
+clean. Where nu' enters is the reading of the failure model (``receiver.estimator_input``, docs/
+PARAMETERS.md): everywhere above (received); only in u^c and a_bar, the estimator on nu as sent
+(clean); as received, and s_i takes the agent's own nu as corrupted (own: ``consensus_input``);
+as clean, with no noise on nu but the noise added to the gradient, u^c = kappa g (d lambda2/dp_i
++ n_i) (gradient_noise: ``connectivity_control``). The readings' per-tick draws are in
+``Row.draws``.
 
 Neighbours are given as arrays of at least ``m`` rows (the first ``m`` are used), so the batch
 kernel passes preallocated buffers and a robot node passes what its inbox held.
