@@ -77,12 +77,21 @@ def test_the_launch_asks_the_monitor_for_a_live_view(tmp_path):
         ({"out": ""}, "out:=''"),
         ({"foxglove": "http"}, "foxglove:='http'"),
         ({"rosbag2": "maybe"}, "'maybe': expected true or false"),
+        ({"robots_per_process": "two"}, "robots_per_process:='two'"),
+        ({"namespace": "team 1"}, "namespace 'team 1'"),
     ],
 )
 def test_a_bad_launch_argument_is_named(tmp_path, args, says):
     with pytest.raises((launch_plan.PlanError, KeyError)) as err:
         launch_plan.plan({"out": str(tmp_path / "m.mcap"), **args})
     assert says in str(err.value)
+
+
+def test_a_refused_launch_makes_no_bag_folder(tmp_path):
+    for bad in ({"mode": "fast"}, {"foxglove": "x"}, {"robots_per_process": "0"}):
+        with pytest.raises(launch_plan.PlanError):
+            launch_plan.plan({"out": str(tmp_path / "b"), "rosbag2": "true", **bad})
+        assert not (tmp_path / "b").exists(), bad
 
 
 def test_the_launch_refuses_to_grow_a_record_over_a_cut_one(tmp_path):

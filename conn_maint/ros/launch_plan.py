@@ -15,6 +15,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 
@@ -154,34 +155,69 @@ def _default_robots_per_process(robots: int) -> int:
     return default_robots_per_process(robots)
 
 
+class Options(NamedTuple):
+    """The launch arguments beyond the configuration, parsed (a bad one is a PlanError before
+    anything is made)."""
+
+    namespace: str  # "" or "/team1"
+    run_id: str
+    robots_per_process: int  # 0: as conn-maint run decides
+    localhost: bool
+    rosbag2: bool
+    foxglove: int | None
+
+
+def options(args: dict[str, str]) -> Options:
+    from ..cli import common
+    from ..cli.run import normal_namespace
+
+    try:
+        namespace = normal_namespace(args["namespace"])
+    except common.UsageError as exc:
+        raise PlanError(str(exc)) from None
+    k = args["robots_per_process"]
+    if k and (not k.isdigit() or int(k) < 1):
+        raise PlanError(f"robots_per_process:={k!r}: a whole number >= 1")
+    return Options(
+        namespace,
+        args["run_id"] or new_run_id(),
+        int(k) if k else 0,
+        _true(args["localhost"]),
+        _true(args["rosbag2"]),
+        _port(args["foxglove"]),
+    )
+
+
 def plan(args: dict[str, str]) -> Plan:
     """Every process of the mission the launch arguments describe (``ARGUMENTS``)."""
     args = {k: str(args.get(k, default)).strip() for k, (default, _) in ARGUMENTS.items()}
     cfg = resolve(args)
-    out, bag_folder = check_out(cfg, args["out"], _true(args["rosbag2"]))
-    namespace = "/" + args["namespace"].strip("/") if args["namespace"].strip("/") else ""
-    run_id = args["run_id"] or new_run_id()
-    k = int(args["robots_per_process"]) if args["robots_per_process"] else 0
-    per_process = k or _default_robots_per_process(cfg.robots)
+    opt = options(args)
+    out, bag_folder = check_out(cfg, args["out"], opt.rosbag2)  # the last check: it makes files
     remove_stale_rundirs()
     rundir = Path(tempfile.mkdtemp(prefix=f"{RUNDIR_PREFIX}{os.getpid()}_", dir=rundir_root()))
     scenario_file = rundir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    localhost = _true(args["localhost"])
     env = (
         {}
         if os.environ.get(dds.PROFILE_ENV)
-        else dds.write_profile(rundir, cfg.robots, cfg.radio_steps, localhost)
+        else dds.write_profile(rundir, cfg.robots, cfg.radio_steps, opt.localhost)
     )
-    port = _port(args["foxglove"])
-    monitor_args = live_view_args(port, localhost)
-    launch = Launch(str(scenario_file), str(out), run_id, namespace, per_process, (), monitor_args)
+    processes = _processes(cfg, opt, str(scenario_file), str(out))
+    return Plan(cfg, opt.run_id, out, rundir, env, processes, bag_folder)
+
+
+def _processes(cfg, opt: Options, scenario_file: str, out: str) -> list[Process]:
+    """The supervisor's children, then mission_start."""
+    per_process = opt.robots_per_process or _default_robots_per_process(cfg.robots)
+    monitor_args = live_view_args(opt.foxglove, opt.localhost)
+    launch = Launch(scenario_file, out, opt.run_id, opt.namespace, per_process, (), monitor_args)
     processes = [_process(name, argv) for name, argv in node_commands(cfg, launch)]
-    common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={run_id}"]
-    if namespace:
-        common = ["-r", f"__ns:={namespace}", *common]
+    common = ["-p", f"scenario_file:={scenario_file}", "-p", f"run_id:={opt.run_id}"]
+    if opt.namespace:
+        common = ["-r", f"__ns:={opt.namespace}", *common]
     processes.append(Process("mission_start", "mission_start", [], common))
-    return Plan(cfg, run_id, out, rundir, env, processes, bag_folder)
+    return processes
 
 
 def _port(text: str) -> int | None:
