@@ -76,6 +76,54 @@ def channels(path) -> tuple[dict[str, tuple[type, QoSProfile]], dict[str, str]]:
     return out, skipped
 
 
+def _wanted_channels(path, topics, log):
+    """(every publishable channel, the topics to replay); ValueError for topics the recording
+    does not have, or none that can be published here."""
+    chans, skipped = channels(path)
+    for topic, why in sorted(skipped.items()):
+        if topics is None or topic in topics:
+            log(f"replay: {topic} left out: {why}")
+    wanted = [t for t in chans if topics is None or t in topics]
+    missing = sorted(set(topics or ()) - set(chans) - set(skipped))
+    if missing:
+        raise ValueError(
+            f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})"
+        )
+    if not wanted:
+        raise ValueError(f"{path}: no topic of it can be published here")
+    return chans, wanted
+
+
+def _wait(done, seconds: float, spin) -> None:
+    """Spin until ``done()`` or ``seconds`` have passed."""
+    deadline = time.monotonic() + seconds
+    while seconds and time.monotonic() < deadline and not done():
+        time.sleep(0.05)
+        if spin:
+            spin()
+
+
+def _play_once(path, wanted, pubs, rate: float, window, live) -> int:
+    """One pass over the recording's messages in ``window`` (lo, hi ns, None: open), paced by
+    ``rate`` (<= 0: as fast as possible); returns how many were published."""
+    lo, hi = window
+    t0_wall, t0_log, sent = time.monotonic(), None, 0
+    for _schema, topic, t_ns, data in bag.scan_messages(path, topics=wanted):
+        if (lo is not None and t_ns < lo) or (hi is not None and t_ns > hi):
+            continue
+        if t0_log is None:
+            t0_log = t_ns
+        if rate > 0:
+            wait = t0_wall + (t_ns - t0_log) * 1e-9 / rate - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        pubs[topic].publish(bytes(data))
+        if live is not None:
+            live.log(topic, data, t_ns)
+        sent += 1
+    return sent
+
+
 def replay(
     node,
     path,
@@ -94,53 +142,22 @@ def replay(
     pacing. Topics that cannot be published here (``channels``) are left out, each named once by
     ``log``; a recording with none that can is a ValueError. ``live`` (a live_view.LiveView) is
     handed every message published."""
-    chans, skipped = channels(path)
-    for topic, why in sorted(skipped.items()):
-        if topics is None or topic in topics:
-            log(f"replay: {topic} left out: {why}")
-    wanted = [t for t in chans if topics is None or t in topics]
-    missing = sorted(set(topics or ()) - set(chans) - set(skipped))
-    if missing:
-        raise ValueError(
-            f"{path}: no topic {', '.join(missing)} (it has {', '.join(sorted(chans))})"
-        )
-    if not wanted:
-        raise ValueError(f"{path}: no topic of it can be published here")
+    chans, wanted = _wanted_channels(path, topics, log)
     pubs = {t: node.create_publisher(chans[t][0], t, chans[t][1]) for t in wanted}
-    deadline = time.monotonic() + wait_for_subscribers
-    while (
-        wait_for_subscribers
-        and time.monotonic() < deadline
-        and any(p.get_subscription_count() == 0 for p in pubs.values())
-    ):
-        time.sleep(0.05)
-        if spin:
-            spin()
+    _wait(
+        lambda: not any(p.get_subscription_count() == 0 for p in pubs.values()),
+        wait_for_subscribers,
+        spin,
+    )
     # A writer sees its reader before the reader has matched the writer; volatile samples sent in
     # between are lost to it. Settle as `ros2 bag play --delay` does.
-    settle = time.monotonic() + delay
-    while time.monotonic() < settle:
-        time.sleep(0.05)
-        if spin:
-            spin()
-    lo = None if start is None else int(start * 1e9)
-    hi = None if end is None else int(end * 1e9)
+    _wait(lambda: False, delay, spin)
+    window = (
+        None if start is None else int(start * 1e9),
+        None if end is None else int(end * 1e9),
+    )
     sent = 0
     while True:
-        t0_wall, t0_log = time.monotonic(), None
-        for _schema, topic, t_ns, data in bag.scan_messages(path, topics=wanted):
-            if (lo is not None and t_ns < lo) or (hi is not None and t_ns > hi):
-                continue
-            if t0_log is None:
-                t0_log = t_ns
-            if rate > 0:
-                due = t0_wall + (t_ns - t0_log) * 1e-9 / rate
-                wait = due - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-            pubs[topic].publish(bytes(data))
-            if live is not None:
-                live.log(topic, data, t_ns)
-            sent += 1
+        sent += _play_once(path, wanted, pubs, rate, window, live)
         if not loop:
             return sent
