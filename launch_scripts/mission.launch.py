@@ -51,10 +51,10 @@ def _mission(context):
     def _core_exited(event, _context):
         verdict = "complete" if event.returncode == 0 else f"ended with exit {event.returncode}"
         where = plan.finish(event.returncode)
-        return [
-            LogInfo(msg=f"conn_maint: run {plan.run_id} {verdict}; record {where}"),
-            EmitEvent(event=Shutdown(reason=f"the core exited ({event.returncode})")),
-        ]
+        said = f"conn_maint: run {plan.run_id} {verdict}; record {where}"
+        if event.returncode != 0:  # an exception is what makes `ros2 launch` exit non-zero
+            return [OpaqueFunction(function=_fail, args=[said])]
+        return [LogInfo(msg=said), EmitEvent(event=Shutdown(reason="the mission is complete"))]
 
     def _start_failed(event, _context):
         if event.returncode == 0:
@@ -76,6 +76,10 @@ def _mission(context):
         *nodes.values(),
     ]
     return actions
+
+
+def _fail(_context, said):
+    raise RuntimeError(said)
 
 
 def generate_launch_description():

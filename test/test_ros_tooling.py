@@ -4,6 +4,7 @@ launch file, run by the real `ros2 launch` on its own ROS_DOMAIN_ID with localho
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -229,3 +230,31 @@ def test_ros2_launch_stopped_by_ctrl_c_leaves_the_record_partial(ros2, tmp_path)
     assert not out.exists() and Path(f"{out}.partial").exists(), log[-3000:]
     leftover = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
     assert leftover.stdout.strip() == "", log[-2000:]
+
+
+def test_ros2_launch_whose_core_dies_exits_non_zero(ros2, tmp_path):
+    out = tmp_path / "m.mcap"
+    with DomainLease() as lease:
+        proc = subprocess.Popen(
+            [str(VENV / "bin" / "ros2"), "launch", "conn_maint", "mission.launch.py"]
+            + ["robots:=2", "duration:=600", f"out:={out}"],
+            env=ros2.env(lease.domain_id),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=tmp_path,
+            start_new_session=True,
+        )
+        seen, core = [], None
+        for line in proc.stdout:
+            seen.append(line)
+            m = re.search(r"\[core_node-\d+\]: process started with pid \[(\d+)\]", line)
+            core = int(m.group(1)) if m else core
+            if "nodes ready" in line:
+                break
+        assert core is not None, "".join(seen)[-3000:]
+        os.kill(core, signal.SIGKILL)
+        rest, _ = proc.communicate(timeout=120)
+    log = "".join(seen) + rest
+    assert proc.returncode != 0 and "ended with exit -9" in log, log[-3000:]
+    assert not out.exists() and Path(f"{out}.partial").exists()
