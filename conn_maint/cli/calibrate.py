@@ -245,7 +245,7 @@ def _write(args, study, preset_text, best, final, elapsed) -> None:
     )
     calibrate.write_config(args.out_config, preset_text, best, header)
     doc = calibrate.report(
-        rows, best, study, elapsed, command, args.seeds, args.eval_seeds, splits
+        rows, best, study, elapsed, command, args.seeds, args.eval_seeds, splits, args.out_config
     )
     files.write_text(args.out_doc, doc)
 
