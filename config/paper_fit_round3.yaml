@@ -1,4 +1,4 @@
-# Fitted by `conn-maint calibrate --trials 205 --seeds 20 --eval-seeds 64 --study round3.journal` (206 evaluations; docs/CALIBRATION.md).
+# Fitted by `conn-maint calibrate --trials 205 --seeds 20 --eval-seeds 64 --study round3.journal` (205 evaluations; docs/CALIBRATION_ROUND3.md).
 # The paper's literal law (config/paper.yaml) with the values the paper does not give.
 dt: 0.0001
 estimator:

@@ -240,7 +240,7 @@ def _write(args, study, preset_text, best, final, elapsed) -> None:
     rows = calibrate.final_table(final)
     splits = {k: v["split"] for k, v in final.items()}
     header = (
-        f"# Fitted by `{command}` ({len(study.trials)} evaluations; docs/CALIBRATION.md).\n"
+        f"# Fitted by `{command}` ({_finished(study)} evaluations; {args.out_doc}).\n"
         f"# The paper's literal law ({args.preset}) with the values the paper does not give.\n"
     )
     calibrate.write_config(args.out_config, preset_text, best, header)
@@ -248,6 +248,10 @@ def _write(args, study, preset_text, best, final, elapsed) -> None:
         rows, best, study, elapsed, command, args.seeds, args.eval_seeds, splits, args.out_config
     )
     files.write_text(args.out_doc, doc)
+
+
+def _finished(study) -> int:
+    return len([t for t in study.trials if t.state.is_finished()])
 
 
 def _command(args) -> str:
