@@ -205,19 +205,25 @@ def test_ros2_launch_of_an_impossible_mission_fails_and_says_why(ros2, tmp_path)
     assert (tmp_path / "m.mcap.partial").read_bytes() == b"kept"
 
 
+def _launch_long(ros2, tmp_path, domain, out):
+    """A 10-minute mission under ros2 launch in the background, in a session of its own (so a
+    Ctrl-C reaches the whole group), its output merged on stdout."""
+    return subprocess.Popen(
+        [str(VENV / "bin" / "ros2"), "launch", "conn_maint", "mission.launch.py"]
+        + ["robots:=2", "duration:=600", f"out:={out}"],
+        env=ros2.env(domain),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=tmp_path,
+        start_new_session=True,
+    )
+
+
 def test_ros2_launch_stopped_by_ctrl_c_leaves_the_record_partial(ros2, tmp_path):
     out = tmp_path / "m.mcap"
     with DomainLease() as lease:
-        proc = subprocess.Popen(
-            [str(VENV / "bin" / "ros2"), "launch", "conn_maint", "mission.launch.py"]
-            + ["robots:=2", "duration:=600", f"out:={out}"],
-            env=ros2.env(lease.domain_id),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=tmp_path,
-            start_new_session=True,
-        )
+        proc = _launch_long(ros2, tmp_path, lease.domain_id, out)
         seen = []
         for line in proc.stdout:
             seen.append(line)
@@ -235,16 +241,7 @@ def test_ros2_launch_stopped_by_ctrl_c_leaves_the_record_partial(ros2, tmp_path)
 def test_ros2_launch_whose_core_dies_exits_non_zero(ros2, tmp_path):
     out = tmp_path / "m.mcap"
     with DomainLease() as lease:
-        proc = subprocess.Popen(
-            [str(VENV / "bin" / "ros2"), "launch", "conn_maint", "mission.launch.py"]
-            + ["robots:=2", "duration:=600", f"out:={out}"],
-            env=ros2.env(lease.domain_id),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=tmp_path,
-            start_new_session=True,
-        )
+        proc = _launch_long(ros2, tmp_path, lease.domain_id, out)
         seen, core = [], None
         for line in proc.stdout:
             seen.append(line)
