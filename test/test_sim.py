@@ -209,6 +209,55 @@ def test_hf_bins_equal_the_fft_of_the_series():
         assert got[r] == pytest.approx(metrics.hf_ratio_from_fft(u[:, r], dt), abs=1e-12)
 
 
+def _kernel_bins(u, steps, bins, stop=None):
+    """The kernel's spectrum (``kernel.Spectrum``) of ``u (T, N, 2)``, step after step as
+    ``_integrate`` feeds it, flushed at each chunk's end and at ``stop`` (the last step taken)."""
+    from conn_maint.core import law
+    from conn_maint.sim import kernel
+
+    n = u.shape[1]
+    sp = kernel.spectrum_plan(steps, bins)
+    spec = (
+        np.zeros((n, 2, bins)),
+        np.zeros((n, 2, bins)),
+        np.zeros((n, 2)),
+        np.zeros((n, 2, kernel.MOMENTS)),
+    )
+    out = np.zeros((n, law.OUT_LEN))
+    last = steps - 1 if stop is None else stop
+    for k in range(last + 1):
+        out[:, law.UC_X : law.UC_Y + 1] = u[k]
+        kernel._spectrum_add(k % sp.chunk, out, spec, sp)
+        if k % sp.chunk == sp.chunk - 1 or k == last:
+            kernel._spectrum_flush(k // sp.chunk, spec, sp)
+    return spec, sp
+
+
+@pytest.mark.parametrize(
+    "steps, dt, stop",
+    [(5000, 1e-3, None), (50001, 1e-4, None), (1234, 1e-3, 777), (37, 1e-3, None)],
+)
+def test_the_kernels_moment_spectrum_equals_the_direct_dft(steps, dt, stop):
+    """Bins by moments per chunk (``kernel.Spectrum``) equal X_b = sum_k u_k e^(-2 pi i b k /
+    steps) summed directly, to 1e-13 of sum |u|, for missions whose chunks do and do not divide
+    the steps, and a run that stops mid-chunk (a divergence)."""
+    rng = np.random.default_rng(steps)
+    u = (
+        rng.normal(size=(steps, 2, 2))
+        + 3.0 * np.sin(2 * np.pi * 4 * np.arange(steps) * dt)[:, None, None]
+    )
+    bins = metrics.low_bins(steps, dt) + 1
+    (re, im, energy, _), sp = _kernel_bins(u, steps, bins, stop)
+    taken = u[: (steps if stop is None else stop + 1)]
+    k = np.arange(len(taken))
+    ang = 2 * np.pi * np.outer(k, np.arange(bins)) / steps
+    want = np.einsum("tnc,tb->ncb", taken, np.exp(-1j * ang))
+    scale = np.abs(taken).sum(axis=0)[..., None]
+    assert np.all(np.abs(re + 1j * im - want) <= 1e-13 * scale)
+    np.testing.assert_allclose(energy, (taken * taken).sum(axis=0), rtol=1e-14)
+    assert sp.chunk < steps or steps < 100  # chunks, not one series over the whole mission
+
+
 def test_summary_fields_and_wilson_interval():
     cfg = config.load(None, {"duration": 0.05})
     s = batch.simulate(cfg, [0, 1, 2]).summary()

@@ -74,7 +74,7 @@ def deflated_laplacian(a, b, work):
 
 
 @inline_jit
-def _rayleigh(b, x):
+def rayleigh(b, x):
     rho = 0.0
     n = b.shape[0]
     for i in range(n):
@@ -146,7 +146,7 @@ def positive_definite(b, sigma, m):
 
 
 @jit
-def _tolerance(b, rho):
+def tolerance(b, rho):
     """Width of the certified interval: REL_TOL relative, plus a bound on the rounding of B."""
     n = b.shape[0]
     norm = 0.0
@@ -156,6 +156,39 @@ def _tolerance(b, rho):
             s += abs(b[i, j])
         norm = max(norm, s)
     return REL_TOL * max(1.0, abs(rho)) + 4.0 * (n + 1) * EPS * norm
+
+
+@jit
+def laplacian_change_bound(a, a0):
+    """(bound, scale): ``bound`` >= ||L(a) - L(a0)||_2, the smaller of the largest absolute row sum
+    and the Frobenius norm of the change, so by Weyl's inequality no eigenvalue of L moved by
+    more; ``scale`` = twice the largest degree of ``a``, a bound on ||L(a)||_2 for the rounding
+    slack."""
+    n = a.shape[0]
+    rows = 0.0
+    frob = 0.0
+    scale = 0.0
+    for i in range(n):
+        change = 0.0
+        absolute = 0.0
+        deg = 0.0
+        for j in range(n):
+            d = a[i, j] - a0[i, j]
+            change += d
+            absolute += abs(d)
+            frob += d * d
+            deg += a[i, j]
+        rows = max(rows, abs(change) + absolute)
+        frob += change * change
+        scale = max(scale, 2.0 * deg)
+    return min(rows, math.sqrt(frob)), scale
+
+
+@jit
+def rounding_slack(n, scale, value):
+    """What rounding may move a computed eigenvalue ``value`` of an n x n Laplacian whose norm is
+    at most ``scale``: ``tolerance``'s terms with that bound in place of B's norm."""
+    return REL_TOL * max(1.0, abs(value)) + 4.0 * (n + 1) * EPS * scale
 
 
 @jit
@@ -183,14 +216,14 @@ def track_lambda2(b, x, m, y):
         norm += x[i] * x[i]
     if norm == 0.0:
         return smallest_eigenpair(b, x), True
-    rho = _rayleigh(b, x)
+    rho = rayleigh(b, x)
     for _ in range(RQI_STEPS):
         _rqi_step(b, x, rho, m, y)
-        rho = _rayleigh(b, x)
+        rho = rayleigh(b, x)
         if (
             rho <= CONNECTED_TOL
         ):  # an upper bound at the tolerance: disconnected; its exact value next
             break
-        if positive_definite(b, rho - _tolerance(b, rho), m):
+        if positive_definite(b, rho - tolerance(b, rho), m):
             return rho, False
     return smallest_eigenpair(b, x), True

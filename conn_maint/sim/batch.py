@@ -9,7 +9,6 @@ oracle the tests hold this to.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,7 +62,9 @@ class BatchResult:
         np.ndarray
     )  # an estimate was < 0 within NEGATIVE_WINDOW before the split
     eigensolves: int = 0  # full eigensolves of the lambda2 monitor
-    monitored_steps: int = 0
+    monitored_steps: int = 0  # steps whose lambda2 was computed
+    bounded_steps: int = 0  # steps settled by Weyl's inequality (no matrix built)
+    certified_steps: int = 0  # steps settled by a Cholesky factorisation
     trace: Trace | None = None
 
     def summary(self) -> dict:
@@ -108,11 +109,10 @@ def simulate(
     prm = law.LawParams.from_config(cfg)
     rp = receivers.ReceiverParams.from_config(cfg)
     chp = channel.ChannelParams.from_config(cfg)
-    bins = state[5].re.shape[-1]
+    plan = kernel.spectrum_plan(steps, state[5].re.shape[-1])
     for k0 in range(0, steps + 1, CHUNK_STEPS):
         k1 = min(k0 + CHUNK_STEPS, steps + 1)
-        tw = kernel.twiddles(k0, k1, steps, bins)
-        kernel.advance(k0, k1, steps, prm, rp, chp, *state, tw)
+        kernel.advance(k0, k1, steps, prm, rp, chp, *state, plan)
         if progress is not None:
             progress(min(k1, steps), steps)
     return _result(cfg, seeds, scen, state, list(record_runs), record_every)
@@ -197,6 +197,10 @@ def _monitor(n_runs, n):
         np.full(n_runs, np.nan),
         np.zeros(n_runs, np.int64),
         np.zeros(n_runs, np.int64),
+        np.zeros((n_runs, n, n)),
+        np.full(n_runs, -np.inf),
+        np.zeros(n_runs, np.int64),
+        np.zeros(n_runs, np.int64),
     )
 
 
@@ -207,6 +211,7 @@ def _stats(cfg, n_runs):
         np.zeros((n_runs, n, 2, bins)),
         np.zeros((n_runs, n, 2, bins)),
         np.zeros((n_runs, n, 2)),
+        np.zeros((n_runs, n, 2, kernel.MOMENTS)),
         np.zeros(n_runs),
         np.full(n_runs, -np.inf),
         np.zeros(n_runs, np.bool_),
@@ -221,11 +226,12 @@ def memory_bytes(cfg, runs: int, recorded: int = 0, samples: int = 0) -> int:
     ``samples`` steps (the state arrays dominate: per-link policy state, DFT bins, candidates)."""
     n, k = cfg.robots, max(cfg.obstacles.count, 1)
     bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
-    per_run = 8 * (n * n * (3 + receivers.STATE_WIDTH) + n * k + 4 * n * bins + 24 * n + 40)
+    per_run = 8 * (
+        n * n * (4 + receivers.STATE_WIDTH) + n * k + 4 * n * (bins + kernel.MOMENTS) + 24 * n + 40
+    )
     trace = 8 * recorded * samples * n * 7
-    # the twiddles of one chunk of steps, and the u^c over it of each run in progress
-    chunk = 16 * CHUNK_STEPS * (bins + n * (os.cpu_count() or 1))
-    return runs * per_run + trace + chunk + (64 << 20)
+    plan = 8 * kernel.MOMENTS * (bins + kernel.CHUNK_MAX)  # ``kernel.Spectrum``
+    return runs * per_run + trace + plan + (64 << 20)
 
 
 def record_steps(steps: int, every: int) -> np.ndarray:
@@ -285,5 +291,7 @@ def _result(cfg, seeds, scen, state, record_runs, record_every) -> BatchResult:
         negative_before_split=stats.negative_before_split,
         eigensolves=int(monitor.solves.sum()),
         monitored_steps=int(monitor.tracked.sum()),
+        bounded_steps=int(monitor.bounded.sum()),
+        certified_steps=int(monitor.certified.sum()),
         trace=_trace_of(cfg, tr, record_runs, record_every),
     )

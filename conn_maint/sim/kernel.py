@@ -8,9 +8,11 @@ Per run and step k (t_k = k dt), with M = the radio period in steps:
    policy (``core.receivers.receive``) decides the value it uses; i keeps that and j's position, z,
    w and formation target until the next tick (zero-order hold);
 3. every robot's law (``core.law.robot_law``) on its own current state and what it holds;
-4. the true lambda2 (``core.spectrum.track_lambda2``), the metrics, the recorded runs' trace;
-5. forward Euler for every robot (``core.law.euler_step``); a run whose state is no longer finite
-   stops there and is marked diverged.
+4. the true lambda2, computed only where a bound cannot show it is above the run's minimum
+   (``_monitor_step``), the metrics, the recorded runs' trace;
+5. the raw u^c into its low DFT bins (``Spectrum``: moments per chunk of steps), forward Euler
+   for every robot (``core.law.euler_step``); a run whose state is no longer finite stops there
+   and is marked diverged.
 At k = steps the law is evaluated once more without integrating, so a recording ends with the final
 state, as the distributed system's does (robots answer that step too).
 
@@ -79,17 +81,25 @@ class Sensing(NamedTuple):
 
 
 class Monitor(NamedTuple):
+    """The true lambda2 of each run, solved only where a bound cannot settle the step
+    (``_monitor_step``)."""
+
     x: np.ndarray  # (R, N-1) the tracked eigenvector (core.spectrum)
     min: np.ndarray  # (R,) minimum true lambda2 so far
     t_split: np.ndarray  # (R,) first time lambda2 <= CONNECTED_TOL; nan: never
     solves: np.ndarray  # (R,) full eigensolves
-    tracked: np.ndarray  # (R,) steps tracked
+    tracked: np.ndarray  # (R,) steps whose lambda2 was computed (to the certified tolerance)
+    anchor_a: np.ndarray  # (R, N, N) the weights at the last step whose lambda2 was bounded below
+    anchor: np.ndarray  # (R,) that lower bound (-inf: none yet)
+    bounded: np.ndarray  # (R,) steps settled by Weyl's inequality alone (no matrix built)
+    certified: np.ndarray  # (R,) steps settled by a Cholesky factorisation (no eigenvalue)
 
 
 class Stats(NamedTuple):
     re: np.ndarray  # (R, N, 2, B) DFT bins 0..B-1 of the raw u^c
     im: np.ndarray
     energy: np.ndarray  # (R, N, 2) sum of u^c^2
+    moments: np.ndarray  # (R, N, 2, MOMENTS) of u^c over the chunk in progress (``Spectrum``)
     spread: np.ndarray  # (R,) sum over steps of the std over robots of the estimates
     last_negative: np.ndarray  # (R,) [s] last time an estimate was < 0
     negative_before_split: np.ndarray  # (R,) bool
@@ -108,101 +118,174 @@ class Trace(NamedTuple):
     u_c_filtered: np.ndarray  # (S, T, N, 2)
 
 
-class Twiddles(NamedTuple):
-    """The DFT's e^(-2 pi i b k / steps) of the steps k0 .. k1 - 1 of one ``advance`` call, bins
-    b < B: every run reads the same rows (``twiddles``)."""
-
-    cos: np.ndarray  # (k1 - k0, B)
-    sin: np.ndarray
+MOMENTS = 16  # terms of the series of e^(-i phi x), |phi x| <= PHASE: error <= 0.5^16 / 16!
+PHASE = 0.5
+CHUNK_MAX = 4096  # longer chunks would save little and cost memory (the powers' table)
 
 
-def twiddles(k0: int, k1: int, steps: int, bins: int) -> Twiddles:
-    """cos and sin of 2 pi ((b k) mod steps) / steps for k0 <= k < k1, b < bins (the index
-    reduced first, exact in integers)."""
-    m = (np.arange(k0, k1, dtype=np.int64)[:, None] * np.arange(bins, dtype=np.int64)) % steps
-    angle = 2.0 * np.pi * m / steps
-    return Twiddles(np.cos(angle), np.sin(angle))
+class Spectrum(NamedTuple):
+    """How the kernel sums the low DFT bins X_b = sum_k u_k e^(-i theta_b k), theta_b = 2 pi b /
+    steps, at a cost per step that does not grow with the bins: the steps fall in chunks of C
+    (chunk q: qC <= k < (q+1)C, centre c_q = qC + (C-1)/2); within a chunk e^(-i theta_b k) =
+    e^(-i theta_b c_q) e^(-i theta_b C x), x = (k - c_q) / C in [-1/2, 1/2], and the second
+    factor is its power series in x. So each step adds u_k x^m to MOMENTS moments per channel, and
+    each chunk adds sum_m coef[b, m] moment_m, turned by e^(-i theta_b c_q), to the bins. C keeps
+    |theta_b C x| <= PHASE, where the series' remainder is below 1e-18 of the chunk's sum |u|."""
+
+    chunk: int  # C
+    steps: int  # the mission's samples (the DFT's length)
+    powers: np.ndarray  # (C, MOMENTS) x^m of the steps of a chunk
+    coef: np.ndarray  # (B, MOMENTS) the real coefficient of moment m: (-i theta_b C)^m / m!
+    # without its i (even m: the real part's, odd m: the imaginary part's)
+
+
+def spectrum_plan(steps: int, bins: int) -> Spectrum:
+    """The ``Spectrum`` of a mission of ``steps`` samples and bins 0..bins-1."""
+    chunk = PHASE * steps // (math.pi * max(bins - 1, 1))
+    chunk = int(max(1, min(steps, CHUNK_MAX, chunk)))
+    m = np.arange(MOMENTS)
+    x = (np.arange(chunk) - (chunk - 1) / 2.0) / chunk
+    powers = x[:, None] ** m
+    phi = 2.0 * math.pi * np.arange(bins) * chunk / steps
+    sign = np.where(m % 4 < 2, 1.0, -1.0) * np.where(m % 2 == 1, -1.0, 1.0)
+    fact = np.array([math.factorial(int(q)) for q in m], dtype=float)
+    return Spectrum(chunk, steps, np.ascontiguousarray(powers), sign * phi[:, None] ** m / fact)
 
 
 @parallel_jit
-def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw):
+def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, sp):
     """Advance every run from step k0 to k1 (exclusive; k1 = steps + 1 ends with the final
-    state); ``tw`` the ``twiddles`` of those steps."""
+    state); ``sp`` the mission's ``spectrum_plan``."""
     for r in prange(team.nu.shape[0]):
         _advance_run(
-            r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw
+            r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, sp
         )
+
+
+class RunView(NamedTuple):
+    """Run r's arrays as the per-step helpers take them (views into the batch's tuples, and the
+    run's scratch)."""
+
+    own: law.Row
+    nb: law.Neighbours
+    sources: law.Sources
+    sensed: law.Sensed
+    p_ref: np.ndarray  # (N, 2) where each robot's obstacle candidates were listed
+    reach: float  # their margin (``Sensing.reach``)
+    link_state: np.ndarray  # (N, N, STATE_WIDTH)
+    radio: tuple  # ``_radio_run``
+    grad_sd: float  # sd of the gradient's noise (reading gradient_noise), else 0
+    direct: bool  # packets used the step they are sent (period 1, no delay)
+    mon: tuple  # ``_monitor_view``
+    acc: np.ndarray  # ``_load_acc``
+    spec: tuple  # (re, im, energy, moments) of the run
+    a: np.ndarray  # (N, N) this step's weights
+    b: np.ndarray  # (N-1, N-1) deflated Laplacian, built where the monitor needs it
+    work: np.ndarray  # (N,)
+    out: np.ndarray  # (N, OUT_LEN) the law's outputs
+    scratch: tuple  # ``_radio_scratch``
 
 
 @jit
 def _advance_run(
-    r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, tw
+    r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, sp
 ):
-    """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
-    per-step helpers get plain arrays."""
-    direct = radio.period == 1 and chp.delay_max == 0
-    own, nb, sources, sensed = _law_views(r, direct, team, links, radio, sensing)
-    p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
-    n = nu.shape[0]
-    link_state = links.state[r]
-    radio_run = _radio_run(radio, r, prm.gradient_noise > 0.0)
-    grad_sd = radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0
-    p_ref = sensing.p_ref[r]
-    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
-    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
-    acc = _load_acc(stats, r)
-    slot, every = trace.slot[r], trace.every
-    a = np.zeros((n, n))
-    b = np.zeros((n - 1, n - 1))
-    work = np.zeros(n)
-    mon = (x, run_min, t_split, solves, tracked, np.zeros((n - 1, n - 1)), np.zeros(n - 1))
-    out = np.zeros((n, law.OUT_LEN))
-    scratch = _radio_scratch(n)
-    u_c = np.zeros((k1 - k0, n, 2))  # the raw u^c of these steps, for the DFT at the end
-    taken = 0
+    """One run from k0 to k1: act (weights, radio, law), observe (monitor, statistics, trace),
+    integrate (spectrum, Euler) until the run ends, diverges or the call's steps are done."""
+    v = _run_view(r, prm, chp, radio, team, links, sensing, monitor, stats)
     for k in range(k0, k1):
-        if not math.isnan(acc[3]):
+        if not math.isnan(v.acc[3]):
             break
-        spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
-        tick = k % radio.period == 0
-        if tick:
-            _radio_tick(
-                k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
-            )
-        if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
-            # (a call may start between two ticks: the draws are those of the tick it is in)
-            _reading_draws(prm, k - k % radio.period, radio_run, grad_sd, own)
-        for i in range(n):
-            _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
-            _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
-            law.robot_law(prm, i, own, nb, sources, sensed, out)
-        spectrum.deflated_laplacian(a, b, work)
-        intact = math.isnan(t_split[0])
-        recording = slot >= 0 and (k % every == 0 or k == steps)
-        l2 = math.nan
-        if intact:
-            l2 = _monitor_step(k, b, prm.dt, recording or k == steps, mon)
-        split_now = intact and not math.isnan(t_split[0])
-        _estimate_stats(k, steps, split_now, out, prm.dt, acc)
-        if (recording or k == steps) and math.isnan(l2):  # split earlier: still recorded
-            l2 = spectrum.smallest_eigenpair(b, mon[6])
-        if recording:
-            t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
-            _record(trace, slot, t, l2, p, out)
+        _act(k, k0, prm, rp, chp, radio.period, v)
+        l2 = _observe(k, steps, prm.dt, trace, trace.slot[r], v)
         if k == steps:
             stats.lambda2_final[r] = l2
-            stats.estimate_final[r] = _mean_estimate(out)
+            stats.estimate_final[r] = _mean_estimate(v.out)
             break
-        for i in range(n):
-            u_c[taken, i, 0] = out[i, law.UC_X]
-            u_c[taken, i, 1] = out[i, law.UC_Y]
-        taken += 1
-        for i in range(n):
-            law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
-        if not _finite(p, nu, z, w, uf):
-            acc[3] = (k + 1) * prm.dt
-    _spectrum_bins(u_c, taken, stats, r, tw)
-    _store_acc(stats, r, acc)
+        _integrate(k, steps, prm.dt, v, sp)
+    _store_acc(stats, r, v.acc)
+
+
+@jit
+def _run_view(r, prm, chp, radio, team, links, sensing, monitor, stats):
+    direct = radio.period == 1 and chp.delay_max == 0
+    own, nb, sources, sensed = _law_views(r, direct, team, links, radio, sensing)
+    n = own.nu.shape[0]
+    return RunView(
+        own,
+        nb,
+        sources,
+        sensed,
+        sensing.p_ref[r],
+        sensing.reach,
+        links.state[r],
+        _radio_run(radio, r, prm.gradient_noise > 0.0),
+        radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0,
+        direct,
+        _monitor_view(monitor, r, n),
+        _load_acc(stats, r),
+        (stats.re[r], stats.im[r], stats.energy[r], stats.moments[r]),
+        np.zeros((n, n)),
+        np.zeros((n - 1, n - 1)),
+        np.zeros(n),
+        np.zeros((n, law.OUT_LEN)),
+        _radio_scratch(n),
+    )
+
+
+@jit
+def _act(k, k0, prm, rp, chp, period, v):
+    """Step k's weights, the radio tick if there is one, the readings' draws, every robot's law."""
+    own = v.own
+    spectrum.weight_matrix(own.p, prm.radio_range, prm.s2, v.a)
+    tick = k % period == 0
+    if tick:
+        _radio_tick(k, period, v.a, rp, chp, v.radio, v.direct, own, v.nb, v.link_state, v.scratch)
+    if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
+        # (a call may start between two ticks: the draws are those of the tick it is in)
+        _reading_draws(prm, k - k % period, v.radio, v.grad_sd, own)
+    for i in range(own.nu.shape[0]):
+        _refresh_sensing(i, own.p, v.sensed, v.p_ref, prm.sensing_radius, v.reach)
+        _neighbour_weights(i, tick and v.direct, v.a, own.p, v.nb, v.sources.p, prm)
+        law.robot_law(prm, i, own, v.nb, v.sources, v.sensed, v.out)
+
+
+@jit
+def _observe(k, steps, dt, trace, slot, v):
+    """The monitor, the estimates' statistics and the trace at step k; the true lambda2 where
+    it was computed (always on a recorded step and at the end), else nan."""
+    t_split = v.mon[2]
+    intact = math.isnan(t_split[0])
+    recording = slot >= 0 and (k % trace.every == 0 or k == steps)
+    exact = recording or k == steps
+    l2 = math.nan
+    if intact:
+        l2 = _monitor_step(k, v.a, v.b, v.work, dt, exact, v.mon)
+    split_now = intact and not math.isnan(t_split[0])
+    _estimate_stats(k, steps, split_now, v.out, dt, v.acc)
+    if exact and math.isnan(l2):  # split earlier: still recorded
+        spectrum.deflated_laplacian(v.a, v.b, v.work)
+        l2 = spectrum.smallest_eigenpair(v.b, v.mon[6])
+    if recording:
+        t = k // trace.every if k % trace.every == 0 else trace.lambda2.shape[1] - 1
+        _record(trace, slot, t, l2, v.own.p, v.out)
+    return l2
+
+
+@jit
+def _integrate(k, steps, dt, v, sp):
+    """Step k's u^c into the spectrum, forward Euler for every robot; a state no longer finite
+    marks the run diverged at t_{k+1}. The chunk's moments go to the bins at its end, the
+    mission's last step or a divergence."""
+    own = v.own
+    t = k % sp.chunk
+    _spectrum_add(t, v.out, v.spec, sp)
+    for i in range(own.nu.shape[0]):
+        law.euler_step(i, own.p, own.nu, own.z, own.w, own.uf, v.out, dt)
+    if not _finite(own.p, own.nu, own.z, own.w, own.uf):
+        v.acc[3] = (k + 1) * dt
+    if t == sp.chunk - 1 or k == steps - 1 or not math.isnan(v.acc[3]):
+        _spectrum_flush(k // sp.chunk, v.spec, sp)
 
 
 @jit
@@ -386,14 +469,48 @@ def _refresh_sensing(i, p, sensed, p_ref, radius, reach):
 
 
 @jit
-def _monitor_step(k, b, dt, exact, mon):
-    """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
-    run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor
-    a split) and ``exact`` is not asked; a split is recorded at its first step. ``mon``: the run's
-    (Fiedler estimate x, [min], [t_split], [solves], [tracked], scratch m, scratch y)."""
-    x, run_min, t_split, solves, tracked, m, y = mon
-    if not exact and run_min[0] < math.inf and spectrum.positive_definite(b, run_min[0], m):
-        return math.nan
+def _monitor_view(monitor, r, n):
+    """Run r's monitor: (Fiedler estimate x, [min], [t_split], [solves], [tracked], scratch m,
+    scratch y, anchor weights, [anchor bound], [bounded], [certified])."""
+    one = slice(r, r + 1)
+    return (
+        monitor.x[r],
+        monitor.min[one],
+        monitor.t_split[one],
+        monitor.solves[one],
+        monitor.tracked[one],
+        np.zeros((n - 1, n - 1)),
+        np.zeros(n - 1),
+        monitor.anchor_a[r],
+        monitor.anchor[one],
+        monitor.bounded[one],
+        monitor.certified[one],
+    )
+
+
+@jit
+def _monitor_step(k, a, b, work, dt, exact, mon):
+    """The true lambda2 at step k of a run still connected (weights ``a``), or nan where it is
+    certainly above the run's minimum so far (neither a new minimum nor a split) and ``exact`` is
+    not asked; a split is recorded at its first step. Cheapest proof first:
+    1. Weyl: lambda2 moved by at most the change of L since the anchor step, whose lambda2 was
+       bounded below; if that bound, less the change, is still above the minimum, nothing is
+       built (``bounded``);
+    2. B = the deflated Laplacian; a Cholesky factorisation of B - sigma I proves lambda2 > sigma:
+       first sigma halfway between the minimum and the Rayleigh quotient of the carried vector (a
+       new anchor), then sigma = the minimum (``certified``);
+    3. else lambda2 itself (``spectrum.track_lambda2``), the new anchor its certified low end."""
+    x, run_min, t_split, solves, tracked, m, y, anchor_a, anchor, bounded, certified = mon
+    if not exact and run_min[0] < math.inf:
+        if _above_by_weyl(a, anchor_a, anchor[0], run_min[0]):
+            bounded[0] += 1
+            return math.nan
+        spectrum.deflated_laplacian(a, b, work)
+        if _above_by_cholesky(a, b, x, run_min[0], m, anchor_a, anchor):
+            certified[0] += 1
+            return math.nan
+    else:
+        spectrum.deflated_laplacian(a, b, work)
     l2, solved = spectrum.track_lambda2(b, x, m, y)
     tracked[0] += 1
     if solved:
@@ -401,7 +518,40 @@ def _monitor_step(k, b, dt, exact, mon):
     run_min[0] = min(run_min[0], l2)
     if l2 <= spectrum.CONNECTED_TOL:
         t_split[0] = k * dt
+    _set_anchor(a, anchor_a, anchor, l2 - spectrum.tolerance(b, l2))
     return l2
+
+
+@jit
+def _above_by_weyl(a, anchor_a, anchor, run_min):
+    """lambda2 of ``a`` is above ``run_min`` by Weyl's inequality from the anchor's bound."""
+    if anchor == -math.inf:
+        return False
+    change, scale = spectrum.laplacian_change_bound(a, anchor_a)
+    lowest = anchor - change - spectrum.rounding_slack(a.shape[0], scale, anchor)
+    return lowest > run_min
+
+
+@jit
+def _above_by_cholesky(a, b, x, run_min, m, anchor_a, anchor):
+    """lambda2 of B is above ``run_min``, proved by a Cholesky factorisation: first of B - sigma I
+    halfway to the carried vector's Rayleigh quotient (then the new anchor), else of B - min I."""
+    rho = spectrum.rayleigh(b, x)
+    if rho > run_min:
+        sigma = run_min + 0.5 * (rho - run_min)
+        if spectrum.positive_definite(b, sigma, m):
+            _set_anchor(a, anchor_a, anchor, sigma)
+            return True
+    return spectrum.positive_definite(b, run_min, m)
+
+
+@jit
+def _set_anchor(a, anchor_a, anchor, lower):
+    n = a.shape[0]
+    for i in range(n):
+        for j in range(n):
+            anchor_a[i, j] = a[i, j]
+    anchor[0] = lower
 
 
 @jit
@@ -428,24 +578,40 @@ def _estimate_stats(k, steps, split_now, out, dt, acc):
 
 
 @jit
-def _spectrum_bins(u_c, taken, stats, r, tw):
-    """Add the first ``taken`` rows of ``u_c`` (the raw u^c of this call's steps, from k0) to run
-    r's low DFT bins (X_b = sum_k u_k e^(-2 pi i b k / steps)) and energy, step after step as
-    they were taken, so each bin sums in the order of the steps; ``tw``: the call's
-    ``twiddles`` (a row per step, read in order rather than gathered from a table of all
-    steps)."""
-    re, im, energy = stats.re[r], stats.im[r], stats.energy[r]
-    nb = re.shape[2]
-    for t in range(taken):
-        tw_c, tw_s = tw.cos[t], tw.sin[t]
-        for i in range(u_c.shape[1]):
+def _spectrum_add(t, out, spec, sp):
+    """Step t of its chunk: this step's raw u^c into the energy and the chunk's moments."""
+    energy, moments = spec[2], spec[3]
+    powers = sp.powers[t]
+    for i in range(out.shape[0]):
+        for c in range(2):
+            u = out[i, law.UC_X + c]
+            energy[i, c] += u * u
+            mom = moments[i, c]
+            for q in range(MOMENTS):
+                mom[q] += u * powers[q]
+
+
+@jit
+def _spectrum_flush(chunk, spec, sp):
+    """Chunk ``chunk``'s moments into the DFT bins (``Spectrum``), then cleared. The turn
+    theta_b c_q is reduced exactly in integers: pi ((b (2qC + C - 1)) mod 2 steps) / steps."""
+    re, im, moments = spec[0], spec[1], spec[3]
+    twice_centre = 2 * chunk * sp.chunk + sp.chunk - 1
+    for b in range(re.shape[2]):
+        turn = math.pi * ((b * twice_centre) % (2 * sp.steps)) / sp.steps
+        rc, rs = math.cos(turn), math.sin(turn)
+        coef = sp.coef[b]
+        for i in range(moments.shape[0]):
             for c in range(2):
-                u = u_c[t, i, c]
-                energy[i, c] += u * u
-                re_ic, im_ic = re[i, c], im[i, c]
-                for q in range(nb):
-                    re_ic[q] += u * tw_c[q]
-                    im_ic[q] -= u * tw_s[q]
+                mom = moments[i, c]
+                real = 0.0
+                imag = 0.0
+                for q in range(0, MOMENTS, 2):
+                    real += coef[q] * mom[q]
+                    imag += coef[q + 1] * mom[q + 1]
+                re[i, c, b] += real * rc + imag * rs
+                im[i, c, b] += imag * rc - real * rs
+    moments[:] = 0.0
 
 
 @jit
