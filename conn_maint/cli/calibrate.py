@@ -87,6 +87,13 @@ def add_arguments(parser) -> None:
         help="where the candidates run: local processes, or a Dask cluster (--scheduler)",
     )
     parser.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (--executor dask)")
+    parser.add_argument(
+        "--sampler",
+        choices=["tpe", "cmaes"],
+        default="tpe",
+        help="optuna's TPE (the reading a categorical dimension) or CMA-ES (one reading, given "
+        "by --readings; its mean starts at the warm start); each has its own study in the journal",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampler")
     common.add_allow_large(parser)
 
@@ -108,7 +115,8 @@ def main(args) -> int:
 
     preset_text, base = _check(args)
     args.readings = args.readings or calibrate.READINGS
-    study = calibrate.open_study(args.study, args.seed)
+    start = None if args.start is None else calibrate.params_of(args.start)
+    study = calibrate.open_study(args.study, args.seed, args.sampler, start)
     if args.start is not None:
         queued = calibrate.warm_start(study, args.start, args.readings)
         if queued:
@@ -158,6 +166,11 @@ def _check(args):
         )
     if args.executor == "dask" and not args.scheduler:
         raise common.UsageError("--executor dask needs --scheduler ADDRESS")
+    if args.sampler == "cmaes" and (args.readings is None or len(args.readings) != 1):
+        raise common.UsageError(
+            "--sampler cmaes searches continuous dimensions only: name one reading with "
+            "--readings R"
+        )
     try:
         preset_text = config.read_scenario_text(files.check_regular(args.preset, "preset"))
         base = config.load(args.preset)
@@ -245,7 +258,16 @@ def _write(args, study, preset_text, best, final, elapsed) -> None:
     )
     calibrate.write_config(args.out_config, preset_text, best, header)
     doc = calibrate.report(
-        rows, best, study, elapsed, command, args.seeds, args.eval_seeds, splits, args.out_config
+        rows,
+        best,
+        study,
+        elapsed,
+        command,
+        args.seeds,
+        args.eval_seeds,
+        splits,
+        args.out_config,
+        args.sampler,
     )
     files.write_text(args.out_doc, doc)
 
@@ -266,4 +288,10 @@ def _command(args) -> str:
         f"--eval-seeds {args.eval_seeds}",
         f"--study {Path(args.study).name}",
     ]
+    from ..studies.calibrate import READINGS
+
+    if args.readings is not None and tuple(args.readings) != READINGS:
+        parts.append(f"--readings {','.join(args.readings)}")
+    if args.sampler != "tpe":
+        parts.append(f"--sampler {args.sampler}")
     return " ".join(parts)

@@ -322,22 +322,46 @@ def warm_start(study, start: config.Config, readings=READINGS) -> int:
     return len(readings)
 
 
-def open_study(path: str | Path, seed: int = 0):
-    """The optuna study journalled in ``path`` (created, or resumed where it stopped)."""
+SAMPLERS = ("tpe", "cmaes")
+SAMPLER_TEXT = {
+    "tpe": "optuna TPE (multivariate, seed 0), warm-started from the round-2 preset under each "
+    "reading",
+    "cmaes": "optuna CMA-ES (seed 0) on one reading, its mean starting at the warm start",
+}
+
+
+def open_study(path: str | Path, seed: int = 0, sampler: str = "tpe", start: dict | None = None):
+    """The optuna study journalled in ``path`` (created, or resumed where it stopped), searched by
+    ``sampler``: TPE (multivariate; the reading a categorical dimension) or CMA-ES (continuous
+    dimensions only: one reading at a time, its mean starting at ``start``, a point of the space,
+    where given). Each sampler has a study of its own in the file."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(path)))
-    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=20)
+    name = "paper_calibration_round3"  # a space of its own: round 2's journals apart
     return optuna.create_study(
-        study_name="paper_calibration_round3",  # a space of its own: round 2's journals apart
+        study_name=name if sampler == "tpe" else f"{name}_{sampler}",
         storage=storage,
-        sampler=sampler,
+        sampler=_sampler(sampler, seed, start),
         direction="minimize",
         load_if_exists=True,
     )
+
+
+def _sampler(name: str, seed: int, start: dict | None):
+    import warnings
+
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=20)
+    x0 = None if start is None else {k: v for k, v in start.items() if k != READING}
+    with warnings.catch_warnings():  # x0 is deprecated from optuna 4.9 (removal planned for 6)
+        warnings.simplefilter("ignore", FutureWarning)
+        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, n_startup_trials=0)
 
 
 def run_study(
@@ -452,6 +476,7 @@ def report(
     eval_seeds: int,
     splits: dict,
     out_config: str = "config/paper_calibrated.yaml",
+    sampler: str = "tpe",
 ) -> str:
     """docs/CALIBRATION.md."""
     n_trials = len([t for t in study.trials if t.state.is_finished()])
@@ -472,9 +497,8 @@ def report(
         f"{THRESHOLD_WEIGHT:g} per squared shortfall of P(split) at p_fail 0.3 from 0 and at "
         "0.4 from at least 0.5 (the paper: connected at 0.3, lost at 0.4). The reading of the "
         f"failure model ({READING}) is a categorical dimension; k1 is searched as k1 / (k2 N). "
-        "Held out of the fit: findings 5 and 7 and every other p_fail cell. Sampler: optuna TPE "
-        "(multivariate, seed 0), warm-started from the round-2 preset under each reading; "
-        "resumable journal.",
+        "Held out of the fit: findings 5 and 7 and every other p_fail cell. Sampler: "
+        f"{SAMPLER_TEXT[sampler]}; resumable journal.",
         "",
         "Features, as measured on a trace sampled every 1 ms: entering = the first robot reaches "
         "the obstacle region's x_min, leaving = the last robot passes its x_max; u^c = the "
