@@ -1,4 +1,4 @@
-# Fitted by `conn-maint calibrate --trials 300 --seeds 20 --eval-seeds 64 --study paper_calibration.journal` (300 evaluations; docs/CALIBRATION.md).
+# Fitted by `conn-maint calibrate --trials 300 --seeds 20 --eval-seeds 64 --study paper_calibration.journal` (300 evaluations; docs/calibration/ROUND2.md).
 # The paper's literal law (config/paper.yaml) with the values the paper does not give.
 dt: 0.0001
 estimator:

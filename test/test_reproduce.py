@@ -39,7 +39,7 @@ def test_reproduce_quick(tmp_path):
     section = text.split("## Findings", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in section.splitlines() if line.startswith("| ") and line[2:3].isdigit()]
     assert [line.split("|")[1].strip() for line in rows] == [str(i) for i in range(1, 8)]
-    assert all(line.count("reproduced") >= 4 for line in rows)  # a verdict per preset
+    assert all(line.count("reproduced") >= 5 for line in rows)  # a verdict per preset
     for heading in (
         "## Presets",
         "### The failure threshold",
@@ -47,6 +47,8 @@ def test_reproduce_quick(tmp_path):
         "## What the mitigations buy",
         "## Radios beyond the coin flip",
         "## What radio rate does the algorithm need?",
+        "## The readings of the failure model on the round-3 fit",
+        "Held out of the fit (predictions of paper_fit)",
     ):
         assert heading in text, heading
     for f in (
@@ -58,6 +60,8 @@ def test_reproduce_quick(tmp_path):
         "grid_reference_heatmap.png",
         "headline_paper.csv",
         "mitigation_stress_summary.csv",
+        "headline_paper_fit.csv",
+        "readings_paper_fit_summary.csv",
     ):
         assert (out / f).stat().st_size > 0, f
         if f.endswith(".png"):

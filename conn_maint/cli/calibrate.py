@@ -46,7 +46,7 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument(
         "--out-config",
-        default="config/paper_calibrated.yaml",
+        default="config/paper_fit.yaml",
         metavar="FILE",
         help="where the fitted preset is written (the preset's YAML with the fitted values)",
     )

@@ -35,7 +35,8 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
         choices=presets.NAMES,
         help="a named setting (docs/PARAMETERS.md): reference (config/default.yaml), paper "
         "(config/paper.yaml: the paper's law, no caps, dt 1e-4), calibrated "
-        "(config/paper_calibrated.yaml) or stress",
+        "(config/paper_calibrated.yaml: its unknowns fitted, round 2), paper_fit "
+        "(config/paper_fit.yaml: fitted again with the threshold asked, round 3) or stress",
     )
     g.add_argument(
         "--set",

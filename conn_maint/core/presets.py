@@ -4,7 +4,9 @@
 - ``paper``: ``config/paper.yaml``, the paper's literal law (no caps, dt = 1e-4, kappa = 1, one
   common first estimate, filter on) with our values for what the paper does not give;
 - ``calibrated``: ``config/paper_calibrated.yaml``, the paper's law with the unknowns fitted to
-  its published numbers (docs/CALIBRATION.md);
+  its published numbers (round 2, docs/calibration/ROUND2.md);
+- ``paper_fit``: ``config/paper_fit.yaml``, the same law fitted again with the threshold asked and
+  the reading of the failure model searched (round 3, docs/CALIBRATION.md);
 - ``stress``: the reference with no formation behaviour and strong obstacles (teams clump and
   split, so the disturbances have something to break).
 """
@@ -16,9 +18,14 @@ from pathlib import Path
 from . import config
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
-FILES = {"reference": "default.yaml", "paper": "paper.yaml", "calibrated": "paper_calibrated.yaml"}
+FILES = {
+    "reference": "default.yaml",
+    "paper": "paper.yaml",
+    "calibrated": "paper_calibrated.yaml",
+    "paper_fit": "paper_fit.yaml",
+}
 STRESS = {"formation.gain": 0.0, "obstacles.gain": 30.0}
-NAMES = ("reference", "paper", "calibrated", "stress")
+NAMES = ("reference", "paper", "calibrated", "paper_fit", "stress")
 
 
 def config_dir() -> Path:
@@ -51,5 +58,6 @@ def describe(name: str) -> str:
     source = where if name == "stress" else f"`config/{FILES[name]}`"
     return (
         f"{source}: {law} law, dt = {cfg.dt:g} s, kappa = {cfg.control.kappa:g}, "
-        f"epsilon = {cfg.control.epsilon:g}, initial z {cfg.estimator.init}"
+        f"epsilon = {cfg.control.epsilon:g}, initial z {cfg.estimator.init}, "
+        f"reading {cfg.receiver.estimator_input}"
     )

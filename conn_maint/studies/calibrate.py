@@ -10,9 +10,9 @@ draws, so the fit is to the distribution over seeds, not to one seed. Teams that
 numbers diverge) are penalised: the paper's runs stayed connected.
 
 The study is resumable (an optuna journal file), shows progress on a terminal, evaluates candidates
-in parallel on local processes or a Dask cluster (ask/tell), and writes
-``config/paper_calibrated.yaml``
-and ``docs/CALIBRATION.md`` (each published number, ours with its 90 % range, the residual).
+in parallel on local processes or a Dask cluster (ask/tell), and writes the fitted preset
+(``config/paper_fit.yaml``) and ``docs/CALIBRATION.md`` (each published number, ours with its
+90 % range, the residual). Round 2's fit is the ``calibrated`` preset (docs/calibration/ROUND2.md).
 """
 
 from __future__ import annotations
@@ -475,7 +475,7 @@ def report(
     seeds: int,
     eval_seeds: int,
     splits: dict,
-    out_config: str = "config/paper_calibrated.yaml",
+    out_config: str = "config/paper_fit.yaml",
     sampler: str = "tpe",
 ) -> str:
     """docs/CALIBRATION.md."""

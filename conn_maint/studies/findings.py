@@ -397,6 +397,67 @@ def radio_rate_section(tables: dict[str, Runs], figure: str) -> list[str]:
     return lines
 
 
+def readings_section(tables: dict[str, Runs], found: dict[str, PresetFindings]) -> list[str]:
+    """The round-3 answer: each reading of the failure model on the fit, either side of the
+    threshold, with the verdict computed as in finding 3 (0.4 against 0.3, paired seeds), and
+    the fit's held-out predictions."""
+    runs = tables[f"readings_{plan.FIT_PRESET}"]
+    rows, shown = [], []
+    for reading in plan.READINGS:
+        cells = [
+            runs.select(receiver__estimator_input=reading, channel__p_fail=p)
+            for p in plan.READING_P_FAIL
+        ]
+        step = paired(cells[2], cells[1])
+        neg, splits = negative_first(cells[2])
+        threshold = step.more > step.fewer and step.p < ALPHA and proportion(cells[1]).k == 0
+        if threshold:
+            shown.append(reading)
+        rows.append(
+            [reading, *[proportion(c).text() for c in cells], step.text(), f"{neg}/{splits}"]
+        )
+    answer = (
+        "the threshold reproduces under " + ", ".join(f"**{r}**" for r in shown)
+        if shown
+        else "**no reading shows the threshold** with these gains: no reading keeps p_fail 0.3 "
+        "connected and loses a significant share more at 0.4"
+    )
+    lines = [
+        "## The readings of the failure model on the round-3 fit",
+        "",
+        f"Preset {plan.FIT_PRESET}: {presets.describe(plan.FIT_PRESET)}; its gains fitted with "
+        "the threshold in the objective and the reading searched (docs/CALIBRATION.md gives the "
+        "best point and objective of each reading over the search). Here every reading runs "
+        "with those gains (receiver.estimator_input switched, docs/PARAMETERS.md); "
+        "P(disconnect) with 95 % intervals; 0.4 against 0.3 paired by seed. Threshold: none "
+        f"split at 0.3 and significantly more at 0.4 (sign test below {ALPHA}). Measured: "
+        f"{answer}.",
+        "",
+    ]
+    header = [
+        "reading",
+        *[f"p_fail {p:g}" for p in plan.READING_P_FAIL],
+        "0.4 against 0.3",
+        "splits at 0.4 after a negative estimate",
+    ]
+    return lines + _table(header, rows) + [""] + held_out(found[plan.FIT_PRESET])
+
+
+def held_out(fit: PresetFindings) -> list[str]:
+    """What the round-3 fit never saw, as predictions: findings 5 and 7, the other p_fail."""
+    (t5, v5), (t7, v7) = fit.f5(), fit.f7()
+    seen = {0.2, 0.3, 0.4}  # the traced run (0.2) and the threshold's two cells
+    rest = [(p, prop) for p, prop in fit.curve() if round(p, 2) not in seen]
+    cells = "; ".join(f"{p:g}: {prop.text()}" for p, prop in rest)
+    return [
+        f"Held out of the fit (predictions of {fit.preset}): finding 5, every eta connected: "
+        f"**{v5}** ({t5}); finding 7, ideal agents keep connectivity where filtered ones may "
+        f"lose it: **{v7}** ({t7}); P(disconnect), filtered, at the p_fail the fit never ran: "
+        f"{cells or 'none in this study'}.",
+        "",
+    ]
+
+
 def headline_numbers(found: dict[str, PresetFindings]) -> dict[str, list]:
     """(p_fail, P, lo, hi) per preset, filtered, for the figure."""
     return {n: [(p, prop.p, *prop.ci) for p, prop in f.curve()] for n, f in found.items()}

@@ -40,7 +40,10 @@ QUICK = Spec(
     periods_ms=(1, 10),
     sets={"duration": 0.3},
 )
-STUDY_PRESETS = ("reference", "paper", "calibrated", "stress")
+STUDY_PRESETS = ("reference", "paper", "calibrated", "paper_fit", "stress")
+READINGS = ("received", "clean", "own", "gradient_noise")  # receiver.estimator_input
+READING_P_FAIL = (0.0, 0.3, 0.4)  # undisturbed, and the two sides of the paper's threshold
+FIT_PRESET = "paper_fit"  # calibration round 3's fit (docs/CALIBRATION.md)
 MITIGATION_PRESETS = ("paper", "calibrated", "stress")
 
 
@@ -190,6 +193,12 @@ def radio_rate(spec: Spec) -> list[Table]:
     return [_t(f"radio_rate_{p}", p, grid, spec.seeds, spec) for p in ("reference", "calibrated")]
 
 
+def readings(spec: Spec) -> list[Table]:
+    """Each reading of the failure model on the round-3 fit, either side of the threshold."""
+    grid = [("receiver.estimator_input", READINGS), ("channel.p_fail", READING_P_FAIL)]
+    return [_t(f"readings_{FIT_PRESET}", FIT_PRESET, grid, spec.seeds, spec)]
+
+
 def grids(spec: Spec) -> list[Table]:
     """Beyond the paper: P(disconnect) over (p_fail, eta) for every team size."""
     full = [
@@ -216,5 +225,6 @@ def tables(spec: Spec) -> list[Table]:
         + mitigation(spec)
         + radios(spec)
         + radio_rate(spec)
+        + readings(spec)
         + grids(spec)
     )

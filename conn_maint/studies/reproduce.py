@@ -264,6 +264,7 @@ def render(found, tables, figures, spec: plan.Spec, quick: bool, elapsed: float)
     lines += findings.mitigation_section(tables, spec)
     lines += findings.radios_section(tables)
     lines += findings.radio_rate_section(tables, figures["radio_rate"])
+    lines += findings.readings_section(tables, found)
     lines += [
         "## The paper's figures (calibrated preset, seed 0, single runs)",
         "",

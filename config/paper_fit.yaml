@@ -1,4 +1,4 @@
-# Fitted by `conn-maint calibrate --trials 205 --seeds 20 --eval-seeds 64 --study round3.journal` (205 evaluations; docs/CALIBRATION_ROUND3.md).
+# Fitted by `conn-maint calibrate --trials 300 --seeds 20 --eval-seeds 64 --study round3.journal` (300 evaluations; docs/CALIBRATION.md; the journal is docs/calibration/round3.journal).
 # The paper's literal law (config/paper.yaml) with the values the paper does not give.
 dt: 0.0001
 estimator:
