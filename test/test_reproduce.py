@@ -174,3 +174,35 @@ def test_calibration_round3_space_and_objective():
     assert calibrate.loss(evaluation(0.1, 0.2)) == pytest.approx(
         sum(calibrate.terms(evaluation(0.1, 0.2)).values())
     )
+
+
+def test_threshold_table_counts_every_evaluation_per_reading():
+    """The report's threshold table, from hand-made trials: the largest P(0.4) where P(0.3) = 0,
+    the largest step with the eta = 0.5 share at that point, the lowest eta = 0.5 share and the
+    points that meet the paper's threshold."""
+    import optuna
+
+    from conn_maint.studies import calibrate
+
+    dists = calibrate._distributions()
+    study = optuna.create_study()
+    point = {p.key: (p.lo * p.hi) ** 0.5 if p.log else (p.lo + p.hi) / 2 for p in calibrate.SPACE}
+    for reading, p03, p04, eta in (
+        ("own", 0.0, 0.25, 0.5),
+        ("own", 0.2, 1.0, 0.4),
+        ("own", 0.0, 0.6, 0.9),
+        ("clean", 0.0, 0.0, 0.0),
+    ):
+        split = {"pfail0.2": 0.0, "eta0.5": eta, "pfail0.3": p03, "pfail0.4": p04}
+        study.add_trial(
+            optuna.trial.create_trial(
+                params={**point, calibrate.READING: reading},
+                distributions=dists,
+                value=1.0,
+                user_attrs={"split": split},
+            )
+        )
+    rows = {r.split("|")[1].strip(): r for r in calibrate.threshold_table(study)[4:]}
+    assert set(rows) == {"own", "clean"}  # readings never evaluated are left out
+    assert "| own | 3 | 0.60 | 0.80 (0.20, 1.00; 0.40) | 0.40 | 1 |" in rows["own"]
+    assert "| clean | 1 | 0.00 | 0.00 (0.00, 0.00; 0.00) | 0.00 | 0 |" in rows["clean"]

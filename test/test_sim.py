@@ -352,3 +352,14 @@ def test_every_reading_runs_on_the_calibrated_preset(reading, tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     s = json.loads(done.stdout)
     assert s["config"]["receiver"]["estimator_input"] == reading and len(s["runs"]) == 2
+
+
+def test_the_monitors_shares_cover_every_monitored_step():
+    """bench sim's monitor figures: every step of a run still connected is computed, bounded or
+    certified, and most are not computed."""
+    from conn_maint.cli import bench
+
+    cfg = config.load(None, {"duration": 0.5})
+    shares = bench._monitor_shares(cfg, runs=3)
+    assert shares["computed"] + shares["bounded"] + shares["certified"] == pytest.approx(1.0)
+    assert 0.0 <= shares["eigensolves"] <= shares["computed"] < 0.9

@@ -268,9 +268,26 @@ def _sim_figures(args) -> dict:
         batch=dict(runs=args.runs, robots=5, obstacles=cfg.obstacles.count, steps=args.steps),
         reference=dict(runs=1, robots=5, obstacles=cfg.obstacles.count, steps=args.ref_steps),
         grid_projection=projection,
+        monitor=dict(undisturbed=_monitor_shares(cfg), disturbed=_monitor_shares(disturbed)),
         memory=dict(runs=1024, robots=10, peak_rss_mib=peak_mib),
         large_teams=large,
         startup=_startup(),
+    )
+
+
+def _monitor_shares(cfg, runs: int = 64) -> dict:
+    """How the lambda2 monitor settled the steps of ``runs`` runs of ``cfg``: shares of the
+    steps computed (of them, by a full eigensolve), bounded by Weyl's inequality, certified by a
+    Cholesky factorisation."""
+    from ..sim import batch
+
+    res = batch.simulate(cfg, range(runs))
+    steps = res.monitored_steps + res.bounded_steps + res.certified_steps
+    return dict(
+        computed=res.monitored_steps / steps,
+        eigensolves=res.eigensolves / steps,
+        bounded=res.bounded_steps / steps,
+        certified=res.certified_steps / steps,
     )
 
 
@@ -365,6 +382,12 @@ def _print_more(out: dict) -> None:
         print(
             f"N=100 x 100 runs, {name} ({r['sets']}), {r['steps']} steps: {r['seconds']:.1f} s, "
             f"{r['robot_steps_per_s']:.0f} robot-steps/s, peak {r['peak_rss_mib']:.0f} MiB"
+        )
+    for name, m in out["monitor"].items():
+        print(
+            f"lambda2 monitor, {name}: {m['computed']:.1%} of steps computed "
+            f"({m['eigensolves']:.2%} by a full eigensolve), {m['bounded']:.1%} bounded by Weyl, "
+            f"{m['certified']:.1%} certified by one Cholesky factorisation"
         )
     s = out["startup"]
     print(

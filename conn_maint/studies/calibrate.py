@@ -512,6 +512,8 @@ def report(
         "",
         *reading_table(study),
         "",
+        *threshold_table(study),
+        "",
         "| run | published number | paper | ours: median [5 %, 95 %] over seeds | residual |",
         "|---|---|---|---|---|",
     ]
@@ -574,6 +576,35 @@ def reading_table(study) -> list[str]:
 
 
 TERMS = ("numbers", "spread", "splits", "threshold")
+
+
+def threshold_table(study) -> list[str]:
+    """Per reading, over every evaluation (not only the best): how close any point came to the
+    paper's threshold (P(split) 0 at p_fail 0.3, >= 0.5 at 0.4) and what the eta = 0.5 run's
+    teams did meanwhile (the paper: connected), all over the search seeds."""
+    lines = [
+        "The threshold over every evaluation of each reading (P(split) over the search seeds):",
+        "",
+        "| reading | evaluations | largest P(0.4) where P(0.3) = 0 | largest P(0.4) - P(0.3) "
+        "(P at 0.3, 0.4; eta 0.5 split share there) | lowest eta 0.5 split share | points "
+        "with P(0.3) = 0 and P(0.4) >= 0.5 |",
+        "|---|---|---|---|---|---|",
+    ]
+    done = [t for t in study.trials if t.value is not None and "split" in t.user_attrs]
+    low, high = (th.scenario for th in THRESHOLD)
+    for reading in READINGS:
+        splits = [t.user_attrs["split"] for t in done if t.params.get(READING) == reading]
+        if not splits:
+            continue
+        clean = [s[high] for s in splits if s[low] == 0.0]
+        step = max(splits, key=lambda s: s[high] - s[low])
+        hits = sum(s[low] == 0.0 and s[high] >= 0.5 for s in splits)
+        lines.append(
+            f"| {reading} | {len(splits)} | {max(clean) if clean else math.nan:.2f} | "
+            f"{step[high] - step[low]:.2f} ({step[low]:.2f}, {step[high]:.2f}; "
+            f"{step['eta0.5']:.2f}) | {min(s['eta0.5'] for s in splits):.2f} | {hits} |"
+        )
+    return lines
 
 
 # Why a published number resists the fit: analysis of this study's evaluations (the residuals
