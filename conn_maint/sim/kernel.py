@@ -537,11 +537,12 @@ def _above_by_cholesky(a, b, x, run_min, m, anchor_a, anchor):
     """lambda2 of B is above ``run_min``, proved by a Cholesky factorisation: first of B - sigma I
     halfway to the carried vector's Rayleigh quotient (then the new anchor), else of B - min I."""
     rho = spectrum.rayleigh(b, x)
-    if rho > run_min:
-        sigma = run_min + 0.5 * (rho - run_min)
-        if spectrum.positive_definite(b, sigma, m):
-            _set_anchor(a, anchor_a, anchor, sigma)
-            return True
+    if rho <= run_min:  # an upper bound at or below the minimum: a new minimum, no proof to try
+        return False
+    sigma = run_min + 0.5 * (rho - run_min)
+    if spectrum.positive_definite(b, sigma, m):
+        _set_anchor(a, anchor_a, anchor, sigma)
+        return True
     return spectrum.positive_definite(b, run_min, m)
 
 
