@@ -130,7 +130,7 @@ def main(args) -> int:
         else calibrate.LocalExecutor(args.workers)
     )
     t0 = time.monotonic()
-    before = len([t for t in study.trials if t.state.is_finished()])
+    before = _finished(study)
     interrupted = True
     try:
         best, final = _fit(args, study, base, executor)
@@ -146,7 +146,7 @@ def main(args) -> int:
     elapsed = time.monotonic() - t0
     _write(args, study, preset_text, best, final, elapsed)
     print(
-        f"calibrate: {len(study.trials) - before} evaluations this time ({elapsed:.0f} s); best "
+        f"calibrate: {_finished(study) - before} evaluations this time ({elapsed:.0f} s); best "
         f"{study.best_value:.3f}; wrote {args.out_config} and {args.out_doc}",
         file=sys.stderr,
     )
