@@ -189,21 +189,6 @@ def test_lambda2_gradient_matches_finite_differences():
     assert grad == pytest.approx(lambda2_gradient_fd(p, 16.0, s2), rel=1e-5, abs=1e-8)
 
 
-@settings(max_examples=200, deadline=None)
-@given(weighted_graphs(), st.data())
-def test_the_change_bound_holds_every_eigenvalue_by_weyl(a, data):
-    """laplacian_change_bound(a, a0) >= ||L - L0||_2 >= how far any eigenvalue of L moved (numpy
-    on both Laplacians); its scale bounds ||L||_2."""
-    n = len(a)
-    b = data.draw(weighted_graphs(min_n=n, max_n=n))
-    bound, scale = spectrum.laplacian_change_bound(a, b)
-    la, lb = graph.laplacian(a[None])[0], graph.laplacian(b[None])[0]
-    assert bound >= np.linalg.norm(la - lb, 2) * (1 - 1e-12)
-    moved = np.abs(np.linalg.eigvalsh(la) - np.linalg.eigvalsh(lb)).max()
-    assert bound >= moved * (1 - 1e-12)
-    assert scale >= np.linalg.norm(la, 2) * (1 - 1e-12)
-
-
 def _run_monitor(frames, exact_every=0):
     """Feed weight matrices to the kernel's monitor step by step: (min, t_split step, counts)."""
     from conn_maint.sim import kernel
@@ -217,9 +202,6 @@ def _run_monitor(frames, exact_every=0):
         np.zeros(1, np.int64),
         np.zeros((n - 1, n - 1)),
         np.zeros(n - 1),
-        np.zeros((n, n)),
-        np.full(1, -np.inf),
-        np.zeros(1, np.int64),
         np.zeros(1, np.int64),
     )
     b, work = np.zeros((n - 1, n - 1)), np.zeros(n)
@@ -227,14 +209,16 @@ def _run_monitor(frames, exact_every=0):
         if not np.isnan(mon[2][0]):
             break
         exact = exact_every > 0 and k % exact_every == 0
-        kernel._monitor_step(k, a, b, work, 1.0, exact, mon)
-    return mon[1][0], mon[2][0], int(mon[4][0]), int(mon[9][0]), int(mon[10][0])
+        spectrum.deflated_laplacian(a, b, work)
+        kernel._monitor_step(k, b, 1.0, exact, mon)
+    return mon[1][0], mon[2][0], int(mon[4][0]), int(mon[7][0])
 
 
 @pytest.mark.parametrize("n, seed", [(3, 1), (5, 2), (5, 3), (8, 4), (12, 5)])
-def test_the_lazy_monitor_equals_solving_every_step(n, seed):
-    """Smooth motion with turns, then a drift apart until the graph splits: the monitor's minimum
-    and first split step equal scipy's on every step, though most steps are settled by a bound."""
+def test_the_monitor_equals_solving_every_step(n, seed):
+    """Smooth motion with turns, then a drift apart until the graph splits: the kernel monitor's
+    minimum and first split step equal scipy's on every step, though many steps are only
+    certified above the minimum (no eigenvalue computed)."""
     rng = np.random.default_rng(seed)
     ang = 2 * np.pi * np.arange(n) / n
     p = 6.0 * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
@@ -251,11 +235,11 @@ def test_the_lazy_monitor_equals_solving_every_step(n, seed):
     exact = np.array([scipy.linalg.eigvalsh(graph.laplacian(a[None])[0])[1] for a in frames])
     split = np.nonzero(exact <= spectrum.CONNECTED_TOL)[0]
     assert len(split), "the scenario must split"
-    lowest, t_split, tracked, bounded, certified = _run_monitor(frames)
+    lowest, t_split, tracked, certified = _run_monitor(frames)
     assert t_split == split[0]
     assert lowest == pytest.approx(exact[: split[0] + 1].min(), abs=1e-12)
-    assert tracked + bounded + certified == split[0] + 1
-    assert bounded > 50 and bounded + certified > 0.2 * (split[0] + 1), (tracked, bounded)
+    assert tracked + certified == split[0] + 1
+    assert certified > 0.2 * (split[0] + 1), (tracked, certified)
 
 
 def test_a_step_asked_exact_is_solved_and_the_rest_still_agree():
@@ -266,6 +250,6 @@ def test_a_step_asked_exact_is_solved_and_the_rest_still_agree():
         frames.append(graph.weights(p, 16.0, graph.sigma2(16.0, 0.2)))
         p = p + rng.normal(scale=0.02, size=p.shape)
     exact = [scipy.linalg.eigvalsh(graph.laplacian(a[None])[0])[1] for a in frames]
-    lowest, _, tracked, _, _ = _run_monitor(frames, exact_every=10)
+    lowest, _, tracked, _ = _run_monitor(frames, exact_every=10)
     assert tracked >= 30
     assert lowest == pytest.approx(min(exact), abs=1e-12)

@@ -355,11 +355,11 @@ def test_every_reading_runs_on_the_calibrated_preset(reading, tmp_path):
 
 
 def test_the_monitors_shares_cover_every_monitored_step():
-    """bench sim's monitor figures: every step of a run still connected is computed, bounded or
-    certified, and most are not computed."""
+    """bench sim's monitor figures: every step of a run still connected is computed or
+    certified, and some are certified."""
     from conn_maint.cli import bench
 
     cfg = config.load(None, {"duration": 0.5})
     shares = bench._monitor_shares(cfg, runs=3)
-    assert shares["computed"] + shares["bounded"] + shares["certified"] == pytest.approx(1.0)
-    assert 0.0 <= shares["eigensolves"] <= shares["computed"] < 0.9
+    assert shares["computed"] + shares["certified"] == pytest.approx(1.0)
+    assert 0.0 <= shares["eigensolves"] <= shares["computed"] < 1.0

@@ -277,16 +277,14 @@ def _sim_figures(args) -> dict:
 
 def _monitor_shares(cfg, runs: int = 64) -> dict:
     """How the lambda2 monitor settled the steps of ``runs`` runs of ``cfg``: shares of the
-    steps computed (of them, by a full eigensolve), bounded by Weyl's inequality, certified by a
-    Cholesky factorisation."""
+    steps computed (of them, by a full eigensolve) and certified by a Cholesky factorisation."""
     from ..sim import batch
 
     res = batch.simulate(cfg, range(runs))
-    steps = res.monitored_steps + res.bounded_steps + res.certified_steps
+    steps = res.monitored_steps + res.certified_steps
     return dict(
         computed=res.monitored_steps / steps,
         eigensolves=res.eigensolves / steps,
-        bounded=res.bounded_steps / steps,
         certified=res.certified_steps / steps,
     )
 
@@ -386,8 +384,8 @@ def _print_more(out: dict) -> None:
     for name, m in out["monitor"].items():
         print(
             f"lambda2 monitor, {name}: {m['computed']:.1%} of steps computed "
-            f"({m['eigensolves']:.2%} by a full eigensolve), {m['bounded']:.1%} bounded by Weyl, "
-            f"{m['certified']:.1%} certified by one Cholesky factorisation"
+            f"({m['eigensolves']:.2%} by a full eigensolve), {m['certified']:.1%} certified "
+            "above the minimum by one Cholesky factorisation"
         )
     s = out["startup"]
     print(

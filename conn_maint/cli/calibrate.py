@@ -118,7 +118,7 @@ def main(args) -> int:
     start = None if args.start is None else calibrate.params_of(args.start)
     study = calibrate.open_study(args.study, args.seed, args.sampler, start)
     if args.start is not None:
-        queued = calibrate.warm_start(study, args.start, args.readings)
+        queued = calibrate.warm_start(study, args.start, args.readings, args.warm_start)
         if queued:
             print(
                 f"calibrate: warm start from {args.warm_start} ({queued} readings)",

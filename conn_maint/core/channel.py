@@ -257,16 +257,15 @@ def radio_tick(
     (``chp.delay_max == 0``) the packet delivered is the one sent now. ``cache``
     (``draw_cache``) keeps a sender's draws where they serve every receiver; draws nothing reads
     (no noise; Bernoulli loss at p_fail 0, or burst loss, whose chains draw apart) are not made."""
-    ring, bad = state[0], state[2]
-    listed, arrived = into[0], into[1]
+    ring, last, bad, held = state
+    listed, arrived, seq, value, noise = into
     n = packets.shape[0]
     direct = chp.delay_max == 0
     if not direct:
         ring[(step // period) % ring.shape[0]] = packets
     if chp.loss == BURST:
         _update_bursts(chp, key0, key1, step, n, p_fail, bad)
-    radio = (key0, key1, p_fail, noise_sd, period)
-    need = (chp.loss == DISTANCE or (chp.loss == BERNOULLI and p_fail > 0.0), noise_sd > 0.0)
+    need_loss = chp.loss == DISTANCE or (chp.loss == BERNOULLI and p_fail > 0.0)
     for i in range(n):
         rx = i if chp.link_scope else SENDER_SCOPE
         for j in range(n):
@@ -275,38 +274,41 @@ def radio_tick(
             if a[i, j] == 0.0:
                 continue
             sent = step if direct else _newest_arrived(chp, key0, key1, step, period, j, rx)
-            if sent >= 0:
-                link = (i, j, rx, sent)
-                _deliver(chp, radio, need, link, packets, a, keep_held, state, into, cache)
+            if sent < 0:
+                continue
+            fresh = _hold(chp, i, j, sent, period, packets, keep_held, ring, last, held)
+            sent = last[i, j]
+            u_loss, e = _draws(chp, key0, key1, sent, j, rx, need_loss, noise_sd, cache)
+            listed[i, j] = True
+            seq[i, j] = sent
+            value[i, j] = (packets[j, NU] if direct else held[i, j, NU]) + e
+            noise[i, j] = e
+            arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
 
 
 @inline_jit
-def _deliver(chp, radio, need, link, packets, a, keep_held, state, into, cache):
-    """Link ``(i, j, rx, sent)`` of ``radio_tick``: receiver i, sender j, the draws' receiver
-    index, the send step of the newest packet of j that has reached i. The packet held (a fresh
-    one replaces the old), its draws (``need`` = (loss, noise): only those something reads) and
-    what i receives of it."""
-    key0, key1, p_fail, noise_sd, period = radio
-    i, j, rx, sent = link
-    ring, last, bad, held = state
-    listed, arrived, seq, value, noise = into
-    direct = chp.delay_max == 0
+def _hold(chp, i, j, sent, period, packets, keep_held, ring, last, held):
+    """Link (i, j) given ``sent``, the send step of the newest packet of j that has reached i:
+    a fresh one replaces the packet held (from the ring with a delay, else as sent now where
+    ``keep_held``); whether it was fresh."""
     fresh = sent > last[i, j]
-    if fresh and not direct:
+    if fresh and chp.delay_max > 0:
         held[i, j] = ring[(sent // period) % ring.shape[0], j]
     elif fresh and keep_held:
         held[i, j] = packets[j]
     last[i, j] = max(last[i, j], sent)
-    sent = last[i, j]
-    u_loss = e = 0.0
-    if need[0] or need[1]:  # tested here: the call alone cost ~12 ns a link
-        u_loss, normal = _link_draws_read(chp, key0, key1, sent, j, rx, need[1], cache)
-        e = noise_sd * normal if need[1] else 0.0
-    listed[i, j] = True
-    seq[i, j] = sent
-    value[i, j] = (packets[j, NU] if direct else held[i, j, NU]) + e
-    noise[i, j] = e
-    arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
+    return fresh
+
+
+@inline_jit
+def _draws(chp, key0, key1, sent, j, rx, need_loss, noise_sd, cache):
+    """(uniform of the loss test, noise) of the packet sent at ``sent`` by j as rx hears it:
+    only the draws something reads (no loss draw where nothing can be lost, no normal without
+    noise), zeros otherwise."""
+    if not (need_loss or noise_sd > 0.0):  # tested here: the call alone cost ~12 ns a link
+        return 0.0, 0.0
+    u_loss, normal = _link_draws_read(chp, key0, key1, sent, j, rx, noise_sd > 0.0, cache)
+    return u_loss, (noise_sd * normal if noise_sd > 0.0 else 0.0)
 
 
 @inline_jit

@@ -159,39 +159,6 @@ def tolerance(b, rho):
 
 
 @jit
-def laplacian_change_bound(a, a0):
-    """(bound, scale): ``bound`` >= ||L(a) - L(a0)||_2, the smaller of the largest absolute row sum
-    and the Frobenius norm of the change, so by Weyl's inequality no eigenvalue of L moved by
-    more; ``scale`` = twice the largest degree of ``a``, a bound on ||L(a)||_2 for the rounding
-    slack."""
-    n = a.shape[0]
-    rows = 0.0
-    frob = 0.0
-    scale = 0.0
-    for i in range(n):
-        change = 0.0
-        absolute = 0.0
-        deg = 0.0
-        for j in range(n):
-            d = a[i, j] - a0[i, j]
-            change += d
-            absolute += abs(d)
-            frob += d * d
-            deg += a[i, j]
-        rows = max(rows, abs(change) + absolute)
-        frob += change * change
-        scale = max(scale, 2.0 * deg)
-    return min(rows, math.sqrt(frob)), scale
-
-
-@jit
-def rounding_slack(n, scale, value):
-    """What rounding may move a computed eigenvalue ``value`` of an n x n Laplacian whose norm is
-    at most ``scale``: ``tolerance``'s terms with that bound in place of B's norm."""
-    return REL_TOL * max(1.0, abs(value)) + 4.0 * (n + 1) * EPS * scale
-
-
-@jit
 def smallest_eigenpair(b, x):
     """The smallest eigenvalue of symmetric ``b`` by a full eigensolve; its unit vector into
     ``x``."""

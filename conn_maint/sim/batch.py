@@ -63,7 +63,6 @@ class BatchResult:
     )  # an estimate was < 0 within NEGATIVE_WINDOW before the split
     eigensolves: int = 0  # full eigensolves of the lambda2 monitor
     monitored_steps: int = 0  # steps whose lambda2 was computed
-    bounded_steps: int = 0  # steps settled by Weyl's inequality (no matrix built)
     certified_steps: int = 0  # steps settled by a Cholesky factorisation
     trace: Trace | None = None
 
@@ -197,9 +196,6 @@ def _monitor(n_runs, n):
         np.full(n_runs, np.nan),
         np.zeros(n_runs, np.int64),
         np.zeros(n_runs, np.int64),
-        np.zeros((n_runs, n, n)),
-        np.full(n_runs, -np.inf),
-        np.zeros(n_runs, np.int64),
         np.zeros(n_runs, np.int64),
     )
 
@@ -227,7 +223,7 @@ def memory_bytes(cfg, runs: int, recorded: int = 0, samples: int = 0) -> int:
     n, k = cfg.robots, max(cfg.obstacles.count, 1)
     bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
     per_run = 8 * (
-        n * n * (4 + receivers.STATE_WIDTH) + n * k + 4 * n * (bins + kernel.MOMENTS) + 24 * n + 40
+        n * n * (3 + receivers.STATE_WIDTH) + n * k + 4 * n * (bins + kernel.MOMENTS) + 24 * n + 40
     )
     trace = 8 * recorded * samples * n * 7
     plan = 8 * kernel.MOMENTS * (bins + kernel.CHUNK_MAX)  # ``kernel.Spectrum``
@@ -291,7 +287,6 @@ def _result(cfg, seeds, scen, state, record_runs, record_every) -> BatchResult:
         negative_before_split=stats.negative_before_split,
         eigensolves=int(monitor.solves.sum()),
         monitored_steps=int(monitor.tracked.sum()),
-        bounded_steps=int(monitor.bounded.sum()),
         certified_steps=int(monitor.certified.sum()),
         trace=_trace_of(cfg, tr, record_runs, record_every),
     )

@@ -8,8 +8,8 @@ Per run and step k (t_k = k dt), with M = the radio period in steps:
    policy (``core.receivers.receive``) decides the value it uses; i keeps that and j's position, z,
    w and formation target until the next tick (zero-order hold);
 3. every robot's law (``core.law.robot_law``) on its own current state and what it holds;
-4. the true lambda2, computed only where a bound cannot show it is above the run's minimum
-   (``_monitor_step``), the metrics, the recorded runs' trace;
+4. the true lambda2, computed only where a Cholesky factorisation cannot show it is above the
+   run's minimum (``_monitor_step``), the metrics, the recorded runs' trace;
 5. the raw u^c into its low DFT bins (``Spectrum``: moments per chunk of steps), forward Euler
    for every robot (``core.law.euler_step``); a run whose state is no longer finite stops there
    and is marked diverged.
@@ -81,17 +81,14 @@ class Sensing(NamedTuple):
 
 
 class Monitor(NamedTuple):
-    """The true lambda2 of each run, solved only where a bound cannot settle the step
-    (``_monitor_step``)."""
+    """The true lambda2 of each run, computed only where a Cholesky factorisation cannot show
+    the step above the run's minimum (``_monitor_step``)."""
 
     x: np.ndarray  # (R, N-1) the tracked eigenvector (core.spectrum)
     min: np.ndarray  # (R,) minimum true lambda2 so far
     t_split: np.ndarray  # (R,) first time lambda2 <= CONNECTED_TOL; nan: never
     solves: np.ndarray  # (R,) full eigensolves
     tracked: np.ndarray  # (R,) steps whose lambda2 was computed (to the certified tolerance)
-    anchor_a: np.ndarray  # (R, N, N) the weights at the last step whose lambda2 was bounded below
-    anchor: np.ndarray  # (R,) that lower bound (-inf: none yet)
-    bounded: np.ndarray  # (R,) steps settled by Weyl's inequality alone (no matrix built)
     certified: np.ndarray  # (R,) steps settled by a Cholesky factorisation (no eigenvalue)
 
 
@@ -162,130 +159,84 @@ def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, s
         )
 
 
-class RunView(NamedTuple):
-    """Run r's arrays as the per-step helpers take them (views into the batch's tuples, and the
-    run's scratch)."""
-
-    own: law.Row
-    nb: law.Neighbours
-    sources: law.Sources
-    sensed: law.Sensed
-    p_ref: np.ndarray  # (N, 2) where each robot's obstacle candidates were listed
-    reach: float  # their margin (``Sensing.reach``)
-    link_state: np.ndarray  # (N, N, STATE_WIDTH)
-    radio: tuple  # ``_radio_run``
-    grad_sd: float  # sd of the gradient's noise (reading gradient_noise), else 0
-    direct: bool  # packets used the step they are sent (period 1, no delay)
-    mon: tuple  # ``_monitor_view``
-    acc: np.ndarray  # ``_load_acc``
-    spec: tuple  # (re, im, energy, moments) of the run
-    a: np.ndarray  # (N, N) this step's weights
-    b: np.ndarray  # (N-1, N-1) deflated Laplacian, built where the monitor needs it
-    work: np.ndarray  # (N,)
-    out: np.ndarray  # (N, OUT_LEN) the law's outputs
-    scratch: tuple  # ``_radio_scratch``
-
-
 @jit
 def _advance_run(
     r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, sp
 ):
-    """One run from k0 to k1: act (weights, radio, law), observe (monitor, statistics, trace),
-    integrate (spectrum, Euler) until the run ends, diverges or the call's steps are done."""
-    v = _run_view(r, prm, chp, radio, team, links, sensing, monitor, stats)
-    for k in range(k0, k1):
-        if not math.isnan(v.acc[3]):
-            break
-        _act(k, k0, prm, rp, chp, radio.period, v)
-        l2 = _observe(k, steps, prm.dt, trace, trace.slot[r], v)
-        if k == steps:
-            stats.lambda2_final[r] = l2
-            stats.estimate_final[r] = _mean_estimate(v.out)
-            break
-        _integrate(k, steps, prm.dt, v, sp)
-    _store_acc(stats, r, v.acc)
-
-
-@jit
-def _run_view(r, prm, chp, radio, team, links, sensing, monitor, stats):
+    """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
+    per-step helpers get plain arrays. (Split into act / observe / integrate helpers taking those
+    views, the loop measured about 10 % slower at N = 5, docs/BENCHMARKS.md: one function it
+    stays.)"""
     direct = radio.period == 1 and chp.delay_max == 0
     own, nb, sources, sensed = _law_views(r, direct, team, links, radio, sensing)
-    n = own.nu.shape[0]
-    return RunView(
-        own,
-        nb,
-        sources,
-        sensed,
-        sensing.p_ref[r],
-        sensing.reach,
-        links.state[r],
-        _radio_run(radio, r, prm.gradient_noise > 0.0),
-        radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0,
-        direct,
-        _monitor_view(monitor, r, n),
-        _load_acc(stats, r),
-        (stats.re[r], stats.im[r], stats.energy[r], stats.moments[r]),
-        np.zeros((n, n)),
+    p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
+    n = nu.shape[0]
+    link_state = links.state[r]
+    radio_run = _radio_run(radio, r, prm.gradient_noise > 0.0)
+    grad_sd = radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0
+    p_ref = sensing.p_ref[r]
+    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
+    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
+    certified = monitor.certified[r : r + 1]
+    acc = _load_acc(stats, r)
+    spec = (stats.re[r], stats.im[r], stats.energy[r], stats.moments[r])
+    slot, every = trace.slot[r], trace.every
+    a = np.zeros((n, n))
+    b = np.zeros((n - 1, n - 1))
+    work = np.zeros(n)
+    mon = (
+        x,
+        run_min,
+        t_split,
+        solves,
+        tracked,
         np.zeros((n - 1, n - 1)),
-        np.zeros(n),
-        np.zeros((n, law.OUT_LEN)),
-        _radio_scratch(n),
+        np.zeros(n - 1),
+        certified,
     )
-
-
-@jit
-def _act(k, k0, prm, rp, chp, period, v):
-    """Step k's weights, the radio tick if there is one, the readings' draws, every robot's law."""
-    own = v.own
-    spectrum.weight_matrix(own.p, prm.radio_range, prm.s2, v.a)
-    tick = k % period == 0
-    if tick:
-        _radio_tick(k, period, v.a, rp, chp, v.radio, v.direct, own, v.nb, v.link_state, v.scratch)
-    if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
-        # (a call may start between two ticks: the draws are those of the tick it is in)
-        _reading_draws(prm, k - k % period, v.radio, v.grad_sd, own)
-    for i in range(own.nu.shape[0]):
-        _refresh_sensing(i, own.p, v.sensed, v.p_ref, prm.sensing_radius, v.reach)
-        _neighbour_weights(i, tick and v.direct, v.a, own.p, v.nb, v.sources.p, prm)
-        law.robot_law(prm, i, own, v.nb, v.sources, v.sensed, v.out)
-
-
-@jit
-def _observe(k, steps, dt, trace, slot, v):
-    """The monitor, the estimates' statistics and the trace at step k; the true lambda2 where
-    it was computed (always on a recorded step and at the end), else nan."""
-    t_split = v.mon[2]
-    intact = math.isnan(t_split[0])
-    recording = slot >= 0 and (k % trace.every == 0 or k == steps)
-    exact = recording or k == steps
-    l2 = math.nan
-    if intact:
-        l2 = _monitor_step(k, v.a, v.b, v.work, dt, exact, v.mon)
-    split_now = intact and not math.isnan(t_split[0])
-    _estimate_stats(k, steps, split_now, v.out, dt, v.acc)
-    if exact and math.isnan(l2):  # split earlier: still recorded
-        spectrum.deflated_laplacian(v.a, v.b, v.work)
-        l2 = spectrum.smallest_eigenpair(v.b, v.mon[6])
-    if recording:
-        t = k // trace.every if k % trace.every == 0 else trace.lambda2.shape[1] - 1
-        _record(trace, slot, t, l2, v.own.p, v.out)
-    return l2
-
-
-@jit
-def _integrate(k, steps, dt, v, sp):
-    """Step k's u^c into the spectrum, forward Euler for every robot; a state no longer finite
-    marks the run diverged at t_{k+1}. The chunk's moments go to the bins at its end, the
-    mission's last step or a divergence."""
-    own = v.own
-    t = k % sp.chunk
-    _spectrum_add(t, v.out, v.spec, sp)
-    for i in range(own.nu.shape[0]):
-        law.euler_step(i, own.p, own.nu, own.z, own.w, own.uf, v.out, dt)
-    if not _finite(own.p, own.nu, own.z, own.w, own.uf):
-        v.acc[3] = (k + 1) * dt
-    if t == sp.chunk - 1 or k == steps - 1 or not math.isnan(v.acc[3]):
-        _spectrum_flush(k // sp.chunk, v.spec, sp)
+    out = np.zeros((n, law.OUT_LEN))
+    scratch = _radio_scratch(n)
+    for k in range(k0, k1):
+        if not math.isnan(acc[3]):
+            break
+        spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
+        tick = k % radio.period == 0
+        if tick:
+            _radio_tick(
+                k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
+            )
+        if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
+            # (a call may start between two ticks: the draws are those of the tick it is in)
+            _reading_draws(prm, k - k % radio.period, radio_run, grad_sd, own)
+        for i in range(n):
+            _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
+            _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
+            law.robot_law(prm, i, own, nb, sources, sensed, out)
+        spectrum.deflated_laplacian(a, b, work)
+        intact = math.isnan(t_split[0])
+        recording = slot >= 0 and (k % every == 0 or k == steps)
+        l2 = math.nan
+        if intact:
+            l2 = _monitor_step(k, b, prm.dt, recording or k == steps, mon)
+        split_now = intact and not math.isnan(t_split[0])
+        _estimate_stats(k, steps, split_now, out, prm.dt, acc)
+        if (recording or k == steps) and math.isnan(l2):  # split earlier: still recorded
+            l2 = spectrum.smallest_eigenpair(b, mon[6])
+        if recording:
+            t = k // every if k % every == 0 else trace.lambda2.shape[1] - 1
+            _record(trace, slot, t, l2, p, out)
+        if k == steps:
+            stats.lambda2_final[r] = l2
+            stats.estimate_final[r] = _mean_estimate(out)
+            break
+        _spectrum_add(k % sp.chunk, out, spec, sp)
+        for i in range(n):
+            law.euler_step(i, p, nu, z, w, uf, out, prm.dt)
+        if not _finite(p, nu, z, w, uf):
+            acc[3] = (k + 1) * prm.dt
+        if k % sp.chunk == sp.chunk - 1 or k == steps - 1 or not math.isnan(acc[3]):
+            _spectrum_flush(k // sp.chunk, spec, sp)  # the chunk's end, the last step, divergence
+    _store_acc(stats, r, acc)
 
 
 @jit
@@ -469,48 +420,16 @@ def _refresh_sensing(i, p, sensed, p_ref, radius, reach):
 
 
 @jit
-def _monitor_view(monitor, r, n):
-    """Run r's monitor: (Fiedler estimate x, [min], [t_split], [solves], [tracked], scratch m,
-    scratch y, anchor weights, [anchor bound], [bounded], [certified])."""
-    one = slice(r, r + 1)
-    return (
-        monitor.x[r],
-        monitor.min[one],
-        monitor.t_split[one],
-        monitor.solves[one],
-        monitor.tracked[one],
-        np.zeros((n - 1, n - 1)),
-        np.zeros(n - 1),
-        monitor.anchor_a[r],
-        monitor.anchor[one],
-        monitor.bounded[one],
-        monitor.certified[one],
-    )
-
-
-@jit
-def _monitor_step(k, a, b, work, dt, exact, mon):
-    """The true lambda2 at step k of a run still connected (weights ``a``), or nan where it is
-    certainly above the run's minimum so far (neither a new minimum nor a split) and ``exact`` is
-    not asked; a split is recorded at its first step. Cheapest proof first:
-    1. Weyl: lambda2 moved by at most the change of L since the anchor step, whose lambda2 was
-       bounded below; if that bound, less the change, is still above the minimum, nothing is
-       built (``bounded``);
-    2. B = the deflated Laplacian; a Cholesky factorisation of B - sigma I proves lambda2 > sigma:
-       first sigma halfway between the minimum and the Rayleigh quotient of the carried vector (a
-       new anchor), then sigma = the minimum (``certified``);
-    3. else lambda2 itself (``spectrum.track_lambda2``), the new anchor its certified low end."""
-    x, run_min, t_split, solves, tracked, m, y, anchor_a, anchor, bounded, certified = mon
-    if not exact and run_min[0] < math.inf:
-        if _above_by_weyl(a, anchor_a, anchor[0], run_min[0]):
-            bounded[0] += 1
-            return math.nan
-        spectrum.deflated_laplacian(a, b, work)
-        if _above_by_cholesky(a, b, x, run_min[0], m, anchor_a, anchor):
-            certified[0] += 1
-            return math.nan
-    else:
-        spectrum.deflated_laplacian(a, b, work)
+def _monitor_step(k, b, dt, exact, mon):
+    """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
+    run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor
+    a split) and ``exact`` is not asked; a split is recorded at its first step. ``mon``: the run's
+    (Fiedler estimate x, [min], [t_split], [solves], [tracked], scratch m, scratch y,
+    [certified])."""
+    x, run_min, t_split, solves, tracked, m, y, certified = mon
+    if not exact and run_min[0] < math.inf and spectrum.positive_definite(b, run_min[0], m):
+        certified[0] += 1
+        return math.nan
     l2, solved = spectrum.track_lambda2(b, x, m, y)
     tracked[0] += 1
     if solved:
@@ -518,41 +437,7 @@ def _monitor_step(k, a, b, work, dt, exact, mon):
     run_min[0] = min(run_min[0], l2)
     if l2 <= spectrum.CONNECTED_TOL:
         t_split[0] = k * dt
-    _set_anchor(a, anchor_a, anchor, l2 - spectrum.tolerance(b, l2))
     return l2
-
-
-@jit
-def _above_by_weyl(a, anchor_a, anchor, run_min):
-    """lambda2 of ``a`` is above ``run_min`` by Weyl's inequality from the anchor's bound."""
-    if anchor == -math.inf:
-        return False
-    change, scale = spectrum.laplacian_change_bound(a, anchor_a)
-    lowest = anchor - change - spectrum.rounding_slack(a.shape[0], scale, anchor)
-    return lowest > run_min
-
-
-@jit
-def _above_by_cholesky(a, b, x, run_min, m, anchor_a, anchor):
-    """lambda2 of B is above ``run_min``, proved by a Cholesky factorisation: first of B - sigma I
-    halfway to the carried vector's Rayleigh quotient (then the new anchor), else of B - min I."""
-    rho = spectrum.rayleigh(b, x)
-    if rho <= run_min:  # an upper bound at or below the minimum: a new minimum, no proof to try
-        return False
-    sigma = run_min + 0.5 * (rho - run_min)
-    if spectrum.positive_definite(b, sigma, m):
-        _set_anchor(a, anchor_a, anchor, sigma)
-        return True
-    return spectrum.positive_definite(b, run_min, m)
-
-
-@jit
-def _set_anchor(a, anchor_a, anchor, lower):
-    n = a.shape[0]
-    for i in range(n):
-        for j in range(n):
-            anchor_a[i, j] = a[i, j]
-    anchor[0] = lower
 
 
 @jit

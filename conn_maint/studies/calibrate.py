@@ -311,23 +311,32 @@ def _distributions(readings=READINGS):
     return dists
 
 
-def warm_start(study, start: config.Config, readings=READINGS) -> int:
-    """An empty study first evaluates ``start`` (today's fitted preset) under every reading;
-    returns how many trials were queued."""
+def warm_start(study, start: config.Config, readings=READINGS, source: str = "") -> int:
+    """An empty study first evaluates ``start`` (a fitted preset, from file ``source``) under
+    every reading searched, and keeps where it came from for its report; returns how many
+    trials were queued."""
     if study.trials:
         return 0
     point = params_of(start)
     for reading in readings:
         study.enqueue_trial({**point, READING: reading})
+    if source:
+        study.set_user_attr("warm_start", source)
     return len(readings)
 
 
 SAMPLERS = ("tpe", "cmaes")
 SAMPLER_TEXT = {
-    "tpe": "optuna TPE (multivariate, seed 0), warm-started from the round-2 preset under each "
-    "reading",
+    "tpe": "optuna TPE (multivariate, seed 0)",
     "cmaes": "optuna CMA-ES (seed 0) on one reading, its mean starting at the warm start",
 }
+
+
+def sampler_text(study, sampler: str) -> str:
+    """The report's sentence on the search: the sampler and the study's warm start."""
+    warm = study.user_attrs.get("warm_start")
+    where = f", warm-started from {warm} under each reading searched" if warm else ""
+    return SAMPLER_TEXT[sampler] + where
 
 
 def open_study(path: str | Path, seed: int = 0, sampler: str = "tpe", start: dict | None = None):
@@ -498,7 +507,7 @@ def report(
         "0.4 from at least 0.5 (the paper: connected at 0.3, lost at 0.4). The reading of the "
         f"failure model ({READING}) is a categorical dimension; k1 is searched as k1 / (k2 N). "
         "Held out of the fit: findings 5 and 7 and every other p_fail cell. Sampler: "
-        f"{SAMPLER_TEXT[sampler]}; resumable journal.",
+        f"{sampler_text(study, sampler)}; resumable journal.",
         "",
         "Features, as measured on a trace sampled every 1 ms: entering = the first robot reaches "
         "the obstacle region's x_min, leaving = the last robot passes its x_max; u^c = the "
