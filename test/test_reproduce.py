@@ -49,6 +49,7 @@ def test_reproduce_quick(tmp_path):
         "## What radio rate does the algorithm need?",
         "## The readings of the failure model on the round-3 fit",
         "Held out of the fit (predictions of paper_fit)",
+        "### The calibration's evidence, per reading",
     ):
         assert heading in text, heading
     for f in (
@@ -206,3 +207,22 @@ def test_threshold_table_counts_every_evaluation_per_reading():
     assert set(rows) == {"own", "clean"}  # readings never evaluated are left out
     assert "| own | 3 | 0.60 | 0.80 (0.20, 1.00; 0.40) | 0.40 | 1 |" in rows["own"]
     assert "| clean | 1 | 0.00 | 0.00 (0.00, 0.00; 0.00) | 0.00 | 0 |" in rows["clean"]
+
+
+def test_the_answer_reads_the_calibration_journals_without_writing_them(tmp_path):
+    """REPRODUCTION.md quotes round 3's studies from their journals; reading one leaves it
+    byte-identical (optuna's create_study would append to it)."""
+    import shutil
+
+    from conn_maint.studies import calibrate, findings, plan
+
+    for _, rel, _ in plan.CALIBRATION_STUDIES:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(REPO / rel, tmp_path / rel)
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*.journal")}
+    text = "\n".join(findings.calibration_evidence(tmp_path))
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*.journal")} == before
+    assert "every reading, TPE, 300 evaluations" in text and "**0** kept every team" in text
+    study = calibrate.load_study(tmp_path / "docs/calibration/round3.journal")
+    assert len(calibrate.splits_by_trial(study)) == 300
+    assert calibrate.load_study(tmp_path / "absent.journal") is None

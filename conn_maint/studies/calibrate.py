@@ -350,14 +350,18 @@ def open_study(path: str | Path, seed: int = 0, sampler: str = "tpe", start: dic
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(path)))
-    name = "paper_calibration_round3"  # a space of its own: round 2's journals apart
     return optuna.create_study(
-        study_name=name if sampler == "tpe" else f"{name}_{sampler}",
+        study_name=study_name(sampler),
         storage=storage,
         sampler=_sampler(sampler, seed, start),
         direction="minimize",
         load_if_exists=True,
     )
+
+
+def study_name(sampler: str) -> str:
+    """Round 3's study of ``sampler`` in a journal (round 2's journals use other names)."""
+    return "paper_calibration_round3" + ("" if sampler == "tpe" else f"_{sampler}")
 
 
 def _sampler(name: str, seed: int, start: dict | None):
@@ -587,6 +591,30 @@ def reading_table(study) -> list[str]:
 TERMS = ("numbers", "spread", "splits", "threshold")
 
 
+def load_study(path: str | Path, sampler: str = "tpe"):
+    """The round-3 study journalled at ``path``, read and left as it is (``open_study`` would
+    append to the journal); None where the file is absent."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    if not Path(path).is_file():
+        return None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    return optuna.load_study(study_name=study_name(sampler), storage=storage)
+
+
+def splits_by_trial(study) -> list[dict]:
+    """P(split) per scenario of every finished evaluation."""
+    return [t.user_attrs["split"] for t in study.trials if "split" in t.user_attrs]
+
+
+def meets_threshold(split: dict) -> bool:
+    """The paper's threshold: no split at p_fail 0.3, at least half at 0.4 (``THRESHOLD``)."""
+    return all(th.shortfall(split[th.scenario]) == 0.0 for th in THRESHOLD)
+
+
 def threshold_table(study) -> list[str]:
     """Per reading, over every evaluation (not only the best): how close any point came to the
     paper's threshold (P(split) 0 at p_fail 0.3, >= 0.5 at 0.4) and what the eta = 0.5 run's
@@ -607,7 +635,7 @@ def threshold_table(study) -> list[str]:
             continue
         clean = [s[high] for s in splits if s[low] == 0.0]
         step = max(splits, key=lambda s: s[high] - s[low])
-        hits = sum(s[low] == 0.0 and s[high] >= 0.5 for s in splits)
+        hits = sum(meets_threshold(s) for s in splits)
         lines.append(
             f"| {reading} | {len(splits)} | {max(clean) if clean else math.nan:.2f} | "
             f"{step[high] - step[low]:.2f} ({step[low]:.2f}, {step[high]:.2f}; "

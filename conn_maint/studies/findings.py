@@ -440,7 +440,39 @@ def readings_section(tables: dict[str, Runs], found: dict[str, PresetFindings]) 
         "0.4 against 0.3",
         "splits at 0.4 after a negative estimate",
     ]
-    return lines + _table(header, rows) + [""] + held_out(found[plan.FIT_PRESET])
+    return (
+        lines
+        + _table(header, rows)
+        + [""]
+        + held_out(found[plan.FIT_PRESET])
+        + calibration_evidence(presets.config_dir().parent)
+    )
+
+
+def calibration_evidence(root) -> list[str]:
+    """The round-3 studies' best point and threshold per reading (``studies.calibrate``'s tables,
+    read from their journals under ``root``), and how many evaluations met the threshold."""
+    from . import calibrate
+
+    lines = ["### The calibration's evidence, per reading", ""]
+    met = evaluated = 0
+    for label, rel, sampler in plan.CALIBRATION_STUDIES:
+        study = calibrate.load_study(root / rel, sampler)
+        if study is None:
+            lines += [f"{label}: `{rel}` is not in this installation.", ""]
+            continue
+        splits = calibrate.splits_by_trial(study)
+        evaluated += len(splits)
+        met += sum(calibrate.meets_threshold(s) for s in splits)
+        lines += [f"**{label}** (`{rel}`):", ""]
+        lines += calibrate.reading_table(study) + [""] + calibrate.threshold_table(study) + [""]
+    lines += [
+        f"Of {evaluated} evaluations (20 seeds each), **{met}** kept every team connected at "
+        "p_fail 0.3 and lost at least half at 0.4. Which published statements cannot hold "
+        "together under which reading, and why: docs/CALIBRATION.md, last section.",
+        "",
+    ]
+    return lines
 
 
 def held_out(fit: PresetFindings) -> list[str]:

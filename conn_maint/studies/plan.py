@@ -44,6 +44,13 @@ STUDY_PRESETS = ("reference", "paper", "calibrated", "paper_fit", "stress")
 READINGS = ("received", "clean", "own", "gradient_noise")  # receiver.estimator_input
 READING_P_FAIL = (0.0, 0.3, 0.4)  # undisturbed, and the two sides of the paper's threshold
 FIT_PRESET = "paper_fit"  # calibration round 3's fit (docs/CALIBRATION.md)
+# Calibration round 3's studies (optuna journals beside the presets' docs), whose per-reading
+# results the answer quotes: (what was searched, journal, sampler).
+CALIBRATION_STUDIES = (
+    ("every reading, TPE, 300 evaluations", "docs/calibration/round3.journal", "tpe"),
+    ("reading own alone, TPE", "docs/calibration/round3_own_tpe.journal", "tpe"),
+    ("reading own alone, CMA-ES", "docs/calibration/round3_own_cmaes.journal", "cmaes"),
+)
 MITIGATION_PRESETS = ("paper", "calibrated", "stress")
 
 
