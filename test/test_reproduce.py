@@ -226,3 +226,23 @@ def test_the_answer_reads_the_calibration_journals_without_writing_them(tmp_path
     study = calibrate.load_study(tmp_path / "docs/calibration/round3.journal")
     assert len(calibrate.splits_by_trial(study)) == 300
     assert calibrate.load_study(tmp_path / "absent.journal") is None
+
+
+def test_calibrate_with_cma_es_searches_one_reading(tmp_path):
+    """--sampler cmaes needs exactly one reading (exit 2 and why otherwise); with one, a quick
+    study runs and its report names CMA-ES and the reading."""
+    base = [sys.executable, "-m", "conn_maint.cli.main", "calibrate", "--quick"]
+    base += ["--preset", str(REPO / "config" / "paper.yaml"), "--sampler", "cmaes"]
+    out = ["--out-config", str(tmp_path / "f.yaml"), "--out-doc", str(tmp_path / "CAL.md")]
+    refused = subprocess.run(
+        [*base, "--study", str(tmp_path / "a.journal"), *out], capture_output=True, text=True
+    )
+    assert refused.returncode == 2 and "--readings" in refused.stderr, refused.stderr
+    assert not (tmp_path / "f.yaml").exists()
+    cmd = [*base, "--readings", "gradient_noise", "--study", str(tmp_path / "s.journal"), *out]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=850)
+    assert r.returncode == 0, r.stderr[-3000:]
+    doc = (tmp_path / "CAL.md").read_text()
+    assert "optuna CMA-ES" in doc and "| gradient_noise | 3 |" in doc
+    assert "--readings gradient_noise --sampler cmaes" in doc  # the command that made it
+    assert config.load(tmp_path / "f.yaml").receiver.estimator_input == "gradient_noise"

@@ -277,19 +277,19 @@ def _finished(study) -> int:
 
 
 def _command(args) -> str:
-    if args.quick:
-        return (
-            f"conn-maint calibrate --quick --out-config {args.out_config} --out-doc {args.out_doc}"
-        )
-    parts = [
-        "conn-maint calibrate",
-        f"--trials {args.trials}",
-        f"--seeds {args.seeds}",
-        f"--eval-seeds {args.eval_seeds}",
-        f"--study {Path(args.study).name}",
-    ]
     from ..studies.calibrate import READINGS
 
+    if args.quick:
+        parts = ["conn-maint calibrate --quick", f"--out-config {args.out_config}"]
+        parts.append(f"--out-doc {args.out_doc}")
+    else:
+        parts = [
+            "conn-maint calibrate",
+            f"--trials {args.trials}",
+            f"--seeds {args.seeds}",
+            f"--eval-seeds {args.eval_seeds}",
+            f"--study {Path(args.study).name}",
+        ]
     if args.readings is not None and tuple(args.readings) != READINGS:
         parts.append(f"--readings {','.join(args.readings)}")
     if args.sampler != "tpe":
