@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .calibrate import READINGS  # receiver.estimator_input: every reading
+
 P_FAIL = tuple(round(0.05 * i, 2) for i in range(15))  # the paper's 0, 0.05, ..., 0.70
 NOISE = (0.0, 0.1, 0.3, 0.5, 1.0, 5.0)  # the paper's eta
 POLICIES = ("paper", "hold", "drop", "lqe")
@@ -41,7 +43,6 @@ QUICK = Spec(
     sets={"duration": 0.3},
 )
 STUDY_PRESETS = ("reference", "paper", "calibrated", "paper_fit", "stress")
-READINGS = ("received", "clean", "own", "gradient_noise")  # receiver.estimator_input
 READING_P_FAIL = (0.0, 0.3, 0.4)  # undisturbed, and the two sides of the paper's threshold
 FIT_PRESET = "paper_fit"  # calibration round 3's fit (docs/CALIBRATION.md)
 # Calibration round 3's studies (optuna journals beside the presets' docs), whose per-reading
