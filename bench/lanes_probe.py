@@ -2,17 +2,22 @@
 
 The same per-step arithmetic as ``core.law.robot_law`` on a clean radio (edge weights, the
 estimator's Laplacian sums, the consensus PI, the connectivity pull and gain, the formation terms,
-forward Euler; no obstacles, radio, monitor or spectrum) for R runs of N robots, in two layouts:
+forward Euler; no obstacles, radio, monitor or spectrum) for R runs of N robots, in these layouts:
 
 - ``scalar``: runs outermost (today's kernel: ``team.p[r, i, c]``), one run's robots at a time;
 - ``lanes``: runs innermost (``p[i, c, r]``), every loop over runs innermost and branch-free, so
   LLVM can evaluate 4 runs per AVX2 instruction; with ``math.exp`` (a call per lane: numba here
-  has no SVML) and with ``exp_poly``, a branch-free polynomial that vectorises.
+  has no SVML) and with ``exp_poly``, a branch-free polynomial that vectorises;
+- ``blocks``: blocks of BLOCK runs in lanes (``p[b, i, c, l]``), each block advanced through all
+  its steps while its state is in L1; the lane count passed at run time, or fixed at compile
+  time (``constant``: a closure constant, a constant trip count for LLVM).
 
 Prints one JSON line: ns of CPU per robot-step (one thread) for each, and the largest difference
-of the lanes' final state from the scalar one (the same equations, so rounding only).
+of the lanes' final state from the scalar one (the same equations, so rounding only); with
+``--asm``, how many double-precision arithmetic instructions of each compiled step are packed
+(several runs at once) and how many scalar.
 
-    python bench/lanes_probe.py [--runs 256] [--robots 5] [--steps 1000]
+    python bench/lanes_probe.py [--runs 256] [--robots 5] [--steps 1000] [--asm]
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import time
 
 import numba
@@ -27,7 +33,7 @@ import numpy as np
 
 RANGE, S2, DT = 16.0, 16.0**2 / (2.0 * math.log(5.0)), 1e-3
 K1, K2, K3, GAMMA, KP, KI, KAPPA, EPS, FORM = 6.0, 1.2, 12.0, 25.0, 5.0, 2.0, 10.0, 0.1, 1.0
-jit = numba.njit(cache=True, error_model="numpy", fastmath=False)
+jit = numba.njit(error_model="numpy", fastmath=False)  # not cached: --asm reads fresh code
 
 
 @jit
@@ -110,65 +116,98 @@ def scalar(p, nu, z, w, off, steps):
                 w[r, i, 1] += DT * rates[i, 6]
 
 
+def make_lane_step(exp, block: int = 0):
+    """One Euler step of every lane of arrays with runs last. ``block`` > 0 fixes the lane count
+    at compile time (a closure constant), so LLVM sees a constant trip count."""
+
+    @jit
+    def step(p, nu, z, w, off, a, rates, g):
+        n = nu.shape[0]
+        n_runs = block if block > 0 else nu.shape[1]
+        for i in range(n):
+            for j in range(n):
+                for r in range(n_runs):
+                    dx = p[i, 0, r] - p[j, 0, r]
+                    dy = p[i, 1, r] - p[j, 1, r]
+                    d2 = dx * dx + dy * dy
+                    inside = 0.0 < d2 <= RANGE * RANGE
+                    e = exp(max(-d2 / (2.0 * S2), -2.0) if inside else 0.0)
+                    a[i, j, r] = e if inside else 0.0
+        for i in range(n):
+            for r in range(n_runs):
+                g[r] = _csch2((K3 / K2) * (1.0 - z[i, 1, r]) - EPS)
+            rt = rates[i]
+            rt[:] = 0.0
+            for j in range(n):
+                for r in range(n_runs):
+                    aij = a[i, j, r]
+                    dnu = nu[i, r] - nu[j, r]
+                    dx = p[i, 0, r] - p[j, 0, r]
+                    dy = p[i, 1, r] - p[j, 1, r]
+                    wgt = aij * dnu * dnu
+                    rt[0, r] += -(KAPPA / S2) * g[r] * wgt * dx - FORM * aij * (
+                        dx - (off[i, 0, r] - off[j, 0, r])
+                    )
+                    rt[1, r] += -(KAPPA / S2) * g[r] * wgt * dy - FORM * aij * (
+                        dy - (off[i, 1, r] - off[j, 1, r])
+                    )
+                    rt[2, r] += -K2 * aij * dnu
+                    rt[3, r] += -KP * aij * (z[i, 0, r] - z[j, 0, r])
+                    rt[3, r] += KI * aij * (w[i, 0, r] - w[j, 0, r])
+                    rt[4, r] += -KP * aij * (z[i, 1, r] - z[j, 1, r])
+                    rt[4, r] += KI * aij * (w[i, 1, r] - w[j, 1, r])
+                    rt[5, r] += -KI * aij * (z[i, 0, r] - z[j, 0, r])
+                    rt[6, r] += -KI * aij * (z[i, 1, r] - z[j, 1, r])
+            for r in range(n_runs):
+                s1 = nu[i, r]
+                rt[2, r] += -K1 * z[i, 0, r] - K3 * (z[i, 1, r] - 1.0) * s1
+                rt[3, r] += GAMMA * (s1 - z[i, 0, r])
+                rt[4, r] += GAMMA * (s1 * s1 - z[i, 1, r])
+        for i in range(n):
+            for r in range(n_runs):
+                p[i, 0, r] += DT * rates[i, 0, r]
+                p[i, 1, r] += DT * rates[i, 1, r]
+                nu[i, r] += DT * rates[i, 2, r]
+                z[i, 0, r] += DT * rates[i, 3, r]
+                z[i, 1, r] += DT * rates[i, 4, r]
+                w[i, 0, r] += DT * rates[i, 5, r]
+                w[i, 1, r] += DT * rates[i, 6, r]
+
+    return step
+
+
 def make_lanes(exp):
+    step = make_lane_step(exp)
+
     @jit
     def lanes(p, nu, z, w, off, steps):
-        """Runs innermost: p (N, 2, R), nu (N, R), z, w (N, 2, R), off (N, 2, R)."""
+        """All runs in lanes, innermost: p (N, 2, R), nu (N, R), z, w (N, 2, R), off (N, 2, R)."""
         n, n_runs = nu.shape
         a = np.zeros((n, n, n_runs))
         rates = np.zeros((n, 7, n_runs))
         g = np.zeros(n_runs)
         for _ in range(steps):
-            for i in range(n):
-                for j in range(n):
-                    for r in range(n_runs):
-                        dx = p[i, 0, r] - p[j, 0, r]
-                        dy = p[i, 1, r] - p[j, 1, r]
-                        d2 = dx * dx + dy * dy
-                        inside = 0.0 < d2 <= RANGE * RANGE
-                        e = exp(max(-d2 / (2.0 * S2), -2.0) if inside else 0.0)
-                        a[i, j, r] = e if inside else 0.0
-            for i in range(n):
-                for r in range(n_runs):
-                    g[r] = _csch2((K3 / K2) * (1.0 - z[i, 1, r]) - EPS)
-                rt = rates[i]
-                rt[:] = 0.0
-                for j in range(n):
-                    for r in range(n_runs):
-                        aij = a[i, j, r]
-                        dnu = nu[i, r] - nu[j, r]
-                        dx = p[i, 0, r] - p[j, 0, r]
-                        dy = p[i, 1, r] - p[j, 1, r]
-                        wgt = aij * dnu * dnu
-                        rt[0, r] += -(KAPPA / S2) * g[r] * wgt * dx - FORM * aij * (
-                            dx - (off[i, 0, r] - off[j, 0, r])
-                        )
-                        rt[1, r] += -(KAPPA / S2) * g[r] * wgt * dy - FORM * aij * (
-                            dy - (off[i, 1, r] - off[j, 1, r])
-                        )
-                        rt[2, r] += -K2 * aij * dnu
-                        rt[3, r] += -KP * aij * (z[i, 0, r] - z[j, 0, r])
-                        rt[3, r] += KI * aij * (w[i, 0, r] - w[j, 0, r])
-                        rt[4, r] += -KP * aij * (z[i, 1, r] - z[j, 1, r])
-                        rt[4, r] += KI * aij * (w[i, 1, r] - w[j, 1, r])
-                        rt[5, r] += -KI * aij * (z[i, 0, r] - z[j, 0, r])
-                        rt[6, r] += -KI * aij * (z[i, 1, r] - z[j, 1, r])
-                for r in range(n_runs):
-                    s1 = nu[i, r]
-                    rt[2, r] += -K1 * z[i, 0, r] - K3 * (z[i, 1, r] - 1.0) * s1
-                    rt[3, r] += GAMMA * (s1 - z[i, 0, r])
-                    rt[4, r] += GAMMA * (s1 * s1 - z[i, 1, r])
-            for i in range(n):
-                for r in range(n_runs):
-                    p[i, 0, r] += DT * rates[i, 0, r]
-                    p[i, 1, r] += DT * rates[i, 1, r]
-                    nu[i, r] += DT * rates[i, 2, r]
-                    z[i, 0, r] += DT * rates[i, 3, r]
-                    z[i, 1, r] += DT * rates[i, 4, r]
-                    w[i, 0, r] += DT * rates[i, 5, r]
-                    w[i, 1, r] += DT * rates[i, 6, r]
+            step(p, nu, z, w, off, a, rates, g)
 
-    return lanes
+    return lanes, step
+
+
+def make_blocks(exp, width: int, constant: bool):
+    step = make_lane_step(exp, width if constant else 0)
+
+    @jit
+    def blocks(p, nu, z, w, off, steps):
+        """Blocks of ``width`` runs in lanes, blocks outermost: p (B, N, 2, width), nu (B, N,
+        width), ...; each block's state stays in L1 through all its steps."""
+        n = nu.shape[1]
+        a = np.zeros((n, n, width))
+        rates = np.zeros((n, 7, width))
+        g = np.zeros(width)
+        for b in range(nu.shape[0]):
+            for _ in range(steps):
+                step(p[b], nu[b], z[b], w[b], off[b], a, rates, g)
+
+    return blocks, step
 
 
 @jit
@@ -176,7 +215,36 @@ def _exp(x):
     return math.exp(x)
 
 
-LAYOUTS = {"lanes_math_exp": make_lanes(_exp), "lanes_exp_poly": make_lanes(exp_poly)}
+BLOCK = 8  # two AVX2 registers of doubles per operation
+LAYOUTS = {  # name: (driver, its step, lanes per block; 0 = every run in one set of lanes)
+    "lanes_math_exp": (*make_lanes(_exp), 0),
+    "lanes_exp_poly": (*make_lanes(exp_poly), 0),
+    f"blocks{BLOCK}_exp_poly": (*make_blocks(exp_poly, BLOCK, constant=False), BLOCK),
+    f"blocks{BLOCK}_constant_exp_poly": (*make_blocks(exp_poly, BLOCK, constant=True), BLOCK),
+}
+ARITH = re.compile(r"\bv?(?:add|sub|mul|div|max|min|sqrt|f[n]?m(?:add|sub)\d*)([ps])d\b")
+
+
+def to_lanes(x: np.ndarray, width: int) -> np.ndarray:
+    """(R, ...) -> (..., R), or with blocks (R, ...) -> (R / width, ..., width)."""
+    if width == 0:
+        return np.ascontiguousarray(np.moveaxis(x, 0, -1))
+    blocks = x.reshape(x.shape[0] // width, width, *x.shape[1:])
+    return np.ascontiguousarray(np.moveaxis(blocks, 1, -1))
+
+
+def from_lanes(x: np.ndarray, width: int) -> np.ndarray:
+    if width == 0:
+        return np.moveaxis(x, -1, 0)
+    blocks = np.moveaxis(x, -1, 1)
+    return blocks.reshape(blocks.shape[0] * width, *blocks.shape[2:])
+
+
+def double_ops(fn) -> dict:
+    """Packed and scalar double-precision arithmetic instructions in fn's compiled assembly."""
+    asm = "".join(fn.inspect_asm().values())
+    kinds = ARITH.findall(asm)
+    return {"packed": kinds.count("p"), "scalar": kinds.count("s")}
 
 
 def start(n_runs: int, n: int, seed: int = 0):
@@ -201,6 +269,9 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=256)
     parser.add_argument("--robots", type=int, default=5)
     parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument(
+        "--asm", action="store_true", help="also count packed and scalar double arithmetic"
+    )
     args = parser.parse_args()
     numba.set_num_threads(1)
     state = start(args.runs, args.robots)
@@ -208,14 +279,18 @@ def main() -> None:
     out = {"runs": args.runs, "robots": args.robots, "steps": args.steps}
     ref = [x.copy() for x in state]
     out["scalar_ns"] = round(cpu_ns(scalar, ref, args.steps, robot_steps), 1)
-    for name, fn in LAYOUTS.items():
-        lanes = [np.ascontiguousarray(np.moveaxis(x, 0, -1)) for x in state]
+    for name, (fn, _, width) in LAYOUTS.items():
+        if width and args.runs % width:
+            parser.error(f"--runs must be a multiple of {width} for {name}")
+        lanes = [to_lanes(x, width) for x in state]
         out[f"{name}_ns"] = round(cpu_ns(fn, lanes, args.steps, robot_steps), 1)
-        back = [np.moveaxis(x, -1, 0) for x in lanes]
-        pairs = zip(back, ref, strict=True)
+        pairs = zip((from_lanes(x, width) for x in lanes), ref, strict=True)
         diff = max(float(np.max(np.abs(a - b) / (1.0 + np.abs(b)))) for a, b in pairs)
         out[f"{name}_max_rel_diff"] = float(f"{diff:.2g}")
         out[f"{name}_speedup"] = round(out["scalar_ns"] / out[f"{name}_ns"], 2)
+    if args.asm:
+        fns = {"scalar": scalar} | {name: step for name, (_, step, _) in LAYOUTS.items()}
+        out["double_ops"] = {name: double_ops(fn) for name, fn in fns.items()}
     print(json.dumps(out))
 
 
