@@ -6,15 +6,18 @@ line.
     python bench/kernel_probes.py --n100     # N = 100 dense, 100 runs x 500 steps at dt = 1e-4
     python bench/kernel_probes.py --grid     # a sweep-sized batch, N = 3 and 10, one process
     python bench/kernel_probes.py --paper-dt # the grid's shape at dt = 1e-4: whole 5 s missions
+    python bench/kernel_probes.py --parts    # at dt = 1e-4, what the obstacles and the radio cost
 """
 
 import argparse
 import json
+import time
 
 import numba
 
 from conn_maint.cli import bench
 from conn_maint.core import config
+from conn_maint.sim import batch
 
 
 def measure(cfg, runs: int, threads: int) -> dict:
@@ -49,13 +52,47 @@ def paper_dt() -> dict:
     return {f"paper_dt_n{n}": round(rate) for n, rate in probe.items()}
 
 
+PARTS = {  # at dt = 1e-4, N = 5, whole 5 s missions: a grid cell, then one thing taken away
+    "disturbed": bench.DISTURBED,
+    "disturbed_no_obstacles": {**bench.DISTURBED, "obstacles.count": 0},
+    "disturbed_radio_1ms": {**bench.DISTURBED, "radio.period": 1e-3},
+    "clean": {},
+    "clean_no_obstacles": {"obstacles.count": 0},
+}
+
+
+def cpu_ns_one_thread(cfg, runs: int) -> float:
+    """CPU ns per robot-step of ``runs`` runs of ``cfg`` on one thread, after a 2 ms call that
+    loads the compiled code (long enough for a radio period of 1 ms)."""
+    numba.set_num_threads(1)
+    batch.simulate(cfg.replace(duration=2e-3), range(2))
+    cpu = time.process_time()
+    batch.simulate(cfg, range(runs))
+    return round(1e9 * (time.process_time() - cpu) / (runs * cfg.robots * cfg.steps), 1)
+
+
+def parts() -> dict:
+    """CPU ns per robot-step on one thread of 60 runs, each case twice, alternately."""
+    cases = {
+        name: config.load(None, {"robots": 5, "dt": 1e-4, "duration": 5.0, **sets})
+        for name, sets in PARTS.items()
+    }
+    out = {name: [] for name in cases}
+    for _ in range(2):
+        for name, cfg in cases.items():
+            out[name].append(cpu_ns_one_thread(cfg, 60))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n100", action="store_true")
     parser.add_argument("--grid", action="store_true")
     parser.add_argument("--paper-dt", action="store_true")
+    parser.add_argument("--parts", action="store_true")
     args = parser.parse_args()
-    probe = n100 if args.n100 else grid if args.grid else paper_dt if args.paper_dt else n5
+    chosen = {"n100": n100, "grid": grid, "paper_dt": paper_dt, "parts": parts}
+    probe = next((fn for flag, fn in chosen.items() if getattr(args, flag)), n5)
     print(json.dumps(probe()))
 
 
