@@ -89,3 +89,68 @@ def test_a_mission_starved_of_cpu_declares_no_live_robot_failed(tmp_path, reliab
         "no live robot is declared failed; the result equals sim",
         f"exit 0 after {took:.0f} s; no failure; record = batch (1e-9)",
     )
+
+
+class _Writer:
+    def __init__(self, counts: dict):
+        self.counts = counts
+
+    def write_raw(self, name: str, data: bytes, t_ns: int) -> None:
+        self.counts[name] += 1
+
+
+def _monitor_progress_stub(counts: dict, sent: list):
+    """The monitor's progress bookkeeping alone: its methods on a stand-in with a writer that
+    counts and a progress publisher that keeps what it sent (no ROS)."""
+    from types import MethodType, SimpleNamespace
+
+    from conn_maint.ros import graph_topics as gt
+    from conn_maint.ros import messages
+    from conn_maint.ros.monitor_node import MonitorNode
+
+    stub = SimpleNamespace(
+        ticks=SimpleNamespace(period=1),
+        expected=dict.fromkeys(counts, 1501),
+        names={name: name for name in counts} | {gt.LAMBDA2: "lambda2"},
+        writer=_Writer(counts),
+        live=None,
+        recorded_at=None,
+        progress_k=0,
+        progress_step=0,
+        dt_ns=1_000_000,
+        run_id="run-test",
+        steps=1500,
+        last_lambda2=1.0,
+        failures={},
+        progress_pub=SimpleNamespace(
+            publish=lambda data: sent.append(messages.parse_progress(data, "run-test").step)
+        ),
+    )
+    for name in ("_write", "_publish_progress", "_progress_step", "_progress_caught_up"):
+        setattr(stub, name, MethodType(getattr(MonitorNode, name), stub))
+    return stub
+
+
+def test_a_progress_held_down_by_a_topic_behind_is_sent_again_as_that_topic_catches_up():
+    """After a stop, DDS may resend one topic's backlog after the poses the monitor judges by: the
+    progress of tick 1100 is then held at 698 by that topic, and the world, 501 steps ahead of
+    698, holds, so no later tick's progress comes. The catch-up must tell it (the world aborted
+    after ros.step_timeout in one CI run before this)."""
+    counts = {"poses": 1101, "lambda2": 1101, "robot_0/inbox": 699}
+    sent = []
+    monitor = _monitor_progress_stub(counts, sent)
+    monitor._publish_progress(1100)
+    assert sent == [698]
+    for _ in range(1101 - 699):  # the resent backlog of robot_0/inbox, one write at a time
+        monitor._write("robot_0/inbox", b"", 0)
+    # every PROGRESS_EVERY steps of it, while the progress is more than that below tick 1100
+    assert sent == [698, 798, 898, 998, 1098]
+
+
+def test_the_progress_is_not_sent_again_in_the_steady_state():
+    counts = {"poses": 1101, "lambda2": 1101, "robot_0/inbox": 1100}
+    sent = []
+    monitor = _monitor_progress_stub(counts, sent)
+    monitor._publish_progress(1100)
+    monitor._write("robot_0/inbox", b"", 0)
+    assert sent == [1099]

@@ -105,6 +105,7 @@ class MonitorNode(LockstepNode):
         self.steps = cfg.steps
         self.sc = scenario.generate(cfg)
         self.scene = markers.Scene(self.sc, cfg)
+        self.progress_k = self.progress_step = 0  # the last progress: tick judged, step sent
         self._open_record(path)
         self.last_poses_k = -self.ticks.period  # the last tick of world/poses recorded
         self.judged = 0  # the next tick whose steps get their lambda2
@@ -193,6 +194,9 @@ class MonitorNode(LockstepNode):
                 f"cannot write {self.writer.path}: {exc.strerror or exc}; the file keeps "
                 f"{self.writer.kept_text()}; stopping the run"
             )
+            return
+        if self.progress_k - self.progress_step > qos.PROGRESS_EVERY:
+            self._progress_caught_up()  # a topic far behind held the last progress down
 
     def _count(self, topic: str) -> int:
         return self.writer.counts[self.names[topic]]
@@ -522,11 +526,8 @@ class MonitorNode(LockstepNode):
         world held by judging alone, a sample of another topic that DDS has to resend (after this
         node was stopped, say) could fall out of its writer's history (qos.DEPTH) before it
         came, and the record would never be complete."""
-        period = self.ticks.period
-        lambda2 = self.names[gt.LAMBDA2]
-        per_tick = [t for t in self.expected if t != lambda2]
-        oldest = min((self.writer.counts[t] * period for t in per_tick), default=k + period)
-        step = max(min(k, oldest - period), 0)
+        step = self._progress_step(k)
+        self.progress_k, self.progress_step = k, step
         self.progress_pub.publish(
             wire.encode_progress(
                 step * self.dt_ns,
@@ -537,6 +538,22 @@ class MonitorNode(LockstepNode):
                 len(self.failures),
             )
         )
+
+    def _progress_step(self, k: int) -> int:
+        period = self.ticks.period
+        lambda2 = self.names[gt.LAMBDA2]
+        per_tick = [t for t in self.expected if t != lambda2]
+        oldest = min((self.writer.counts[t] * period for t in per_tick), default=k + period)
+        return max(min(k, oldest - period), 0)
+
+    def _progress_caught_up(self) -> None:
+        """Send the last progress again once the topics that held it far below its judged tick
+        (DDS resending what this node missed while stopped) have recorded PROGRESS_EVERY more
+        steps, or all of them. The world may be holding on it (qos.BACKLOG), and then no later
+        tick comes whose progress would tell it: the run would wait out ros.step_timeout."""
+        step = self._progress_step(self.progress_k)
+        if step >= min(self.progress_step + qos.PROGRESS_EVERY, self.progress_k):
+            self._publish_progress(self.progress_k)
 
     def _maybe_finish(self) -> None:
         counts = self.writer.counts
