@@ -24,8 +24,8 @@ that tick. Every second of sim time the current chunk is sealed and synced to di
 killed mid-run leaves a file readable up to the last such second. The monitor ends itself (exit 0)
 once every per-tick topic of the live robots holds one message per tick, lambda2 one per step, and
 every live node has sent its last /diagnostics; it publishes monitor/progress at the tick of every
-qos.PROGRESS_EVERY steps, which the world uses as backpressure and the supervisor as its progress
-line.
+qos.PROGRESS_EVERY steps (and again as a topic far behind catches up), which the world uses as
+backpressure and the supervisor as its progress line.
 """
 
 from __future__ import annotations
