@@ -36,6 +36,11 @@ FINDINGS = (
 )
 
 
+def splits_more(step) -> bool:
+    """A ``paired`` comparison where significantly more seeds split in its first case."""
+    return step.more > step.fewer and step.p < ALPHA
+
+
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return lines + ["| " + " | ".join(r) + " |" for r in rows]
@@ -85,7 +90,7 @@ class PresetFindings:
         step = paired(p4, p3)
         neg, splits = negative_first(p4)
         shown, n = pattern(p3, p4)
-        threshold = step.more > step.fewer and step.p < ALPHA
+        threshold = splits_more(step)
         mostly_negative = splits > 0 and neg > splits / 2
         text = (
             f"P(0.4) = {proportion(p4).text()}; 0.4 against 0.3: {step.text()}; {neg} of "
@@ -164,7 +169,7 @@ def threshold_answer(found: dict[str, PresetFindings]) -> list[str]:
     for name, f in found.items():
         base = proportion(f.at(0.0))
         step = paired(f.at(0.4), f.at(0.3))
-        if step.more > step.fewer and step.p < ALPHA:
+        if splits_more(step):
             why = f"failures cost teams from 0.3 to 0.4 ({step.text()})"
         elif base.k > base.n / 4:
             why = (
@@ -410,7 +415,7 @@ def readings_section(tables: dict[str, Runs], found: dict[str, PresetFindings]) 
         ]
         step = paired(cells[2], cells[1])
         neg, splits = negative_first(cells[2])
-        threshold = step.more > step.fewer and step.p < ALPHA and proportion(cells[1]).k == 0
+        threshold = splits_more(step) and proportion(cells[1]).k == 0
         if threshold:
             shown.append(reading)
         rows.append(
