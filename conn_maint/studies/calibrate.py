@@ -345,14 +345,10 @@ def open_study(path: str | Path, seed: int = 0, sampler: str = "tpe", start: dic
     dimensions only: one reading at a time, its mean starting at ``start``, a point of the space,
     where given). Each sampler has a study of its own in the file."""
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(path)))
     return optuna.create_study(
         study_name=study_name(sampler),
-        storage=storage,
+        storage=_journal(path),
         sampler=_sampler(sampler, seed, start),
         direction="minimize",
         load_if_exists=True,
@@ -595,14 +591,20 @@ def load_study(path: str | Path, sampler: str = "tpe"):
     """The round-3 study journalled at ``path``, read and left as it is (``open_study`` would
     append to the journal); None where the file is absent."""
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     if not Path(path).is_file():
         return None
+    return optuna.load_study(study_name=study_name(sampler), storage=_journal(path))
+
+
+def _journal(path: str | Path):
+    """The optuna journal storage in file ``path`` (optuna's own logging kept to warnings)."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(path)))
-    return optuna.load_study(study_name=study_name(sampler), storage=storage)
+    return JournalStorage(JournalFileBackend(str(path)))
 
 
 def splits_by_trial(study) -> list[dict]:
