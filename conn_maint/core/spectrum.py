@@ -74,7 +74,7 @@ def deflated_laplacian(a, b, work):
 
 
 @inline_jit
-def rayleigh(b, x):
+def _rayleigh(b, x):
     rho = 0.0
     n = b.shape[0]
     for i in range(n):
@@ -146,7 +146,7 @@ def positive_definite(b, sigma, m):
 
 
 @jit
-def tolerance(b, rho):
+def _tolerance(b, rho):
     """Width of the certified interval: REL_TOL relative, plus a bound on the rounding of B."""
     n = b.shape[0]
     norm = 0.0
@@ -183,14 +183,14 @@ def track_lambda2(b, x, m, y):
         norm += x[i] * x[i]
     if norm == 0.0:
         return smallest_eigenpair(b, x), True
-    rho = rayleigh(b, x)
+    rho = _rayleigh(b, x)
     for _ in range(RQI_STEPS):
         _rqi_step(b, x, rho, m, y)
-        rho = rayleigh(b, x)
+        rho = _rayleigh(b, x)
         if (
             rho <= CONNECTED_TOL
         ):  # an upper bound at the tolerance: disconnected; its exact value next
             break
-        if positive_definite(b, rho - tolerance(b, rho), m):
+        if positive_definite(b, rho - _tolerance(b, rho), m):
             return rho, False
     return smallest_eigenpair(b, x), True
