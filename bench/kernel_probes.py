@@ -11,13 +11,11 @@ line.
 
 import argparse
 import json
-import time
 
 import numba
 
 from conn_maint.cli import bench
 from conn_maint.core import config
-from conn_maint.sim import batch
 
 
 def measure(cfg, runs: int, threads: int) -> dict:
@@ -61,16 +59,6 @@ PARTS = {  # at dt = 1e-4, N = 5, whole 5 s missions: a grid cell, then one thin
 }
 
 
-def cpu_ns_one_thread(cfg, runs: int) -> float:
-    """CPU ns per robot-step of ``runs`` runs of ``cfg`` on one thread, after a 2 ms call that
-    loads the compiled code (long enough for a radio period of 1 ms)."""
-    numba.set_num_threads(1)
-    batch.simulate(cfg.replace(duration=2e-3), range(2))
-    cpu = time.process_time()
-    batch.simulate(cfg, range(runs))
-    return round(1e9 * (time.process_time() - cpu) / (runs * cfg.robots * cfg.steps), 1)
-
-
 def parts() -> dict:
     """CPU ns per robot-step on one thread of 60 runs, each case twice, alternately."""
     cases = {
@@ -80,7 +68,7 @@ def parts() -> dict:
     out = {name: [] for name in cases}
     for _ in range(2):
         for name, cfg in cases.items():
-            out[name].append(cpu_ns_one_thread(cfg, 60))
+            out[name].append(measure(cfg, 60, 1)["cpu_ns"])
     return out
 
 

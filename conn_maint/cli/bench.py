@@ -123,7 +123,8 @@ def _time_batch(cfg, runs: int, threads: int | None = None) -> tuple[float, floa
 
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
-        batch.simulate(cfg.replace(duration=2 * cfg.dt), range(2))  # compiled code loaded
+        # compiled code loaded (a call of two steps, or of one radio tick where that is longer)
+        batch.simulate(cfg.replace(duration=max(2 * cfg.dt, cfg.radio_tick)), range(2))
         wall, cpu = time.perf_counter(), time.process_time()
         batch.simulate(cfg, range(runs))
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
