@@ -2,6 +2,7 @@
 exact."""
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import fields
@@ -363,3 +364,32 @@ def test_the_monitors_shares_cover_every_monitored_step():
     shares = bench._monitor_shares(cfg, runs=3)
     assert shares["computed"] + shares["certified"] == pytest.approx(1.0)
     assert 0.0 <= shares["eigensolves"] <= shares["computed"] < 1.0
+
+
+_COUNTING = """
+import re
+from conn_maint.core import config
+from conn_maint.sim import batch, kernel
+batch.simulate(config.load(None, {"duration": 0.01}), [0])
+current = None
+for line in "\\n".join(kernel._run_steps.inspect_llvm().values()).splitlines():
+    defined = re.match(r"define [^@]*@(\\S+)\\(", line)
+    if defined:
+        current = defined.group(1)
+    elif re.search(r"call void @NRT_(incref|decref)", line) and "conn_maint" in current:
+        print(current)
+"""
+
+
+def test_the_step_loop_counts_no_references(tmp_path):
+    """Reference counting cost about a third of a robot-step (docs/BENCHMARKS.md, issue 31 round
+    4): the kernel's step loop and every function of the package it calls count none, but the
+    full eigensolve, which makes LAPACK's arrays and frees them itself. (Compiled afresh: code
+    loaded from numba's cache has no IR to read.)"""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    run = subprocess.run(
+        [sys.executable, "-c", _COUNTING], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    counting = set(run.stdout.split())
+    assert len(counting) == 1 and "smallest_eigenpair" in counting.pop()

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import inline_jit, jit, owned
+from .jit import allocating_jit, inline_jit, jit, owned
 
 _M0 = np.uint64(0xD2511F53)
 _M1 = np.uint64(0xCD9E8D57)
@@ -75,7 +75,7 @@ def loss_uniform(key0, key1, step, sender, receiver):
     return np.float64(w0) * _TWO_M32
 
 
-@jit
+@allocating_jit
 def draw_cache(n):
     """Scratch of ``radio_tick`` for one team: per sender, the send step whose draws it holds
     (-1: none), its loss uniform and its standard normal (``scope: sender``: one draw serves
@@ -85,11 +85,10 @@ def draw_cache(n):
 
 
 @inline_jit
-def _link_draws_read(chp, key0, key1, sent, j, rx, need_noise, cache):
+def _link_draws_read(chp, key0, key1, sent, j, rx, need_noise, held_sent, held_u, held_g):
     """(loss uniform, normal) of the packet ``sent`` on link (rx, j), the normal only where noise
-    reads it (else 0.0), once per sender where one draw serves every receiver: the values
-    ``link_draws`` gives, so no result changes."""
-    held_sent, held_u, held_g = cache
+    reads it (else 0.0), once per sender where one draw serves every receiver (the arrays of
+    ``draw_cache``): the values ``link_draws`` gives, so no result changes."""
     if not chp.link_scope and held_sent[j] == sent:
         return held_u[j], held_g[j]
     if need_noise:
@@ -258,56 +257,111 @@ def radio_tick(
     (``draw_cache``) keeps a sender's draws where they serve every receiver; draws nothing reads
     (no noise; Bernoulli loss at p_fail 0, or burst loss, whose chains draw apart) are not made."""
     ring, last, bad, held = state
-    listed, arrived, seq, value, noise = into
-    n = packets.shape[0]
-    direct = chp.delay_max == 0
-    if not direct:
-        ring[(step // period) % ring.shape[0]] = packets
+    if chp.delay_max > 0:
+        slot = (step // period) % ring.shape[0]
+        for j in range(packets.shape[0]):
+            for c in range(PACKET):  # element by element: a slice copy needs numba's allocator
+                ring[slot, j, c] = packets[j, c]
     if chp.loss == BURST:
-        _update_bursts(chp, key0, key1, step, n, p_fail, bad)
-    need_loss = chp.loss == DISTANCE or (chp.loss == BERNOULLI and p_fail > 0.0)
+        _update_bursts(chp, key0, key1, step, packets.shape[0], p_fail, bad)
+    if chp.delay_max == 0:  # its own loop: the delay's branches cost ~30 ns a link (measured)
+        _links_now(
+            chp, key0, key1, step, p_fail, noise_sd, packets, a, keep_held, state, into, cache
+        )
+    else:
+        _links_delayed(chp, key0, key1, step, period, p_fail, noise_sd, a, state, into, cache)
+
+
+@jit
+def _links_now(chp, key0, key1, step, p_fail, noise_sd, packets, a, keep_held, state, into, cache):
+    """``radio_tick``'s links without delay: each link in range gets the packet sent now."""
+    _, last, bad, held = state
+    listed, arrived, seq, value, noise = into
+    held_sent, held_u, held_g = cache
+    n = packets.shape[0]
+    need_loss = _needs_loss(chp, p_fail)
     for i in range(n):
-        rx = i if chp.link_scope else SENDER_SCOPE
+        rx = receiver_word(chp.link_scope, i)
         for j in range(n):
             listed[i, j] = False
             arrived[i, j] = False
             if a[i, j] == 0.0:
                 continue
-            sent = step if direct else _newest_arrived(chp, key0, key1, step, period, j, rx)
-            if sent < 0:
-                continue
-            fresh = _hold(chp, i, j, sent, period, packets, keep_held, ring, last, held)
+            fresh = step > last[i, j]
+            if fresh:
+                last[i, j] = step
+                if keep_held:
+                    _copy_packet(packets, j, held, i)
             sent = last[i, j]
-            u_loss, e = _draws(chp, key0, key1, sent, j, rx, need_loss, noise_sd, cache)
+            u_loss, e = _draws(
+                chp, key0, key1, sent, j, rx, need_loss, noise_sd, held_sent, held_u, held_g
+            )
             listed[i, j] = True
             seq[i, j] = sent
-            value[i, j] = (packets[j, NU] if direct else held[i, j, NU]) + e
+            value[i, j] = packets[j, NU] + e
+            noise[i, j] = e
+            arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
+
+
+@jit
+def _links_delayed(chp, key0, key1, step, period, p_fail, noise_sd, a, state, into, cache):
+    """``radio_tick``'s links with a delay: each link in range holds the newest packet that has
+    reached its receiver (from the ring)."""
+    ring, last, bad, held = state
+    listed, arrived, seq, value, noise = into
+    held_sent, held_u, held_g = cache
+    n = a.shape[0]
+    need_loss = _needs_loss(chp, p_fail)
+    for i in range(n):
+        rx = receiver_word(chp.link_scope, i)
+        for j in range(n):
+            listed[i, j] = False
+            arrived[i, j] = False
+            if a[i, j] == 0.0:
+                continue
+            sent = _newest_arrived(chp, key0, key1, step, period, j, rx)
+            if sent < 0:
+                continue
+            fresh = sent > last[i, j]
+            if fresh:
+                last[i, j] = sent
+                _copy_packet(ring[(sent // period) % ring.shape[0]], j, held, i)
+            sent = last[i, j]
+            u_loss, e = _draws(
+                chp, key0, key1, sent, j, rx, need_loss, noise_sd, held_sent, held_u, held_g
+            )
+            listed[i, j] = True
+            seq[i, j] = sent
+            value[i, j] = held[i, j, NU] + e
             noise[i, j] = e
             arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
 
 
 @inline_jit
-def _hold(chp, i, j, sent, period, packets, keep_held, ring, last, held):
-    """Link (i, j) given ``sent``, the send step of the newest packet of j that has reached i:
-    a fresh one replaces the packet held (from the ring with a delay, else as sent now where
-    ``keep_held``); whether it was fresh."""
-    fresh = sent > last[i, j]
-    if fresh and chp.delay_max > 0:
-        held[i, j] = ring[(sent // period) % ring.shape[0], j]
-    elif fresh and keep_held:
-        held[i, j] = packets[j]
-    last[i, j] = max(last[i, j], sent)
-    return fresh
+def _needs_loss(chp, p_fail):
+    """A loss uniform is read: distance loss, or Bernoulli loss that can lose something (burst
+    loss draws its chains apart)."""
+    return chp.loss == DISTANCE or (chp.loss == BERNOULLI and p_fail > 0.0)
 
 
 @inline_jit
-def _draws(chp, key0, key1, sent, j, rx, need_loss, noise_sd, cache):
+def _copy_packet(packets, j, held, i):
+    """Row j of ``packets`` becomes the packet held on link (i, j), element by element (no view
+    made per link)."""
+    for c in range(PACKET):
+        held[i, j, c] = packets[j, c]
+
+
+@inline_jit
+def _draws(chp, key0, key1, sent, j, rx, need_loss, noise_sd, held_sent, held_u, held_g):
     """(uniform of the loss test, noise) of the packet sent at ``sent`` by j as rx hears it:
     only the draws something reads (no loss draw where nothing can be lost, no normal without
     noise), zeros otherwise."""
     if not (need_loss or noise_sd > 0.0):  # tested here: the call alone cost ~12 ns a link
         return 0.0, 0.0
-    u_loss, normal = _link_draws_read(chp, key0, key1, sent, j, rx, noise_sd > 0.0, cache)
+    u_loss, normal = _link_draws_read(
+        chp, key0, key1, sent, j, rx, noise_sd > 0.0, held_sent, held_u, held_g
+    )
     return u_loss, (noise_sd * normal if noise_sd > 0.0 else 0.0)
 
 

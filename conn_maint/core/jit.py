@@ -6,6 +6,8 @@ colcon or pip install into a writable prefix), otherwise in numba's user-wide ca
 in ``NUMBA_CACHE_DIR`` when it is set (docs/BENCHMARKS.md, "Compiled engine").
 ``error_model="numpy"`` gives IEEE results (inf, nan) where plain Python would raise, as the numpy
 core did; no fastmath, so the compiled arithmetic rounds as the plain-Python reference does.
+``_nrt=False`` (numba's private option; numba is pinned): no reference counting of arrays, which
+such a function only borrows from its caller.
 """
 
 from __future__ import annotations
@@ -16,7 +18,13 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# ``jit``: no reference counting. Such a function reads and writes arrays its caller owns and makes
+# none (numba refuses to compile one that does). In the batch kernel's step loop the counting cost
+# about a third of a robot-step: two atomic calls per array per helper call (docs/BENCHMARKS.md,
+# "Issue 31, round 4"). ``allocating_jit``: the few functions that make arrays keep the counting
+# (set explicitly: numba lets a function that does not set it inherit its caller's setting).
+jit = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+allocating_jit = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=True)
 # For the few-line helpers of the hot loop: inlined into their callers at numba's level, so the
 # call (and its tuple of parameters) disappears; larger functions stay calls (inlining them
 # everywhere was measured slower).

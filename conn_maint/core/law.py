@@ -332,7 +332,7 @@ def robot_law(prm, i, own, nb, src, sensed, out):
     out[i, V_Y] = uf_y + ud_y
 
 
-@jit
+@inline_jit
 def euler_step(i, p, nu, z, w, uf, out, dt):
     """Row i's own state after one forward-Euler step of dt with the rates in ``out[i]``."""
     p[i, 0] += dt * out[i, V_X]
@@ -464,7 +464,8 @@ def _row_substeps(prm, substeps, own, nb, src, sensed, out, first, path):
         _fill_weights(prm, own.p, 0, src.p, nb.sender, nb.count, nb.a)
         robot_law(prm, 0, own, nb, src, sensed, out)
         if s == 0:
-            first[:] = out[0]
+            for c in range(OUT_LEN):  # element by element: a slice copy needs numba's allocator
+                first[c] = out[0, c]
         if substeps == 0:
             return
         euler_step(0, own.p, own.nu, own.z, own.w, own.uf, out, prm.dt)

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import channel, law, receivers
-from .jit import jit
+from .jit import allocating_jit
 
 # InboxEntry, 88 bytes: seq (uint64 word 0), sender (uint32 word 2), arrived (byte 12), then the
 # doubles nu, nu_sent, z1, z2, w1, w2, x, y, z (float64 words 2 .. 10)
@@ -50,7 +50,7 @@ class Channel(NamedTuple):
     noise_var: float
 
 
-@jit
+@allocating_jit
 def robot_tick(prm, rp, ch, own, links, off_all, e, obst, substeps, first, path, counts):
     """Robot row 0 of ``own`` (``law.Row``) at a radio tick: the receiver policy on the m entries
     ``e`` (``EntryViews``; link states ``links`` (1, N, receivers.STATE_WIDTH), updated), then

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .jit import inline_jit, jit
+from .jit import allocating_jit, inline_jit, jit
 from .law import edge_weight
 from .metrics import CONNECTED_TOL
 
@@ -158,10 +158,11 @@ def _tolerance(b, rho):
     return REL_TOL * max(1.0, abs(rho)) + 4.0 * (n + 1) * EPS * norm
 
 
-@jit
+@allocating_jit
 def smallest_eigenpair(b, x):
     """The smallest eigenvalue of symmetric ``b`` by a full eigensolve; its unit vector into
-    ``x``."""
+    ``x``. (LAPACK's arrays are made and freed here: the callers, compiled without reference
+    counting, get a float.)"""
     vals, vecs = np.linalg.eigh(b)
     for i in range(b.shape[0]):
         x[i] = vecs[i, 0]

@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core import channel, law, metrics, receivers, spectrum
-from ..core.jit import jit, parallel_jit, prange
+from ..core.jit import allocating_jit, inline_jit, jit, parallel_jit, prange
 
 NEGATIVE_WINDOW = metrics.NEGATIVE_WINDOW
 
@@ -159,57 +159,74 @@ def advance(k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, s
         )
 
 
-@jit
+@allocating_jit
 def _advance_run(
     r, k0, k1, steps, prm, rp, chp, radio, team, links, sensing, monitor, stats, trace, sp
 ):
-    """One run. Its arrays are taken out of the named tuples once, as views of run r, so that the
-    per-step helpers get plain arrays. (Split into act / observe / integrate helpers taking those
-    views, the loop measured about 10 % slower at N = 5, docs/BENCHMARKS.md: one function it
-    stays.)"""
+    """One run: its arrays taken out of the named tuples once, as views of run r, and its scratch
+    made, here where numba counts references; then its steps in ``_run_steps``, compiled without
+    that counting (``core.jit``), which cost about a third of each step there."""
     direct = radio.period == 1 and chp.delay_max == 0
     own, nb, sources, sensed = _law_views(r, direct, team, links, radio, sensing)
-    p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
-    n = nu.shape[0]
-    link_state = links.state[r]
+    n = own.nu.shape[0]
     radio_run = _radio_run(radio, r, prm.gradient_noise > 0.0)
-    grad_sd = radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0
-    p_ref = sensing.p_ref[r]
-    x, run_min, t_split = monitor.x[r], monitor.min[r : r + 1], monitor.t_split[r : r + 1]
-    solves, tracked = monitor.solves[r : r + 1], monitor.tracked[r : r + 1]
-    certified = monitor.certified[r : r + 1]
-    acc = _load_acc(stats, r)
-    spec = (stats.re[r], stats.im[r], stats.energy[r], stats.moments[r])
-    slot, every = trace.slot[r], trace.every
-    a = np.zeros((n, n))
-    b = np.zeros((n - 1, n - 1))
-    work = np.zeros(n)
+    grad_sd = radio.noise_sd[r] if prm.gradient_noise > 0.0 else 0.0  # (radio_run's is 0 then)
     mon = (
-        x,
-        run_min,
-        t_split,
-        solves,
-        tracked,
+        monitor.x[r],
+        monitor.min[r : r + 1],
+        monitor.t_split[r : r + 1],
+        monitor.solves[r : r + 1],
+        monitor.tracked[r : r + 1],
         np.zeros((n - 1, n - 1)),
         np.zeros(n - 1),
-        certified,
+        monitor.certified[r : r + 1],
     )
-    out = np.zeros((n, law.OUT_LEN))
-    scratch = _radio_scratch(n)
+    acc = _load_acc(stats, r)
+    spec = (stats.re[r], stats.im[r], stats.energy[r], stats.moments[r])
+    step_scratch = (
+        np.zeros((n, n)),
+        np.zeros((n - 1, n - 1)),
+        np.zeros(n),
+        np.zeros((n, law.OUT_LEN)),
+    )
+    _run_steps(
+        (r, k0, k1, steps, direct),
+        (prm, rp, chp, sp),
+        (own, nb, sources, sensed),
+        (radio_run, radio.period, links.state[r], _radio_scratch(n), grad_sd),
+        (sensing.p_ref[r], sensing.reach, mon, acc, spec, step_scratch),
+        stats,
+        trace,
+    )
+    _store_acc(stats, r, acc)
+
+
+@jit
+def _run_steps(span, params, law_views, radio_views, run_views, stats, trace):
+    """Steps [k0, k1) of run r (``span``; the numbered list of the module's docstring). One
+    function: split into act / observe / integrate helpers taking the views, the loop measured
+    about 10 % slower at N = 5 (docs/BENCHMARKS.md)."""
+    r, k0, k1, steps, direct = span
+    prm, rp, chp, sp = params
+    own, nb, sources, sensed = law_views
+    radio_run, period, link_state, scratch, grad_sd = radio_views
+    p_ref, sensing_reach, mon, acc, spec, (a, b, work, out) = run_views
+    p, nu, z, w, uf = own.p, own.nu, own.z, own.w, own.uf
+    n = nu.shape[0]
+    t_split = mon[2]
+    slot, every = trace.slot[r], trace.every
     for k in range(k0, k1):
         if not math.isnan(acc[3]):
             break
         spectrum.weight_matrix(p, prm.radio_range, prm.s2, a)
-        tick = k % radio.period == 0
+        tick = k % period == 0
         if tick:
-            _radio_tick(
-                k, radio.period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch
-            )
+            _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch)
         if prm.own_input + prm.gradient_noise > 0.0 and (tick or k == k0):
             # (a call may start between two ticks: the draws are those of the tick it is in)
-            _reading_draws(prm, k - k % radio.period, radio_run, grad_sd, own)
+            _reading_draws(prm, k - k % period, radio_run, grad_sd, own)
         for i in range(n):
-            _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing.reach)
+            _refresh_sensing(i, p, sensed, p_ref, prm.sensing_radius, sensing_reach)
             _neighbour_weights(i, tick and direct, a, p, nb, sources.p, prm)
             law.robot_law(prm, i, own, nb, sources, sensed, out)
         spectrum.deflated_laplacian(a, b, work)
@@ -236,10 +253,9 @@ def _advance_run(
             acc[3] = (k + 1) * prm.dt
         if k % sp.chunk == sp.chunk - 1 or k == steps - 1 or not math.isnan(acc[3]):
             _spectrum_flush(k // sp.chunk, spec, sp)  # the chunk's end, the last step, divergence
-    _store_acc(stats, r, acc)
 
 
-@jit
+@inline_jit
 def _reading_draws(prm, tick_step, radio_run, grad_sd, own):
     """This tick's draws of the readings own (each robot's own nu as the failure model corrupts
     it) and gradient_noise (the noise on each robot's gradient) into ``own.draws``."""
@@ -270,7 +286,7 @@ def _radio_run(radio, r, noise_off_nu=False):
     )
 
 
-@jit
+@allocating_jit
 def _load_acc(stats, r):
     """The run's running statistics: spread, last_negative, negative_before_split, t_diverged."""
     acc = np.zeros(4)
@@ -287,7 +303,7 @@ def _store_acc(stats, r, acc):
     stats.t_diverged[r] = acc[3]
 
 
-@jit
+@allocating_jit
 def _law_views(r, direct, team, links, radio, sensing):
     """Run r's arrays as the law takes them (``law.Row``, ``Neighbours``, ``Sources``,
     ``Sensed``, built in each tuple's field order). The neighbours' positions, z and w: the team's
@@ -316,7 +332,7 @@ def _law_views(r, direct, team, links, radio, sensing):
     return own, nb, sources, sensed
 
 
-@jit
+@allocating_jit
 def _radio_scratch(n):
     """(packets, listed, arrived, seq, value, noise, the sender draw cache) of one run."""
     return (
@@ -392,7 +408,7 @@ def _clean_inbox(a, nu, rp, nb, link_state):
         nb.count[i] = m
 
 
-@jit
+@inline_jit
 def _neighbour_weights(i, same_positions, a, p, nb, src_p, prm):
     """a_ij of robot i's held neighbours into nb.a: from the team's matrix where the positions
     held are this step's (a tick, no delay), else from its own position and the position held."""
@@ -404,7 +420,7 @@ def _neighbour_weights(i, same_positions, a, p, nb, src_p, prm):
             nb.a[i, q] = law.neighbour_weight(prm, p[i, 0], p[i, 1], src_p[s, 0], src_p[s, 1])
 
 
-@jit
+@inline_jit
 def _refresh_sensing(i, p, sensed, p_ref, radius, reach):
     """Rebuild robot i's obstacle candidates (``law.Sensed``) when it has moved more than
     ``reach`` since the last list."""
@@ -419,7 +435,7 @@ def _refresh_sensing(i, p, sensed, p_ref, radius, reach):
     p_ref[i, 1] = p[i, 1]
 
 
-@jit
+@inline_jit
 def _monitor_step(k, b, dt, exact, mon):
     """The true lambda2 at step k of a run still connected, or nan where it is certainly above the
     run's minimum so far (a Cholesky factorisation of B - min I succeeds: neither a new minimum nor
@@ -440,7 +456,7 @@ def _monitor_step(k, b, dt, exact, mon):
     return l2
 
 
-@jit
+@inline_jit
 def _estimate_stats(k, steps, split_now, out, dt, acc):
     """acc[0] += the std over robots of the estimates (steps < steps), acc[1] = the last time one
     was negative, acc[2] = 1 if the split of this step followed such a time by NEGATIVE_WINDOW or
@@ -463,7 +479,7 @@ def _estimate_stats(k, steps, split_now, out, dt, acc):
         acc[0] += math.sqrt(var / n)
 
 
-@jit
+@inline_jit
 def _spectrum_add(t, out, spec, sp):
     """Step t of its chunk: this step's raw u^c into the energy and the chunk's moments."""
     energy, moments = spec[2], spec[3]
@@ -520,7 +536,7 @@ def _mean_estimate(out):
     return total / out.shape[0]
 
 
-@jit
+@inline_jit
 def _finite(p, nu, z, w, uf):
     """Every state value of a run is a finite number."""
     for i in range(nu.shape[0]):
