@@ -368,28 +368,44 @@ def test_the_monitors_shares_cover_every_monitored_step():
 
 _COUNTING = """
 import re
-from conn_maint.core import config
-from conn_maint.sim import batch, kernel
-batch.simulate(config.load(None, {"duration": 0.01}), [0])
+from numba.core import types
+from conn_maint import warmup
+from conn_maint.core import jit
+from conn_maint.sim import kernel
+warmup.main()  # every compiled function the nodes and the batch call
 current = None
 for line in "\\n".join(kernel._run_steps.inspect_llvm().values()).splitlines():
     defined = re.match(r"define [^@]*@(\\S+)\\(", line)
     if defined:
         current = defined.group(1)
     elif re.search(r"call void @NRT_(incref|decref)", line) and "conn_maint" in current:
-        print(current)
+        print("counts", current)
+def arrays_in(t):
+    return isinstance(t, types.Array) or (
+        isinstance(t, types.BaseTuple) and any(arrays_in(x) for x in t.types)
+    )
+for d in jit.dispatchers():
+    for sig in d.nopython_signatures if d.targetoptions.get("_nrt") is False else ():
+        if arrays_in(sig.return_type):
+            print("returns", d.py_func.__qualname__)
 """
+
+
+BAD = ("counts", "returns")
 
 
 def test_the_step_loop_counts_no_references(tmp_path):
     """Reference counting cost about a third of a robot-step (docs/BENCHMARKS.md, issue 31 round
     4): the kernel's step loop and every function of the package it calls count none, but the
-    full eigensolve, which makes LAPACK's arrays and frees them itself. (Compiled afresh: code
-    loaded from numba's cache has no IR to read.)"""
+    full eigensolve, which makes LAPACK's arrays and frees them itself. And no function compiled
+    without counting returns an array: its caller would count a reference never taken, and free
+    the array while it is in use. (Compiled afresh: code from numba's cache has no IR to read.)"""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     run = subprocess.run(
         [sys.executable, "-c", _COUNTING], env=env, capture_output=True, text=True, timeout=600
     )
     assert run.returncode == 0, run.stderr[-2000:]
-    counting = set(run.stdout.split())
+    found = [line.split() for line in run.stdout.splitlines() if line.startswith(BAD)]
+    assert [name for kind, name in found if kind == "returns"] == []
+    counting = {name for kind, name in found if kind == "counts"}
     assert len(counting) == 1 and "smallest_eigenpair" in counting.pop()

@@ -269,7 +269,7 @@ def _reading_draws(prm, tick_step, radio_run, grad_sd, own):
             own.draws[i, law.GRAD_X], own.draws[i, law.GRAD_Y] = gx, gy
 
 
-@jit
+@inline_jit
 def _radio_run(radio, r, noise_off_nu=False):
     """Run r's radio: its keys, loss and noise, and the per-link state of its loss models
     (``noise_off_nu``: reading gradient_noise, whose noise goes to the gradient, not to nu)."""
