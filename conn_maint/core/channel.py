@@ -258,83 +258,61 @@ def radio_tick(
     (no noise; Bernoulli loss at p_fail 0, or burst loss, whose chains draw apart) are not made."""
     ring, last, bad, held = state
     if chp.delay_max > 0:
-        slot = (step // period) % ring.shape[0]
-        for j in range(packets.shape[0]):
-            for c in range(PACKET):  # element by element: a slice copy needs numba's allocator
-                ring[slot, j, c] = packets[j, c]
+        _store_sent(ring, step // period, packets)
     if chp.loss == BURST:
         _update_bursts(chp, key0, key1, step, packets.shape[0], p_fail, bad)
-    if chp.delay_max == 0:  # its own loop: the delay's branches cost ~30 ns a link (measured)
-        _links_now(
-            chp, key0, key1, step, p_fail, noise_sd, packets, a, keep_held, state, into, cache
-        )
-    else:
-        _links_delayed(chp, key0, key1, step, period, p_fail, noise_sd, a, state, into, cache)
-
-
-@jit
-def _links_now(chp, key0, key1, step, p_fail, noise_sd, packets, a, keep_held, state, into, cache):
-    """``radio_tick``'s links without delay: each link in range gets the packet sent now."""
-    _, last, bad, held = state
     listed, arrived, seq, value, noise = into
     held_sent, held_u, held_g = cache
-    n = packets.shape[0]
     need_loss = _needs_loss(chp, p_fail)
-    for i in range(n):
+    for i in range(packets.shape[0]):
         rx = receiver_word(chp.link_scope, i)
-        for j in range(n):
+        for j in range(packets.shape[0]):
             listed[i, j] = False
             arrived[i, j] = False
             if a[i, j] == 0.0:
                 continue
-            fresh = step > last[i, j]
-            if fresh:
-                last[i, j] = step
-                if keep_held:
-                    _copy_packet(packets, j, held, i)
-            sent = last[i, j]
-            u_loss, e = _draws(
-                chp, key0, key1, sent, j, rx, need_loss, noise_sd, held_sent, held_u, held_g
+            sent, fresh = _take_newest(
+                chp, key0, key1, step, period, i, j, rx, packets, keep_held, state
             )
-            listed[i, j] = True
-            seq[i, j] = sent
-            value[i, j] = packets[j, NU] + e
-            noise[i, j] = e
-            arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
-
-
-@jit
-def _links_delayed(chp, key0, key1, step, period, p_fail, noise_sd, a, state, into, cache):
-    """``radio_tick``'s links with a delay: each link in range holds the newest packet that has
-    reached its receiver (from the ring)."""
-    ring, last, bad, held = state
-    listed, arrived, seq, value, noise = into
-    held_sent, held_u, held_g = cache
-    n = a.shape[0]
-    need_loss = _needs_loss(chp, p_fail)
-    for i in range(n):
-        rx = receiver_word(chp.link_scope, i)
-        for j in range(n):
-            listed[i, j] = False
-            arrived[i, j] = False
-            if a[i, j] == 0.0:
-                continue
-            sent = _newest_arrived(chp, key0, key1, step, period, j, rx)
             if sent < 0:
                 continue
-            fresh = sent > last[i, j]
-            if fresh:
-                last[i, j] = sent
-                _copy_packet(ring[(sent // period) % ring.shape[0]], j, held, i)
-            sent = last[i, j]
             u_loss, e = _draws(
                 chp, key0, key1, sent, j, rx, need_loss, noise_sd, held_sent, held_u, held_g
             )
             listed[i, j] = True
             seq[i, j] = sent
-            value[i, j] = held[i, j, NU] + e
+            value[i, j] = (packets[j, NU] if chp.delay_max == 0 else held[i, j, NU]) + e
             noise[i, j] = e
             arrived[i, j] = fresh and not _lost(chp, u_loss, p_fail, a[i, j], bad, i, j)
+
+
+@inline_jit
+def _store_sent(ring, tick, packets):
+    """This tick's packets into their slot of the ring, element by element (a slice copy needs
+    numba's allocator, which ``jit`` code does without)."""
+    slot = tick % ring.shape[0]
+    for j in range(packets.shape[0]):
+        for c in range(PACKET):
+            ring[slot, j, c] = packets[j, c]
+
+
+@inline_jit
+def _take_newest(chp, key0, key1, step, period, i, j, rx, packets, keep_held, state):
+    """(send step of the packet link (i, j) holds after this tick, -1 if none has reached i yet;
+    whether it is new): the newest that has arrived (the one sent now, without delay) replaces the
+    packet held, taken from the ring with a delay, else as sent now where ``keep_held``."""
+    ring, last, _, held = state
+    sent = step if chp.delay_max == 0 else _newest_arrived(chp, key0, key1, step, period, j, rx)
+    if sent < 0:
+        return -1, False
+    fresh = sent > last[i, j]
+    if fresh:
+        last[i, j] = sent
+        if chp.delay_max > 0:
+            _copy_packet(ring[(sent // period) % ring.shape[0]], j, held, i)
+        elif keep_held:
+            _copy_packet(packets, j, held, i)
+    return last[i, j], fresh
 
 
 @inline_jit
