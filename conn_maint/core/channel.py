@@ -324,8 +324,8 @@ def _needs_loss(chp, p_fail):
 
 @inline_jit
 def _copy_packet(packets, j, held, i):
-    """Row j of ``packets`` becomes the packet held on link (i, j), element by element (no view
-    made per link)."""
+    """Row j of ``packets`` becomes the packet held on link (i, j), element by element (a slice
+    copy needs numba's allocator, which ``jit`` code does without)."""
     for c in range(PACKET):
         held[i, j, c] = packets[j, c]
 
