@@ -10,8 +10,8 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from conn_maint.core import config, metrics
-from conn_maint.sim import batch, reference
+from conn_maint.core import channel, config, metrics, receivers
+from conn_maint.sim import batch, kernel, reference
 
 CASES = [
     {},
@@ -169,6 +169,53 @@ def test_reading_own_without_disturbance_is_reading_received_exactly():
 def test_reading_own_needs_one_corrupted_nu_per_agent(channel):
     with pytest.raises(config.ConfigError, match="estimator_input = 'own'"):
         config.load(None, {"receiver.estimator_input": "own", **channel})
+
+
+@pytest.mark.parametrize("policy", ["paper", "hold", "drop", "lqe"])
+@pytest.mark.parametrize("p_fail, eta", [(0.4, 0.5), (0.0, 0.5), (0.4, 0.0), (1.0, 0.0)])
+def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(policy, p_fail, eta):
+    """The kernel's inbox per sender (``channel.sender_tick``) against link by link
+    (``channel.radio_tick``): the same slots, values and policy states, tick after tick, on a
+    team whose links come and go."""
+    n = 6
+    cfg = config.load(
+        None,
+        {
+            "robots": n,
+            "duration": 0.01,
+            "channel.p_fail": p_fail,
+            "channel.noise_var": eta,
+            "receiver.policy": policy,
+        },
+    )
+    pf, nv = batch._channel_per_run(cfg, 1, None, None)
+    radio, team, links, sensing, *_ = batch._initial_state(
+        cfg, [4], [batch.scenario.generate(cfg, 4)], pf, nv, [], 10
+    )
+    rp = receivers.ReceiverParams.from_config(cfg)
+    chp = channel.ChannelParams.from_config(cfg)
+    assert channel.broadcasts(chp)
+    run = kernel._radio_run(radio, 0, False)
+    copies = [kernel.Links(*(x.copy() for x in links)) for _ in range(2)]
+    views = [kernel._law_views(0, True, team, c, radio, sensing)[:2] for c in copies]
+    states = [c.state[0] for c in copies]
+    rng = np.random.default_rng(1)
+    for k in range(40):
+        a = np.where(rng.random((n, n)) < 0.3, 0.0, 0.5)
+        a = np.triu(a, 1) + np.triu(a, 1).T
+        team.nu[0] = rng.normal(size=n)
+        for (own, nb), state, tick in zip(
+            views, states, (kernel._radio_tick, kernel._link_inbox), strict=True
+        ):
+            tick(k, 1, a, rp, chp, run, True, own, nb, state, kernel._radio_scratch(n))
+        (_, broadcast), (_, per_link) = views
+        np.testing.assert_array_equal(broadcast.count, per_link.count)
+        for i in range(n):
+            for field in ("sender", "src", "nu", "usable"):
+                got = getattr(broadcast, field)[i, : broadcast.count[i]]
+                want = getattr(per_link, field)[i, : per_link.count[i]]
+                np.testing.assert_array_equal(got, want, err_msg=f"{field}, tick {k}")
+        np.testing.assert_array_equal(states[0], states[1])
 
 
 def test_same_seed_same_result_whatever_the_batch():

@@ -108,6 +108,32 @@ def clean(chp, p_fail, noise_sd):
 
 
 @inline_jit
+def broadcasts(chp):
+    """Every receiver in range hears a sender's packet alike, the tick it is sent: one draw per
+    sender (scope sender), Bernoulli loss, no delay. ``sender_tick`` then gives what
+    ``radio_tick`` gives, per sender instead of per link."""
+    return not chp.link_scope and chp.loss == BERNOULLI and chp.delay_max == 0
+
+
+@jit
+def sender_tick(chp, key0, key1, step, p_fail, noise_sd, arrived, noise):
+    """The radio of tick ``step`` where it ``broadcasts``: whether sender j's nu arrives
+    (``arrived[j]``) and its noise (``noise[j]``) at every receiver in range, which hears nu_j +
+    noise[j]. The draws and tests of ``radio_tick`` (only those something reads), so the values
+    are the same; the per-link state ``radio_tick`` keeps (the packet last delivered) is not:
+    without delay each tick's packet is new."""
+    need_loss = _needs_loss(chp, p_fail)
+    for j in range(arrived.shape[0]):
+        u_loss, g = 0.0, 0.0
+        if noise_sd > 0.0:
+            u_loss, g, _ = link_draws(key0, key1, step, j, SENDER_SCOPE)
+        elif need_loss:
+            u_loss = loss_uniform(key0, key1, step, j, SENDER_SCOPE)
+        noise[j] = noise_sd * g if noise_sd > 0.0 else 0.0
+        arrived[j] = not (u_loss < p_fail)
+
+
+@inline_jit
 def receiver_word(link_scope, receiver):
     """The counter word of the receiver: its index (scope link) or SENDER_SCOPE (scope sender)."""
     return receiver if link_scope else SENDER_SCOPE

@@ -349,13 +349,26 @@ def _radio_scratch(n):
 @jit
 def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch):
     """Each receiver's inbox of tick k into ``nb`` (``law.Neighbours``): the radio
-    (``core.channel.radio_tick``) decides what arrives, when and how corrupted, the receiver's
-    policy (``core.receivers.receive``) the value it uses."""
-    n = a.shape[0]
-    key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
+    (``core.channel``) decides what arrives, when and how corrupted, the receiver's policy
+    (``core.receivers.receive``) the value it uses. Where each packet is used the tick it is sent
+    and every receiver hears a sender alike (``channel.broadcasts``) the radio decides per sender,
+    and not at all on a clean radio."""
+    key0, key1, p_fail, noise_sd, noise_var = radio_run[:5]
     if direct and receivers.passes_clean(rp) and channel.clean(chp, p_fail, noise_sd):
         _clean_inbox(a, own.nu, rp, nb, link_state)
-        return
+    elif direct and channel.broadcasts(chp):
+        packets, listed, arrived, seq, value, noise, cache = scratch
+        channel.sender_tick(chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0])
+        _broadcast_inbox(a, own.nu, rp, nb, link_state, arrived[0], noise[0], noise_var)
+    else:
+        _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch)
+
+
+@jit
+def _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch):
+    """``_radio_tick`` decided link by link (``channel.radio_tick``)."""
+    n = a.shape[0]
+    key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
     packets, listed, arrived, seq, value, noise, cache = scratch
     channel.fill_packets(own.nu, own.z, own.w, own.p, packets)
     channel.radio_tick(
@@ -378,11 +391,29 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
         for j in range(n):
             if not listed[i, j]:
                 continue
-            nb.nu[i, m], nb.usable[i, m] = receivers.receive(
+            used, usable = receivers.receive(
                 rp, link_state, i, j, arrived[i, j], value[i, j], noise[i, j], noise_var
             )
-            nb.sender[i, m] = j
-            nb.src[i, m] = j if direct else i * n + j
+            _list_neighbour(nb, i, m, j, j if direct else i * n + j, used, usable)
+            m += 1
+        nb.count[i] = m
+
+
+@jit
+def _broadcast_inbox(a, nu, rp, nb, link_state, arrived, noise, noise_var):
+    """``_radio_tick`` where the radio ``broadcasts`` (``channel.sender_tick``): every
+    neighbour j in range heard nu_j + noise[j], new if ``arrived[j]``; each link's policy
+    decides the value it uses, as on any radio."""
+    n = a.shape[0]
+    for i in range(n):
+        m = 0
+        for j in range(n):
+            if a[i, j] == 0.0:
+                continue
+            used, usable = receivers.receive(
+                rp, link_state, i, j, arrived[j], nu[j] + noise[j], noise[j], noise_var
+            )
+            _list_neighbour(nb, i, m, j, j, used, usable)
             m += 1
         nb.count[i] = m
 
@@ -400,12 +431,19 @@ def _clean_inbox(a, nu, rp, nb, link_state):
         for j in range(n):
             if a[i, j] == 0.0:
                 continue
-            nb.nu[i, m] = receivers.pass_clean(rp, link_state, i, j, nu[j])
-            nb.usable[i, m] = True
-            nb.sender[i, m] = j
-            nb.src[i, m] = j
+            _list_neighbour(
+                nb, i, m, j, j, receivers.pass_clean(rp, link_state, i, j, nu[j]), True
+            )
             m += 1
         nb.count[i] = m
+
+
+@inline_jit
+def _list_neighbour(nb, i, m, j, src, nu_used, usable):
+    """Slot m of receiver i's inbox: sender j, its values at row ``src`` of the sources."""
+    nb.nu[i, m], nb.usable[i, m] = nu_used, usable
+    nb.sender[i, m] = j
+    nb.src[i, m] = src
 
 
 @inline_jit
