@@ -127,3 +127,49 @@ def test_blas_keeps_to_one_thread_unless_the_user_says_otherwise(given):
     code = "import conn_maint, numpy, os; print(os.environ['OPENBLAS_NUM_THREADS'])"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == (given or "1"), out.stderr
+
+
+# In a child process on a copy of the package (its compiled code cached beside the sources, as
+# in a checkout): the weights of two robots 1 m apart, and whether they came from the cache.
+WEIGHTS = """
+import json
+import numpy as np
+from conn_maint.core import spectrum
+a = np.zeros((2, 2))
+spectrum.weight_matrix(np.array([[0.0, 0.0], [1.0, 0.0]]), 10.0, 1.0, a)
+print(json.dumps([a[0, 1], sum(spectrum.weight_matrix.stats.cache_hits.values())]))
+"""
+
+
+def test_a_cached_function_is_compiled_again_when_a_module_it_inlines_changes(tmp_path):
+    """numba stamps a cache entry with its own module's source only; spectrum.weight_matrix
+    inlines law.edge_weight. Changing law.py alone must not leave the old weights in the cache
+    (nor must an unchanged source miss it)."""
+    import shutil
+
+    import conn_maint
+
+    package = tmp_path / "conn_maint"
+    shutil.copytree(
+        Path(conn_maint.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["PYTHONPATH"] = str(tmp_path)
+
+    def weights():
+        out = subprocess.run(
+            [sys.executable, "-c", WEIGHTS], env=env, cwd=tmp_path, capture_output=True, text=True
+        )
+        assert out.returncode == 0, out.stderr
+        return json.loads(out.stdout)
+
+    first, again = weights(), weights()
+    assert first[1] == 0 and again == [first[0], 1]  # compiled, then loaded
+    law = package / "core" / "law.py"
+    law.write_text(
+        law.read_text().replace(
+            "return math.exp(-d2 / (2.0 * s2))", "return 2.0 * math.exp(-d2 / (2.0 * s2))"
+        )
+    )
+    changed = weights()
+    assert changed == [2.0 * first[0], 0]  # compiled again from the new law

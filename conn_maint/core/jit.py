@@ -3,7 +3,9 @@
 ``jit`` compiles a function of scalars and small arrays to machine code once and caches it on disk
 (``cache=True``): in ``__pycache__`` beside the source when that is writable (a source checkout, a
 colcon or pip install into a writable prefix), otherwise in numba's user-wide cache directory, or
-in ``NUMBA_CACHE_DIR`` when it is set (docs/BENCHMARKS.md, "Compiled engine").
+in ``NUMBA_CACHE_DIR`` when it is set (docs/BENCHMARKS.md, "Compiled engine"). An entry is valid
+for the compiled sources as a whole (``_PackageCache``): any change to core/ or sim/ compiles
+everything again (the warm-up, about a minute), never a mix of old and new code.
 ``error_model="numpy"`` gives IEEE results (inf, nan) where plain Python would raise, as the numpy
 core did; no fastmath, so the compiled arithmetic rounds as the plain-Python reference does.
 ``_nrt=False`` (numba's private option; numba is pinned): no reference counting of arrays, which
@@ -12,24 +14,84 @@ such a function only borrows from its caller.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import sys
+from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core import caching
 from numba.core.dispatcher import Dispatcher
+
+# Every module whose code the compiled functions inline, call or read as constants: core and sim.
+_COMPILED_SOURCES = ("core", "sim")
+
+
+@functools.cache
+def sources_digest() -> str:
+    """SHA-256 of the package's compiled sources (``_COMPILED_SOURCES``), read once a process."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for part in _COMPILED_SOURCES:
+        for path in sorted((root / part).glob("*.py")):
+            digest.update(f"{part}/{path.name}\0".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _stamped(locator: type) -> type:
+    """``locator`` whose source stamp is also ``sources_digest``."""
+
+    def get_source_stamp(self):
+        return locator.get_source_stamp(self), sources_digest()
+
+    return type(f"Package{locator.__name__}", (locator,), {"get_source_stamp": get_source_stamp})
+
+
+class _PackageCacheImpl(caching.CompileResultCacheImpl):
+    _locator_classes = [_stamped(c) for c in caching.CompileResultCacheImpl._locator_classes]
+
+
+class _PackageCache(caching.FunctionCache):
+    """numba's on-disk cache, its entries valid only for the sources they were compiled from.
+    numba itself stamps an entry with its own module's source alone, but a function inlines its
+    helpers from other modules (the kernel's step loop inlines the law's) and bakes their
+    constants in: after an in-place update of law.py it would load the kernel's old code, and the
+    batch and the robot nodes (which call law.py's new code) would compute different laws."""
+
+    _impl_class = _PackageCacheImpl
+
+
+def _package_cached(decorator):
+    """``decorator`` (a numba.njit with cache=True) with ``_PackageCache`` as its cache."""
+
+    def compile_cached(py_func):
+        dispatcher = decorator(py_func)
+        dispatcher._cache = _PackageCache(py_func)
+        return dispatcher
+
+    return compile_cached
+
 
 # ``jit``: no reference counting. Such a function reads and writes arrays its caller owns and makes
 # none (numba refuses to compile one that does). In the batch kernel's step loop the counting cost
 # about a third of a robot-step: two atomic calls per array per helper call (docs/BENCHMARKS.md,
 # "Issue 31, round 4"). ``allocating_jit``: the few functions that make arrays keep the counting
 # (set explicitly: numba lets a function that does not set it inherit its caller's setting).
-jit = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-allocating_jit = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=True)
+jit = _package_cached(numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False))
+allocating_jit = _package_cached(
+    numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=True)
+)
 # For the few-line helpers of the hot loop: inlined into their callers at numba's level, so the
 # call (and its tuple of parameters) disappears; larger functions stay calls (inlining them
 # everywhere was measured slower).
-inline_jit = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-parallel_jit = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+inline_jit = _package_cached(
+    numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+)
+parallel_jit = _package_cached(
+    numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+)
 prange = numba.prange
 
 
