@@ -346,7 +346,7 @@ def _radio_scratch(n):
     )
 
 
-@jit
+@inline_jit
 def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch):
     """Each receiver's inbox of tick k into ``nb`` (``law.Neighbours``): the radio
     (``core.channel``) decides what arrives, when and how corrupted, the receiver's policy
@@ -399,7 +399,7 @@ def _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
         nb.count[i] = m
 
 
-@jit
+@inline_jit
 def _broadcast_inbox(a, nu, rp, nb, link_state, arrived, noise, noise_var):
     """``_radio_tick`` where the radio ``broadcasts`` (``channel.sender_tick``): every
     neighbour j in range heard nu_j + noise[j], new if ``arrived[j]``; each link's policy
@@ -418,7 +418,7 @@ def _broadcast_inbox(a, nu, rp, nb, link_state, arrived, noise, noise_var):
         nb.count[i] = m
 
 
-@jit
+@inline_jit
 def _clean_inbox(a, nu, rp, nb, link_state):
     """What ``_radio_tick`` gives on a radio that loses and corrupts nothing, each packet used the
     step it is sent (``channel.clean``, ``direct``), for a policy that passes an arrived value on
