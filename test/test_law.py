@@ -71,6 +71,14 @@ def test_gain_is_capped_at_epsilon_and_follows_csch2_elsewhere():
     assert gain(sat, eps + x_cap - 1e-9) == pytest.approx(gain(sat, eps + x_cap + 1e-9), rel=1e-6)
 
 
+def test_csch2_is_one_over_sinh_squared_to_a_few_ulps_on_both_sides_of_its_exp_form():
+    xs = np.concatenate([np.geomspace(1e-6, 300.0, 4001), [law.EXP_FORM, 1e3, np.inf]])
+    for x in np.concatenate([xs, -xs]):
+        want = 1.0 / math.sinh(min(abs(x), law.X_LIMIT)) ** 2
+        assert law.csch2(x) == pytest.approx(want, rel=4e-15, abs=0.0), x
+    assert math.isinf(law.csch2(0.0)) and math.isnan(law.csch2(math.nan))
+
+
 def test_uncapped_gain_is_the_papers_csch2_and_infinite_at_epsilon():
     prm = prm_of()
     assert math.isinf(prm.gain_cap) and math.isinf(prm.uc_max)

@@ -141,10 +141,19 @@ def edge_weight(d2, radio_range, s2):
     return 0.0
 
 
+EXP_FORM = 0.5  # |x| from which csch2 takes one exp instead of sinh (about 3x dearer here)
+
+
 @inline_jit
 def csch2(x):
-    """csch^2(x) = 1 / sinh^2(x), infinite at 0."""
-    s = math.sinh(min(max(x, -X_LIMIT), X_LIMIT))
+    """csch^2(x) = 1 / sinh^2(x), infinite at 0. From |x| = EXP_FORM on, 4 t / (1 - t)^2 with t =
+    e^(-2|x|) <= 1/e, so 1 - t loses no digits: within a few ulps of 1 / sinh^2 (the plain-Python
+    reference's), at a third of its cost."""
+    x = min(abs(x), X_LIMIT)
+    if x >= EXP_FORM:
+        t = math.exp(-2.0 * x)
+        return 4.0 * t / ((1.0 - t) * (1.0 - t))
+    s = math.sinh(x)
     return 1.0 / (s * s)
 
 
