@@ -83,9 +83,11 @@ jit = _package_cached(numba.njit(cache=True, nogil=True, error_model="numpy", _n
 allocating_jit = _package_cached(
     numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=True)
 )
-# For the few-line helpers of the hot loop: inlined into their callers at numba's level, so the
-# call (and its tuple of parameters) disappears; larger functions stay calls (inlining them
-# everywhere was measured slower).
+# For the few-line helpers of the hot loop, and for any function of it that takes many arrays:
+# inlined into their callers at numba's level, so the call disappears with its parameters. A call
+# passes each array as 5-13 machine words (the kernel's radio tick took about 260 a step, a fifth
+# of the step loop's time under perf). Larger functions of few arguments stay calls (inlining
+# everything was measured slower).
 inline_jit = _package_cached(
     numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 )
