@@ -2,6 +2,7 @@
 exact."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -172,8 +173,14 @@ def test_reading_own_needs_one_corrupted_nu_per_agent(channel):
 
 
 @pytest.mark.parametrize("policy", ["paper", "hold", "drop", "lqe"])
-@pytest.mark.parametrize("p_fail, eta", [(0.4, 0.5), (0.0, 0.5), (0.4, 0.0), (1.0, 0.0)])
-def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(policy, p_fail, eta):
+@pytest.mark.parametrize(
+    "p_fail, eta, scope",
+    [(0.4, 0.5, "sender"), (0.0, 0.5, "sender"), (0.4, 0.0, "sender"), (1.0, 0.0, "sender")]
+    + [(0.0, 0.0, "sender"), (0.0, 0.0, "link")],  # clean: no draws, whatever the scope
+)
+def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(
+    policy, p_fail, eta, scope
+):
     """The kernel's inbox per sender (``channel.sender_tick``) against link by link
     (``channel.radio_tick``): the same slots, values and policy states, tick after tick, on a
     team whose links come and go."""
@@ -186,6 +193,7 @@ def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(pol
             "channel.p_fail": p_fail,
             "channel.noise_var": eta,
             "receiver.policy": policy,
+            "channel.scope": scope,
         },
     )
     pf, nv = batch._channel_per_run(cfg, 1, None, None)
@@ -194,7 +202,7 @@ def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(pol
     )
     rp = receivers.ReceiverParams.from_config(cfg)
     chp = channel.ChannelParams.from_config(cfg)
-    assert channel.broadcasts(chp)
+    assert channel.broadcasts(chp, p_fail, math.sqrt(eta))
     run = kernel._radio_run(radio, 0, False)
     copies = [kernel.Links(*(x.copy() for x in links)) for _ in range(2)]
     views = [kernel._law_views(0, True, team, c, radio, sensing)[:2] for c in copies]

@@ -108,11 +108,12 @@ def clean(chp, p_fail, noise_sd):
 
 
 @inline_jit
-def broadcasts(chp):
-    """Every receiver in range hears a sender's packet alike, the tick it is sent: one draw per
-    sender (scope sender), Bernoulli loss, no delay. ``sender_tick`` then gives what
-    ``radio_tick`` gives, per sender instead of per link."""
-    return not chp.link_scope and chp.loss == BERNOULLI and chp.delay_max == 0
+def broadcasts(chp, p_fail, noise_sd):
+    """Every receiver in range hears a sender's packet alike, the tick it is sent: Bernoulli loss,
+    no delay, and one draw per sender (scope sender) or none at all (``clean``). ``sender_tick``
+    then gives what ``radio_tick`` gives, per sender instead of per link."""
+    alike = not chp.link_scope or clean(chp, p_fail, noise_sd)
+    return alike and chp.loss == BERNOULLI and chp.delay_max == 0
 
 
 @jit
