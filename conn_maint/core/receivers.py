@@ -100,6 +100,22 @@ def receive_links(rp, states, senders, arrived, value, noise, noise_var, used, u
 
 
 @inline_jit
+def passes_clean(rp):
+    """The policy returns an arrived value as it came, usable (``pass_clean``): all but lqe,
+    which filters every value."""
+    return rp.policy != LQE
+
+
+@inline_jit
+def pass_clean(rp, states, i, j, value):
+    """``receive`` of an arrived value under a policy that ``passes_clean``: the value, its
+    state updated as ``receive`` updates it."""
+    if rp.policy == HOLD:
+        states[i, j, 0] = value
+    return value
+
+
+@inline_jit
 def _paper(rp, arrived, value, noise):
     if arrived:
         return value, True

@@ -355,7 +355,10 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
     and every receiver hears a sender alike (``channel.broadcasts``) the radio decides per sender
     (drawing nothing on a clean radio)."""
     key0, key1, p_fail, noise_sd, noise_var = radio_run[:5]
-    if direct and channel.broadcasts(chp, p_fail, noise_sd):
+    if direct and receivers.passes_clean(rp) and channel.clean(chp, p_fail, noise_sd):
+        # no draws and no policy to run: the broadcast inbox measured 3-7 % slower at N = 100
+        _clean_inbox(a, own.nu, rp, nb, link_state)
+    elif direct and channel.broadcasts(chp, p_fail, noise_sd):
         packets, listed, arrived, seq, value, noise, cache = scratch
         channel.sender_tick(chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0])
         _broadcast_inbox(a, own.nu, rp, nb, link_state, arrived[0], noise[0], noise_var)
@@ -413,6 +416,26 @@ def _broadcast_inbox(a, nu, rp, nb, link_state, arrived, noise, noise_var):
                 rp, link_state, i, j, arrived[j], nu[j] + noise[j], noise[j], noise_var
             )
             _list_neighbour(nb, i, m, j, j, used, usable)
+            m += 1
+        nb.count[i] = m
+
+
+@inline_jit
+def _clean_inbox(a, nu, rp, nb, link_state):
+    """What ``_radio_tick`` gives on a radio that loses and corrupts nothing, each packet used the
+    step it is sent (``channel.clean``, ``direct``), for a policy that passes an arrived value on
+    as it came (``receivers.passes_clean``): every neighbour in range, its nu as sent, usable, the
+    policy's state as ``receive`` leaves it. The radio's own state (last packet per link) is not
+    kept: nothing reads it in such a run, whose radio stays clean for its whole length."""
+    n = a.shape[0]
+    for i in range(n):
+        m = 0
+        for j in range(n):
+            if a[i, j] == 0.0:
+                continue
+            _list_neighbour(
+                nb, i, m, j, j, receivers.pass_clean(rp, link_state, i, j, nu[j]), True
+            )
             m += 1
         nb.count[i] = m
 
