@@ -181,9 +181,9 @@ def test_reading_own_needs_one_corrupted_nu_per_agent(channel):
 def test_a_radio_that_broadcasts_gives_the_inboxes_of_the_link_by_link_radio(
     policy, p_fail, eta, scope
 ):
-    """The kernel's inbox per sender (``channel.sender_tick``) against link by link
-    (``channel.radio_tick``): the same slots, values and policy states, tick after tick, on a
-    team whose links come and go."""
+    """The kernel's inboxes where the radio broadcasts (per sender, ``channel.sender_tick``, or
+    on a clean radio ``kernel._clean_inbox``) against link by link (``channel.radio_tick``): the
+    same slots, values and policy states, tick after tick, on a team whose links come and go."""
     n = 6
     cfg = config.load(
         None,
