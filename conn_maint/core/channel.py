@@ -117,21 +117,20 @@ def broadcasts(chp, p_fail, noise_sd):
 
 
 @jit
-def sender_tick(chp, key0, key1, step, p_fail, noise_sd, arrived, noise):
+def sender_tick(chp, key0, key1, step, p_fail, noise_sd, arrived, noise, cache):
     """The radio of tick ``step`` where it ``broadcasts``: whether sender j's nu arrives
     (``arrived[j]``) and its noise (``noise[j]``) at every receiver in range, which hears nu_j +
-    noise[j]. The draws and tests of ``radio_tick`` (only those something reads), so the values
-    are the same; the per-link state ``radio_tick`` keeps (the packet last delivered) is not:
-    without delay each tick's packet is new."""
+    noise[j]. The draws (``_draws``, with ``cache`` from ``draw_cache``) and the loss test of
+    ``radio_tick``, so the values are the same; the per-link state ``radio_tick`` keeps (the
+    packet last delivered) is not: without delay each tick's packet is new."""
+    held_sent, held_u, held_g = cache
     need_loss = _needs_loss(chp, p_fail)
     for j in range(arrived.shape[0]):
-        u_loss, g = 0.0, 0.0
-        if noise_sd > 0.0:
-            u_loss, g, _ = link_draws(key0, key1, step, j, SENDER_SCOPE)
-        elif need_loss:
-            u_loss = loss_uniform(key0, key1, step, j, SENDER_SCOPE)
-        noise[j] = noise_sd * g if noise_sd > 0.0 else 0.0
-        arrived[j] = not (u_loss < p_fail)
+        u_loss, e = _draws(
+            chp, key0, key1, step, j, SENDER_SCOPE, need_loss, noise_sd, held_sent, held_u, held_g
+        )
+        noise[j] = e
+        arrived[j] = not (u_loss < p_fail)  # Bernoulli loss, as ``_lost`` tests it
 
 
 @inline_jit

@@ -360,7 +360,7 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
         _clean_inbox(a, own.nu, rp, nb, link_state)
     elif direct and channel.broadcasts(chp, p_fail, noise_sd):
         packets, listed, arrived, seq, value, noise, cache = scratch
-        channel.sender_tick(chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0])
+        channel.sender_tick(chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0], cache)
         _broadcast_inbox(a, own.nu, rp, nb, link_state, arrived[0], noise[0], noise_var)
     else:
         _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch)
