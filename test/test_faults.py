@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from missions import alive, read_until, start_mission
 
 from conn_maint import files
 from conn_maint.core import config, graph
+from conn_maint.processes.domains import DomainLease
 from conn_maint.recording import bag, summary
 
 pytestmark = pytest.mark.timeout(300)
@@ -96,6 +98,55 @@ def test_signal_mid_mission_stops_every_process_and_finalises_the_record(
         f"{code}",
         f"exit {proc.returncode}; no process left (checked by PID); {kept.name} finalised and "
         "marked incomplete; no file at --out",
+    )
+
+
+def test_a_signal_inside_rclpy_is_raised_when_rclpy_returns():
+    """The supervisor's handler never raises inside rclpy (where the exception would come out as
+    pybind11's RuntimeError): it holds the signal and raises it after."""
+    from conn_maint.ros import supervisor
+
+    gate = supervisor._InterruptGate()
+    reached = False
+    with pytest.raises(supervisor._Interrupted) as raised, gate.rclpy_call():
+        gate(signal.SIGTERM, None)
+        gate(signal.SIGINT, None)  # a second one does not change the cause
+        reached = True
+    assert reached and raised.value.signum == signal.SIGTERM
+    with pytest.raises(supervisor._Interrupted):  # outside rclpy: at once
+        gate(signal.SIGINT, None)
+    with gate.rclpy_call():  # nothing held from before
+        pass
+
+
+def test_signals_at_random_moments_of_a_spin_always_come_out_as_the_signal(tmp_path, reliability):
+    """test/signal_probe.py: SIGTERM at random moments while a node takes nested messages, through
+    the supervisor's handler. Before it, about 1 in 2000 came out of rclpy as "RuntimeError: Unable
+    to convert call argument '0' to Python object" (measured with the probe's ``raise`` mode),
+    which ended a mission's supervisor with exit 1 instead of 143."""
+    trials = 1000
+    with DomainLease() as lease:
+        env = dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(lease.domain_id),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        )
+        probe = Path(__file__).with_name("signal_probe.py")
+        done = subprocess.run(
+            [sys.executable, str(probe), "gate", str(trials)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.splitlines()[-1])
+    assert seen == {"interrupted": trials}, seen
+    reliability(
+        "SIGTERM at random moments of the supervisor's spin, while rclpy converts messages "
+        f"({trials} times)",
+        "every one comes out as the signal (stop the nodes, exit 143), never as an rclpy error",
+        f"{seen['interrupted']} of {trials} as the signal",
     )
 
 

@@ -17,6 +17,7 @@ import signal
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -205,6 +206,37 @@ class _Interrupted(Exception):
         self.signum = signum
 
 
+class _InterruptGate:
+    """SIGINT/SIGTERM as _Interrupted, raised only where the supervisor's own code runs.
+
+    A Python handler runs at the next bytecode, which inside rclpy can be a message's conversion
+    called from C++; an exception raised there comes out as pybind11's "Unable to convert call
+    argument" RuntimeError, and the supervisor would end with a traceback and exit 1 instead of
+    stopping its nodes and exiting 130/143. Inside ``rclpy_call()`` the signal is held and raised
+    when rclpy returns (a spin returns within its 50 ms timeout)."""
+
+    def __init__(self):
+        self.inside_rclpy = False
+        self.held: int | None = None
+
+    def __call__(self, signum, _frame) -> None:
+        if self.inside_rclpy:
+            self.held = self.held or signum  # the first signal names the cause
+            return
+        raise _Interrupted(signum)
+
+    @contextmanager
+    def rclpy_call(self):
+        self.inside_rclpy = True
+        try:
+            yield
+        finally:
+            self.inside_rclpy = False
+        if self.held is not None:
+            signum, self.held = self.held, None
+            raise _Interrupted(signum)
+
+
 def supervise(
     cfg,
     out: str,
@@ -295,6 +327,7 @@ class Mission:
         self.progress_seen = time.monotonic()
         self.node = None
         self.start_pub = self.end_pub = self.gone_pub = None
+        self.interrupts = _InterruptGate()
 
     def run(self, lease: DomainLease, localhost: bool) -> MissionResult:
         import rclpy
@@ -308,7 +341,7 @@ class Mission:
                 + " to the nodes (--network keeps them)"
             )
         env.use_profile(rundir, self.cfg, localhost, self.log)
-        old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+        old = {s: signal.signal(s, self.interrupts) for s in (signal.SIGINT, signal.SIGTERM)}
         code = 1
         try:
             self.log(
@@ -317,7 +350,8 @@ class Mission:
                 f"{self.cfg.steps} steps, run id {self.result.run_id}{self._part_label()}"
             )
             self._start_children(rundir)
-            self._open_node(lease.domain_id)
+            with self.interrupts.rclpy_call():
+                self._open_node(lease.domain_id)
             self._wait_until_ready()
             if self.part.core:
                 self._run_until_monitor_exits()
@@ -469,7 +503,8 @@ class Mission:
     def _spin(self) -> None:
         import rclpy
 
-        rclpy.spin_once(self.node, timeout_sec=0.05)
+        with self.interrupts.rclpy_call():
+            rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def _wait_until_ready(self) -> None:
         want = expected_ready(self.cfg, self.part, self.options.namespace)
@@ -643,10 +678,6 @@ class Mission:
         if counters.get("wall_ms"):
             self.result.lockstep_steps_per_s = counters["step"] / (counters["wall_ms"] * 1e-3)
         return code
-
-
-def _raise_interrupted(signum, _frame):
-    raise _Interrupted(signum)
 
 
 # Variables through which DDS discovers, or is told of, participants beyond this host: peer lists,

@@ -1,0 +1,65 @@
+"""SIGTERM at random moments while a node takes messages, as the supervisor spins: how each signal
+came out. ``python test/signal_probe.py gate|raise TRIALS`` prints one JSON line.
+
+``gate``: the supervisor's handler (``supervisor._InterruptGate``); ``raise``: a handler that
+raises at once, as the supervisor's did before it. The node publishes to itself between spins so
+that rclpy is converting a message when many of the signals land. Run in the domain and discovery
+the caller sets (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)."""
+
+import json
+import os
+import random
+import signal
+import sys
+import threading
+
+
+def main() -> None:
+    mode, trials = sys.argv[1], int(sys.argv[2])
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+
+    from conn_maint.ros import supervisor
+
+    gate = supervisor._InterruptGate()
+
+    def raise_now(signum, _frame):
+        raise supervisor._Interrupted(signum)
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("signal_probe")
+    pub = node.create_publisher(DiagnosticArray, "probe", 100)
+    node.create_subscription(DiagnosticArray, "probe", lambda _m: None, 100)
+    # nested messages: their conversion to Python runs Python code (every field's setter), where
+    # a handler can run; the supervisor takes diagnostics like these
+    values = [KeyValue(key=f"k{i}", value=str(i)) for i in range(10)]
+    msg = DiagnosticArray(status=[DiagnosticStatus(name="s", values=values)] * 20)
+    signal.signal(signal.SIGTERM, gate if mode == "gate" else raise_now)
+    seen: dict[str, int] = {}
+    for _ in range(trials):
+        delay = random.uniform(0.0, 0.02)
+        try:  # the timer can fire before start() returns
+            threading.Timer(delay, os.kill, (os.getpid(), signal.SIGTERM)).start()
+            while True:
+                for _ in range(5):
+                    pub.publish(msg)
+                if mode == "gate":
+                    with gate.rclpy_call():
+                        rclpy.spin_once(node, timeout_sec=0.05)
+                else:
+                    rclpy.spin_once(node, timeout_sec=0.05)
+        except supervisor._Interrupted:
+            seen["interrupted"] = seen.get("interrupted", 0) + 1
+        except Exception as exc:  # what the supervisor used to die of
+            key = f"{type(exc).__name__}: {str(exc)[:60]}"
+            seen[key] = seen.get(key, 0) + 1
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    print(json.dumps(seen))
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
