@@ -26,6 +26,15 @@ def tour_commands() -> list[str]:
     return lines[1:]
 
 
+def stop_the_daemon(ros2, domain: int) -> None:
+    """Step 4's `ros2 topic echo` starts the ros2cli daemon of the domain, as ros2cli does for a
+    user; it outlives its parent, so the test ends it (through the daemon's own stop, which
+    addresses that domain's daemon only) and checks it is gone."""
+    ros2(["daemon", "stop"], domain)
+    status = ros2(["daemon", "status"], domain)
+    assert "not running" in status.stdout, status.stdout + status.stderr
+
+
 def test_the_tour_runs_as_written(tmp_path, ros2):
     (tmp_path / ".venv").symlink_to(sys.prefix)
     (tmp_path / "out").mkdir()
@@ -40,14 +49,17 @@ def test_the_tour_runs_as_written(tmp_path, ros2):
     assert made.returncode == 0, made.stderr[-2000:]
     script = "set -euo pipefail\n" + "\n".join(tour_commands()) + "\n"
     with DomainLease() as lease:
-        done = subprocess.run(
-            ["bash", "-c", script],
-            cwd=tmp_path,
-            env=ros2.env(lease.domain_id),
-            capture_output=True,
-            text=True,
-            timeout=800,
-        )
+        try:
+            done = subprocess.run(
+                ["bash", "-c", script],
+                cwd=tmp_path,
+                env=ros2.env(lease.domain_id),
+                capture_output=True,
+                text=True,
+                timeout=800,
+            )
+        finally:
+            stop_the_daemon(ros2, lease.domain_id)
     assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
     assert "stamp:" in done.stdout and "lambda2_estimate:" in done.stdout  # step 2
     assert (tmp_path / "out" / "report" / "index.html").exists()  # step 3
