@@ -290,17 +290,29 @@ def test_a_dimensionless_bound_has_no_stray_unit():
 
 
 def test_the_duration_of_a_batch_is_in_its_work_estimate(reliability):
-    """The spectrum's low bins grow with the mission: a 5000 s batch is hours, and says so."""
+    """The spectrum's flushes per step grow with the mission's low bins: a 5000 s batch is hours,
+    and says so. A larger team costs more per robot-step; more cores divide the time."""
     from conn_maint.cli import common
 
-    cfg = config.load(None, {"duration": 5000.0})
-    short = config.load(None, {"duration": 50.0})
-    _, hours = common.work_seconds([(8, cfg)])
-    _, minute = common.work_seconds([(8, short)])
-    assert hours > 3600 and hours / minute > 100 * 0.9  # quadratic in the duration, not linear
+    long = config.load(None, {"duration": 5000.0})
+    short = config.load(None, {"duration": 500.0})
+    robot_steps, hours = common.work_seconds([(8, long)], cores=2)
+    _, tenth = common.work_seconds([(8, short)], cores=2)
+    assert robot_steps == 8 * 5 * long.steps
+    assert hours > 3600 and hours / tenth > 10 * 9  # about quadratic in the duration
+    assert common.work_seconds([(8, long)], cores=4)[1] == pytest.approx(hours / 2)
+    paper = config.load(None, {"dt": 1e-4})  # 5 s: the spectrum a small share
+    ten = config.load(None, {"dt": 1e-4, "robots": 10})
+    per_robot_step = [
+        common.work_seconds([(1, c)], cores=1)[1] / (c.robots * c.steps) for c in (paper, ten)
+    ]
+    assert per_robot_step[1] > 1.5 * per_robot_step[0]
+    # on one core, so that the estimate is over the announcement's 10 minutes on any machine
+    one_core = {min(os.sched_getaffinity(0))}
     proc = subprocess.Popen(
         [sys.executable, "-m", "conn_maint.cli.main", "sim", "--seeds", "8"]
         + ["--duration", "5000"],
+        preexec_fn=lambda: os.sched_setaffinity(0, one_core),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -310,9 +322,10 @@ def test_the_duration_of_a_batch_is_in_its_work_estimate(reliability):
     finally:
         proc.kill()
         proc.communicate(timeout=60)
-    assert " h at ~" in first and "with the spectrum of u^c" in first, first
+    assert "2e+08 robot-steps, about" in first and " h at ~" in first, first
+    assert " M robot-steps/s on 1 cores" in first, first
     reliability(
-        "sim --seeds 8 --duration 5000 (its cost per step grows with the duration)",
-        "announced with an estimate that counts the spectrum's bins",
-        f"first line: `{first.strip()[:110]}`",
+        "sim --seeds 8 --duration 5000 on one core (its cost per step grows with the duration)",
+        "announced with an estimate that counts the spectrum's flushes and the cores",
+        f"first line: `{first.strip()[:120]}`",
     )

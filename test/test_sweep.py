@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import subprocess
 import sys
 
@@ -381,9 +382,12 @@ def test_a_batch_past_the_memory_bound_is_refused_with_the_override(tmp_path, re
 
 def test_a_billion_steps_are_announced_up_front_with_their_estimate(reliability):
     # the batch's memory no longer grows with the steps (the DFT's twiddles are made per chunk),
-    # so 10^9 steps fit; what the user learns at once is how long they take
+    # so 10^9 steps fit; what the user learns at once is how long they take (on one core here, so
+    # that the estimate is over the announcement's 10 minutes on any machine)
+    one_core = {min(os.sched_getaffinity(0))}
     proc = subprocess.Popen(
         [sys.executable, "-m", "conn_maint.cli.main", "sim", "--dt", "1e-9", "--duration", "1"],
+        preexec_fn=lambda: os.sched_setaffinity(0, one_core),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -410,7 +414,6 @@ def test_a_billion_steps_are_announced_up_front_with_their_estimate(reliability)
 def test_two_sweeps_on_one_file_under_two_hard_linked_names_the_second_is_refused(
     tmp_path, reliability
 ):
-    import os
     import time
 
     out = tmp_path / "a.csv"

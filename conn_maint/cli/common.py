@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import shutil
 import sys
@@ -174,9 +175,14 @@ def check_space(path: Path, needed: int) -> None:
 
 LARGE_BYTES = 4 << 30  # more memory than this for one batch is asked for with --allow-large
 LONG_S = 600.0  # work estimated longer than this is announced up front
-# [robot-steps/s] a conservative rate of the compiled kernel on this kind of machine (2 cores),
-# for up-front estimates only (docs/BENCHMARKS.md has the measured figures)
-ESTIMATE_RATE = 2e6
+# [ns of CPU] the compiled kernel's cost, for up-front estimates only: a conservative fit of the
+# figures measured on this kind of machine (docs/BENCHMARKS.md, "Work estimates"). Per robot-step
+# (the law, radio, monitor; each robot's law sums over its neighbours, hence a term per robot):
+STEP_NS = 150.0
+STEP_NS_PER_ROBOT = 40.0
+# per chunk of the spectrum of u^c and low DFT bin (kernel.Spectrum's flush; a term per channel)
+BIN_NS = 40.0
+BIN_NS_PER_ROBOT = 15.0
 
 
 def add_rosbag2(parser) -> None:
@@ -272,34 +278,46 @@ def check_memory(
         )
 
 
-# [s] the batch's spectrum of u^c per (run, step, robot, axis, low DFT bin), on two cores: the bins
-# below 10 Hz grow with the mission's length, so this term grows with its square (measured:
-# docs/BENCHMARKS.md, "Work estimates")
-DFT_COST = 6e-10
 HUGE_S = 24 * 3600.0  # work estimated longer than this needs --allow-large
 
 
-def work_seconds(runs_and_configs) -> tuple[float, float]:
-    """(robot-steps, estimated seconds) of ``[(runs, cfg), ...]``: the law at ESTIMATE_RATE and
-    the spectrum's bins at DFT_COST."""
+def work_seconds(runs_and_configs, cores: int | None = None) -> tuple[float, float]:
+    """(robot-steps, estimated wall seconds) of ``[(runs, cfg), ...]`` on ``cores`` (this
+    machine's by default): STEP_NS + STEP_NS_PER_ROBOT N per robot-step, and BIN_NS +
+    BIN_NS_PER_ROBOT N per chunk and low bin of the spectrum of u^c. Its chunks are short enough
+    for the highest bin below the cut-off (``kernel.spectrum_chunk``) and the bins grow with the
+    mission's length, so that term grows with the square of the duration."""
     from ..core import metrics
+    from ..sim import kernel
 
-    robot_steps = seconds = 0.0
+    cores = cores or usable_cores()
+    robot_steps = cpu_ns = 0.0
     for runs, cfg in runs_and_configs:
-        steps = float(runs) * cfg.robots * cfg.steps
-        bins = metrics.low_bins(cfg.steps, cfg.dt) + 1
-        robot_steps += steps
-        seconds += steps / ESTIMATE_RATE + steps * 2 * bins * DFT_COST
-    return robot_steps, seconds
+        n, steps = cfg.robots, cfg.steps
+        bins = metrics.low_bins(steps, cfg.dt) + 1
+        flushes = math.ceil(steps / kernel.spectrum_chunk(steps, bins)) * bins
+        robot_steps += float(runs) * n * steps
+        per_run = n * steps * (STEP_NS + STEP_NS_PER_ROBOT * n)
+        cpu_ns += float(runs) * (per_run + flushes * (BIN_NS + BIN_NS_PER_ROBOT * n))
+    return robot_steps, cpu_ns * 1e-9 / cores
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity, which a container or taskset narrows)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def check_work(verb: str, runs_and_configs, allow_large: bool = False) -> None:
     """Refuse work estimated at over HUGE_S unless ``allow_large``; announce on stderr any over
     LONG_S (``work_seconds``)."""
     robot_steps, seconds = work_seconds(runs_and_configs)
+    rate = robot_steps / seconds if seconds > 0 else float("inf")
     what = (
-        f"{robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~{ESTIMATE_RATE / 1e6:g} M "
-        "robot-steps/s (with the spectrum of u^c)"
+        f"{robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~{rate / 1e6:.2g} M "
+        f"robot-steps/s on {usable_cores()} cores"
     )
     if seconds > HUGE_S and not allow_large:
         raise UsageError(

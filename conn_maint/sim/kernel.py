@@ -123,7 +123,8 @@ CHUNK_MAX = 4096  # longer chunks would save little and cost memory (the powers'
 
 class Spectrum(NamedTuple):
     """How the kernel sums the low DFT bins X_b = sum_k u_k e^(-i theta_b k), theta_b = 2 pi b /
-    steps, at a cost per step that does not grow with the bins: the steps fall in chunks of C
+    steps, at a cost per step that does not grow with the bins (the moments), plus a flush per
+    chunk that does (``spectrum_chunk``): the steps fall in chunks of C
     (chunk q: qC <= k < (q+1)C, centre c_q = qC + (C-1)/2); within a chunk e^(-i theta_b k) =
     e^(-i theta_b c_q) e^(-i theta_b C x), x = (k - c_q) / C in [-1/2, 1/2], and the second
     factor is its power series in x. So each step adds u_k x^m to MOMENTS moments per channel, and
@@ -137,10 +138,17 @@ class Spectrum(NamedTuple):
     # without its i (even m: the real part's, odd m: the imaginary part's)
 
 
+def spectrum_chunk(steps: int, bins: int) -> int:
+    """C of ``Spectrum`` for ``steps`` samples and bins 0..bins-1: the longest chunk whose turn of
+    the highest bin stays within PHASE. Fixed by the cut-off and dt, not by the mission's length,
+    so a mission's chunks x bins, the flushes' work, grow with the square of its length."""
+    chunk = PHASE * steps // (math.pi * max(bins - 1, 1))
+    return int(max(1, min(steps, CHUNK_MAX, chunk)))
+
+
 def spectrum_plan(steps: int, bins: int) -> Spectrum:
     """The ``Spectrum`` of a mission of ``steps`` samples and bins 0..bins-1."""
-    chunk = PHASE * steps // (math.pi * max(bins - 1, 1))
-    chunk = int(max(1, min(steps, CHUNK_MAX, chunk)))
+    chunk = spectrum_chunk(steps, bins)
     m = np.arange(MOMENTS)
     x = (np.arange(chunk) - (chunk - 1) / 2.0) / chunk
     powers = x[:, None] ** m
