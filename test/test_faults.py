@@ -117,6 +117,11 @@ def test_a_signal_inside_rclpy_is_raised_when_rclpy_returns():
         gate(signal.SIGINT, None)
     with gate.rclpy_call():  # nothing held from before
         pass
+    # an error out of rclpy while a signal is held: the signal, so that nothing is left held
+    with pytest.raises(supervisor._Interrupted) as raised, gate.rclpy_call():
+        gate(signal.SIGINT, None)
+        raise RuntimeError("Unable to convert call argument '0' to Python object")
+    assert raised.value.signum == signal.SIGINT and gate.held is None
 
 
 def test_signals_at_random_moments_of_a_spin_always_come_out_as_the_signal(tmp_path, reliability):

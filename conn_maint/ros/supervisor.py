@@ -230,11 +230,18 @@ class _InterruptGate:
         self.inside_rclpy = True
         try:
             yield
+        except Exception as exc:  # a signal held meanwhile is the cause the user gave
+            if self.held is None:
+                raise
+            raise self._take_held() from exc
         finally:
             self.inside_rclpy = False
         if self.held is not None:
-            signum, self.held = self.held, None
-            raise _Interrupted(signum)
+            raise self._take_held()
+
+    def _take_held(self) -> _Interrupted:
+        signum, self.held = self.held, None
+        return _Interrupted(signum)
 
 
 def supervise(
