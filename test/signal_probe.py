@@ -14,6 +14,12 @@ import sys
 import threading
 
 
+def publish_and_spin(rclpy, node, pub, msg) -> None:
+    for _ in range(5):
+        pub.publish(msg)
+    rclpy.spin_once(node, timeout_sec=0.05)
+
+
 def main() -> None:
     mode, trials = sys.argv[1], int(sys.argv[2])
     import rclpy
@@ -43,13 +49,11 @@ def main() -> None:
         try:  # the timer can fire before start() returns
             threading.Timer(delay, os.kill, (os.getpid(), signal.SIGTERM)).start()
             while True:
-                for _ in range(5):
-                    pub.publish(msg)
-                if mode == "gate":
+                if mode == "gate":  # as the supervisor calls rclpy: every call in the gate
                     with gate.rclpy_call():
-                        rclpy.spin_once(node, timeout_sec=0.05)
+                        publish_and_spin(rclpy, node, pub, msg)
                 else:
-                    rclpy.spin_once(node, timeout_sec=0.05)
+                    publish_and_spin(rclpy, node, pub, msg)
         except supervisor._Interrupted:
             seen["interrupted"] = seen.get("interrupted", 0) + 1
         except Exception as exc:  # what the supervisor used to die of

@@ -507,6 +507,14 @@ class Mission:
         if node == "world":
             self.result.world_counters = {"step": step, **counters}
 
+    def _publish(self, pub, data: str) -> None:
+        """A publish converts the message in C++ from Python, where a signal must not raise."""
+        from std_msgs.msg import String
+
+        msg = String(data=data)
+        with self.interrupts.rclpy_call():
+            pub.publish(msg)
+
     def _spin(self) -> None:
         import rclpy
 
@@ -539,9 +547,7 @@ class Mission:
         )
 
     def _run_until_monitor_exits(self) -> None:
-        from std_msgs.msg import String
-
-        self.start_pub.publish(String(data=gt.start_data(self.result.run_id)))
+        self._publish(self.start_pub, gt.start_data(self.result.run_id))
         t_start = time.monotonic()
         last_show = 0.0
         monitor = next(c for c in self.group.children if c.name in MONITOR_PROCESSES)
@@ -614,9 +620,7 @@ class Mission:
         gives their supervisors up to END_GRACE_S to take it and stop reading."""
         if self.end_pub is None or self.part.whole:
             return
-        from std_msgs.msg import String
-
-        self.end_pub.publish(String(data=gt.end_data(self.result.run_id, code)))
+        self._publish(self.end_pub, gt.end_data(self.result.run_id, code))
         deadline = time.monotonic() + END_GRACE_S
         while time.monotonic() < deadline and self.end_pub.get_subscription_count():
             self._spin()
@@ -637,14 +641,12 @@ class Mission:
     def _note_robot_exits(self) -> None:
         """Process supervision: a robot process that ended mid-mission is announced on GONE at
         once, and the world declares its robots failed (a slow or stopped one is waited for)."""
-        from std_msgs.msg import String
-
         for c in self.group.exited():
             if is_robot_process(c.name) and c.name not in self.robots_gone:
                 self.robots_gone.add(c.name)
                 why = exit_reason(c.returncode)
                 robots = robots_of_process(c.name)
-                self.gone_pub.publish(String(data=gt.gone_data(self.result.run_id, robots, why)))
+                self._publish(self.gone_pub, gt.gone_data(self.result.run_id, robots, why))
                 self.log(
                     f"supervisor: {c.name} (pid {c.pid}) exit {c.returncode} mid-mission ({why}); "
                     f"announced gone: robot(s) {robots} fail now, the others go on"
