@@ -6,6 +6,7 @@ raises at once, as the supervisor's did before it. The node publishes to itself 
 that rclpy is converting a message when many of the signals land. Run in the domain and discovery
 the caller sets (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)."""
 
+import faulthandler
 import json
 import os
 import random
@@ -22,6 +23,8 @@ def publish_and_spin(rclpy, node, pub, msg) -> None:
 
 def main() -> None:
     mode, trials = sys.argv[1], int(sys.argv[2])
+    # a hang (a signal that never comes out) shows where it waits, on stderr
+    faulthandler.dump_traceback_later(float(os.environ.get("PROBE_WATCHDOG_S", "200")), exit=True)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.node import Node

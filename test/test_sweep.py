@@ -141,10 +141,11 @@ def test_other_columns_in_the_results_file_are_refused(tmp_path):
     assert r.returncode == 2 and "are not this sweep's" in r.stderr
 
 
-# 16 cells of 50 runs on two workers: long enough to interrupt mid-way
+# 16 cells of 50 runs on two workers: long enough to interrupt mid-way (of 1 s missions, the whole
+# sweep took 2.5 s on a warm cache, and once ended before the interrupt reached it)
 INTERRUPTED_SWEEP = (
     *("--grid", "robots=3:10", "--grid", "channel.p_fail=0,0.2", "--seeds", "50"),
-    *("--duration", "1.0", "--workers", "2", "--out"),
+    *("--duration", "5.0", "--workers", "2", "--out"),
 )
 
 
@@ -374,7 +375,7 @@ def test_a_batch_past_the_memory_bound_is_refused_with_the_override(tmp_path, re
     r = cli("sim", "--seeds", "400000")  # about 6 GiB of per-run state
     assert r.returncode == 2 and "GiB" in r.stderr and "--allow-large" in r.stderr, r.stderr
     reliability(
-        "sim --seeds 400000 (a batch of about 6 GiB)",
+        "sim --seeds 400000 (a batch of about 7 GiB)",
         "refused up front with the memory it needs and how to override",
         f"exit 2: `{r.stderr.strip()}`",
     )
