@@ -323,7 +323,7 @@ def test_the_duration_of_a_batch_is_in_its_work_estimate(reliability):
         proc.kill()
         proc.communicate(timeout=60)
     assert "2e+08 robot-steps, about" in first and " h at ~" in first, first
-    assert " M robot-steps/s on 1 cores" in first, first
+    assert " M robot-steps/s on 1 core;" in first, first
     reliability(
         "sim --seeds 8 --duration 5000 on one core (its cost per step grows with the duration)",
         "announced with an estimate that counts the spectrum's flushes and the cores",

@@ -315,9 +315,10 @@ def check_work(verb: str, runs_and_configs, allow_large: bool = False) -> None:
     LONG_S (``work_seconds``)."""
     robot_steps, seconds = work_seconds(runs_and_configs)
     rate = robot_steps / seconds if seconds > 0 else float("inf")
+    cores = usable_cores()
     what = (
         f"{robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~{rate / 1e6:.2g} M "
-        f"robot-steps/s on {usable_cores()} cores"
+        f"robot-steps/s on {cores} core{'' if cores == 1 else 's'}"
     )
     if seconds > HUGE_S and not allow_large:
         raise UsageError(
