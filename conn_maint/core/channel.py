@@ -39,7 +39,7 @@ def run_key(seed: int) -> np.ndarray:
     return np.random.SeedSequence([int(seed), CHANNEL_STREAM]).generate_state(2, dtype=np.uint32)
 
 
-@inline_jit  # inlined, a loop of blocks (the senders of a tick) runs in SIMD lanes
+@jit
 def philox4x32(c0, c1, c2, c3, k0, k1):
     """Philox4x32-10 of one counter (four words < 2^32) under a key (two words): four uint64
     words."""
@@ -60,15 +60,11 @@ def link_draws(key0, key1, step, sender, receiver):
     """(loss uniform, standard normal, second uniform) of one (step, sender, receiver word)."""
     s = np.uint64(step)
     w0, w1, w2, w3 = philox4x32(s & _MASK, s >> _SHIFT, sender, receiver, key0, key1)
-    return np.float64(w0) * _TWO_M32, _box_muller(w1, w2), np.float64(w3) * _TWO_M32
-
-
-@inline_jit
-def _box_muller(w1, w2):
-    """The standard normal of words 1 and 2 of a block (32-bit uniforms: tails cut at 6.7
-    sigma)."""
     u_a = (np.float64(w1) + 0.5) * _TWO_M32
-    return math.sqrt(-2.0 * math.log(u_a)) * math.cos(2.0 * math.pi * (np.float64(w2) * _TWO_M32))
+    normal = math.sqrt(-2.0 * math.log(u_a)) * math.cos(
+        2.0 * math.pi * (np.float64(w2) * _TWO_M32)
+    )
+    return np.float64(w0) * _TWO_M32, normal, np.float64(w3) * _TWO_M32
 
 
 @inline_jit
@@ -121,59 +117,20 @@ def broadcasts(chp, p_fail, noise_sd):
 
 
 @jit
-def sender_tick(chp, key0, key1, step, p_fail, noise_sd, arrived, noise, cache, words):
+def sender_tick(chp, key0, key1, step, p_fail, noise_sd, arrived, noise, cache):
     """The radio of tick ``step`` where it ``broadcasts``: whether sender j's nu arrives
     (``arrived[j]``) and its noise (``noise[j]``) at every receiver in range, which hears nu_j +
-    noise[j]. The draws ``_draws`` reads (kept in ``cache`` from ``draw_cache`` as it keeps them)
-    and the loss test of ``radio_tick``, so the values are the same; the per-link state
-    ``radio_tick`` keeps (the packet last delivered) is not: without delay each tick's packet is
-    new. The senders' Philox blocks are made first, together, into ``words`` (``sender_words``)."""
+    noise[j]. The draws (``_draws``, with ``cache`` from ``draw_cache``) and the loss test of
+    ``radio_tick``, so the values are the same; the per-link state ``radio_tick`` keeps (the
+    packet last delivered) is not: without delay each tick's packet is new."""
+    held_sent, held_u, held_g = cache
     need_loss = _needs_loss(chp, p_fail)
-    drawn = need_loss or noise_sd > 0.0  # as in _draws: nothing is drawn that nothing reads
-    if drawn:
-        _sender_blocks(key0, key1, step, words)
     for j in range(arrived.shape[0]):
-        u_loss = e = 0.0
-        if drawn:
-            u_loss, normal = _sender_draw(step, j, noise_sd > 0.0, words, cache)
-            e = noise_sd * normal if noise_sd > 0.0 else 0.0
+        u_loss, e = _draws(
+            chp, key0, key1, step, j, SENDER_SCOPE, need_loss, noise_sd, held_sent, held_u, held_g
+        )
         noise[j] = e
         arrived[j] = not (u_loss < p_fail)  # Bernoulli loss, as ``_lost`` tests it
-
-
-@allocating_jit
-def sender_words(n):
-    """Scratch of ``sender_tick``: the four words of each sender's Philox block, word-major (a
-    word across the senders), so that the blocks of a tick are made in SIMD lanes."""
-    return np.zeros((4, n), np.uint64)
-
-
-@inline_jit
-def _sender_blocks(key0, key1, step, words):
-    """The blocks of tick ``step`` of every sender, receiver word SENDER_SCOPE (one draw serves
-    every receiver), into ``words``: a loop of integer arithmetic only, which LLVM runs four
-    senders at a time (``bench/sender_lanes_probe.py``: about 4 against 17 ns a block)."""
-    s = np.uint64(step)
-    for j in range(words.shape[1]):
-        w0, w1, w2, w3 = philox4x32(s & _MASK, s >> _SHIFT, j, SENDER_SCOPE, key0, key1)
-        words[0, j] = w0
-        words[1, j] = w1
-        words[2, j] = w2
-        words[3, j] = w3
-
-
-@inline_jit
-def _sender_draw(step, j, need_noise, words, cache):
-    """(loss uniform, normal) of sender j's block of tick ``step`` from ``words``, through the
-    draw cache as ``_link_draws_read`` keeps it (the normal 0.0 where noise does not read it):
-    the values ``link_draws`` gives."""
-    held_sent, held_u, held_g = cache
-    if held_sent[j] == step:
-        return held_u[j], held_g[j]
-    u = np.float64(words[0, j]) * _TWO_M32
-    g = _box_muller(words[1, j], words[2, j]) if need_noise else 0.0
-    held_sent[j], held_u[j], held_g[j] = step, u, g
-    return u, g
 
 
 @inline_jit

@@ -343,8 +343,7 @@ def _law_views(r, direct, team, links, radio, sensing):
 
 @allocating_jit
 def _radio_scratch(n):
-    """(packets, listed, arrived, seq, value, noise, the sender draw cache, the senders' Philox
-    words) of one run."""
+    """(packets, listed, arrived, seq, value, noise, the sender draw cache) of one run."""
     return (
         np.zeros((n, channel.PACKET)),
         np.zeros((n, n), np.bool_),
@@ -353,7 +352,6 @@ def _radio_scratch(n):
         np.zeros((n, n)),
         np.zeros((n, n)),
         channel.draw_cache(n),
-        channel.sender_words(n),
     )
 
 
@@ -369,10 +367,8 @@ def _radio_tick(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
         # no draws and no policy to run: the broadcast inbox measured 3-7 % slower at N = 100
         _clean_inbox(a, own.nu, rp, nb, link_state)
     elif direct and channel.broadcasts(chp, p_fail, noise_sd):
-        arrived, noise, cache, words = scratch[2], scratch[5], scratch[6], scratch[7]
-        channel.sender_tick(
-            chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0], cache, words
-        )
+        packets, listed, arrived, seq, value, noise, cache = scratch
+        channel.sender_tick(chp, key0, key1, k, p_fail, noise_sd, arrived[0], noise[0], cache)
         _broadcast_inbox(a, own.nu, rp, nb, link_state, arrived[0], noise[0], noise_var)
     else:
         _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, scratch)
@@ -383,7 +379,7 @@ def _link_inbox(k, period, a, rp, chp, radio_run, direct, own, nb, link_state, s
     """``_radio_tick`` decided link by link (``channel.radio_tick``)."""
     n = a.shape[0]
     key0, key1, p_fail, noise_sd, noise_var, ring, last, bad, held = radio_run
-    packets, listed, arrived, seq, value, noise, cache, _ = scratch
+    packets, listed, arrived, seq, value, noise, cache = scratch
     channel.fill_packets(own.nu, own.z, own.w, own.p, packets)
     channel.radio_tick(
         chp,
