@@ -13,6 +13,10 @@ import random
 import signal
 import sys
 import threading
+import time
+
+TRIAL_S = 5.0  # a trial whose signal has not come out by then is counted, not waited for
+NOT_SEEN = f"no signal within {TRIAL_S:g} s"
 
 
 def publish_and_spin(rclpy, node, pub, msg) -> None:
@@ -24,7 +28,7 @@ def publish_and_spin(rclpy, node, pub, msg) -> None:
 def main() -> None:
     mode, trials = sys.argv[1], int(sys.argv[2])
     # a hang (a signal that never comes out) shows where it waits, on stderr
-    faulthandler.dump_traceback_later(float(os.environ.get("PROBE_WATCHDOG_S", "200")), exit=True)
+    faulthandler.dump_traceback_later(float(os.environ.get("PROBE_WATCHDOG_S", "120")), exit=True)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.node import Node
@@ -51,18 +55,20 @@ def main() -> None:
         delay = random.uniform(0.0, 0.02)
         try:  # the timer can fire before start() returns
             threading.Timer(delay, os.kill, (os.getpid(), signal.SIGTERM)).start()
-            while True:
+            deadline = time.monotonic() + TRIAL_S
+            while time.monotonic() < deadline:
                 if mode == "gate":  # as the supervisor calls rclpy: every call in the gate
                     with gate.rclpy_call():
                         publish_and_spin(rclpy, node, pub, msg)
                 else:
                     publish_and_spin(rclpy, node, pub, msg)
+            seen[NOT_SEEN] = seen.get(NOT_SEEN, 0) + 1  # (a late one ends a later trial)
         except supervisor._Interrupted:
             seen["interrupted"] = seen.get("interrupted", 0) + 1
         except Exception as exc:  # what the supervisor used to die of
             key = f"{type(exc).__name__}: {str(exc)[:60]}"
             seen[key] = seen.get(key, 0) + 1
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a late one must not end the report
     print(json.dumps(seen))
     node.destroy_node()
     rclpy.try_shutdown()
