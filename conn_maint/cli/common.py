@@ -313,9 +313,9 @@ def usable_cores() -> int:
 def check_work(verb: str, runs_and_configs, allow_large: bool = False) -> None:
     """Refuse work estimated at over HUGE_S unless ``allow_large``; announce on stderr any over
     LONG_S (``work_seconds``)."""
-    robot_steps, seconds = work_seconds(runs_and_configs)
-    rate = robot_steps / seconds if seconds > 0 else float("inf")
     cores = usable_cores()
+    robot_steps, seconds = work_seconds(runs_and_configs, cores)
+    rate = robot_steps / seconds if seconds > 0 else float("inf")
     what = (
         f"{robot_steps:.3g} robot-steps, about {_duration(seconds)} at ~{rate / 1e6:.2g} M "
         f"robot-steps/s on {cores} core{'' if cores == 1 else 's'}"
