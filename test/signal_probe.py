@@ -3,8 +3,11 @@ came out. ``python test/signal_probe.py gate|raise TRIALS`` prints one JSON line
 
 ``gate``: the supervisor's handler (``supervisor._InterruptGate``); ``raise``: a handler that
 raises at once, as the supervisor's did before it. The node publishes to itself between spins so
-that rclpy is converting a message when many of the signals land. Run in the domain and discovery
-the caller sets (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)."""
+that rclpy is converting a message when many of the signals land. The signals come from another
+process, as a user's do: a thread of this one starved for the GIL behind the publish-and-spin loop
+(a trial's 20 ms grew to seconds, and the run ended at the watchdog in ``publish``). Run in the
+domain and transport the caller sets (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE, a Fast DDS
+profile)."""
 
 import faulthandler
 import json
@@ -12,7 +15,6 @@ import os
 import random
 import signal
 import sys
-import threading
 import time
 
 TRIAL_S = 5.0  # a trial whose signal has not come out by then is counted, not waited for
@@ -25,8 +27,25 @@ def publish_and_spin(rclpy, node, pub, msg) -> None:
     rclpy.spin_once(node, timeout_sec=0.05)
 
 
+def start_sender(target: int) -> tuple[int, int]:
+    """A child process that sends ``target`` one SIGTERM, 0-20 ms after each byte it reads from the
+    pipe, and ends when the pipe closes; returns (the pipe's write end, the child's pid). Forked
+    before rclpy starts any thread."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(write_end)
+        while os.read(read_end, 1):
+            time.sleep(random.uniform(0.0, 0.02))
+            os.kill(target, signal.SIGTERM)
+        os._exit(0)
+    os.close(read_end)
+    return write_end, pid
+
+
 def main() -> None:
     mode, trials = sys.argv[1], int(sys.argv[2])
+    sender, sender_pid = start_sender(os.getpid())
     # a hang (a signal that never comes out) shows where it waits, on stderr
     faulthandler.dump_traceback_later(float(os.environ.get("PROBE_WATCHDOG_S", "120")), exit=True)
     import rclpy
@@ -52,9 +71,8 @@ def main() -> None:
     signal.signal(signal.SIGTERM, gate if mode == "gate" else raise_now)
     seen: dict[str, int] = {}
     for _ in range(trials):
-        delay = random.uniform(0.0, 0.02)
-        try:  # the timer can fire before start() returns
-            threading.Timer(delay, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        try:  # the signal can come before write() returns
+            os.write(sender, b"x")
             deadline = time.monotonic() + TRIAL_S
             while time.monotonic() < deadline:
                 if mode == "gate":  # as the supervisor calls rclpy: every call in the gate
@@ -69,6 +87,8 @@ def main() -> None:
             key = f"{type(exc).__name__}: {str(exc)[:60]}"
             seen[key] = seen.get(key, 0) + 1
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a late one must not end the report
+    os.close(sender)
+    os.waitpid(sender_pid, 0)
     print(json.dumps(seen))
     node.destroy_node()
     rclpy.try_shutdown()

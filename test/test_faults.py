@@ -124,22 +124,21 @@ def test_a_signal_inside_rclpy_is_raised_when_rclpy_returns():
     assert raised.value.signum == signal.SIGINT and gate.held is None
 
 
-@pytest.mark.skipif(
-    os.environ.get("CONN_MAINT_SIGNAL_PROBE") != "1",
-    reason="the probe itself can hang in rclpy's publish under its storm of signals (seen in CI "
-    "and once alone, cause not found); CONN_MAINT_SIGNAL_PROBE=1 runs it",
-)
 def test_signals_at_random_moments_of_a_spin_always_come_out_as_the_signal(tmp_path, reliability):
     """test/signal_probe.py: SIGTERM at random moments while a node takes nested messages, through
-    the supervisor's handler. Before it, about 1 in 2000 came out of rclpy as "RuntimeError: Unable
-    to convert call argument '0' to Python object" (measured with the probe's ``raise`` mode),
-    which ended a mission's supervisor with exit 1 instead of 143."""
-    trials = 300
+    the supervisor's handler. Before it, about 1 in 2000-3000 came out of rclpy as "RuntimeError:
+    Unable to convert call argument '0' to Python object" (the probe's ``raise`` mode: 1 in 3000
+    in each of two runs on 2026-12-24), which ended a mission's supervisor with exit 1 instead of
+    143. 1000 signals take about 13 s."""
+    from conn_maint.ros import dds
+
+    trials = 1000
     with DomainLease() as lease:
+        # the supervisor's transport (UDP on the loopback, no shared memory), written as it does
         env = dict(
             os.environ,
             ROS_DOMAIN_ID=str(lease.domain_id),
-            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            **dds.write_profile(str(tmp_path), 1, 1, localhost=True),
         )
         probe = Path(__file__).with_name("signal_probe.py")
         done = subprocess.run(
@@ -152,7 +151,7 @@ def test_signals_at_random_moments_of_a_spin_always_come_out_as_the_signal(tmp_p
     assert done.returncode == 0, done.stderr[-3000:]
     seen = json.loads(done.stdout.splitlines()[-1])
     # the fault guarded against: a signal that comes out as an error of rclpy (one the probe's
-    # own timer delivers late is counted apart, as not seen: the probe's, not the gate's)
+    # sender delivers late, on a machine too busy to run it, is counted apart, as not seen)
     late = sum(v for k, v in seen.items() if k.startswith("no signal within"))
     assert seen.get("interrupted", 0) + late == trials and late <= 0.1 * trials, seen
     reliability(
