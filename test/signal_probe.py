@@ -33,12 +33,14 @@ def start_sender(target: int) -> tuple[int, int]:
     before rclpy starts any thread."""
     read_end, write_end = os.pipe()
     pid = os.fork()
-    if pid == 0:
-        os.close(write_end)
-        while os.read(read_end, 1):
-            time.sleep(random.uniform(0.0, 0.02))
-            os.kill(target, signal.SIGTERM)
-        os._exit(0)
+    if pid == 0:  # the child never returns into the caller's code, whatever happens here
+        try:
+            os.close(write_end)
+            while os.read(read_end, 1):
+                time.sleep(random.uniform(0.0, 0.02))
+                os.kill(target, signal.SIGTERM)
+        finally:  # (the probe gone: the pipe closes, or the kill finds no process)
+            os._exit(0)
     os.close(read_end)
     return write_end, pid
 
