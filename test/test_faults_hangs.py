@@ -64,10 +64,15 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
-@pytest.mark.parametrize("when", ["started world", "nodes ready"])
+# the core's process is started first (world, relay and monitor in one, or the world alone)
+@pytest.mark.parametrize(
+    "when", [r"started (core|world) pid", "nodes ready"], ids=["core started", "nodes ready"]
+)
 def test_supervisor_killed_takes_every_child_with_it(tmp_path, when, reliability):
     proc, _ = start_mission(tmp_path, robots="3", duration="60")
     lines, pids = read_until(proc, when)
+    # (a pattern never printed would wait to the mission's end, where no folder is left to see)
+    assert lines and re.search(when, lines[-1]), lines
     if when == "nodes ready":
         time.sleep(2.0)  # mid-mission
     rundirs = list(supervisor.rundir_root().glob(f"{supervisor.RUNDIR_PREFIX}{proc.pid}_*"))
@@ -81,7 +86,8 @@ def test_supervisor_killed_takes_every_child_with_it(tmp_path, when, reliability
         f"supervisor SIGKILLed ({'during start-up' if when != 'nodes ready' else 'mid-mission'})",
         "every child it started ends within 10 s (parent-death signal); the next supervisor "
         "removes its temporary folder",
-        f"{len(pids)} children gone after {took:.1f} s; folder removed",
+        f"{len(pids)} {'child' if len(pids) == 1 else 'children'} gone after {took:.1f} s; "
+        "folder removed",
     )
 
 
